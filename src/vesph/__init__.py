@@ -1,0 +1,27 @@
+"""vesph: viscoelastic free-surface SPH (the 3D PTT drop impact of Xu, Peng & Deng 2015).
+
+Python API::
+
+    import vesph
+    case = vesph.load_case("drop-oldroyd-b", ["numerics.dx=1e-3", "run.t_end=0.08"])
+    result = vesph.run(case, "runs/my-drop")          # writes the run folder
+    history = vesph.read_history(result.path)          # dict of numpy arrays, one per column
+
+or step by step: ``sim = vesph.Simulation(case); sim.step(); sim.diagnostics()``.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .case import Case, CaseError, case_to_toml, load_case, preset_names
+from .output import OutputError, read_history
+from .runner import RunResult, StabilityWarning, run
+from .simulation import BlowUpError, Simulation
+
+try:
+    __version__ = version("vesph")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree without install
+    __version__ = "0+unknown"
+
+__all__ = ["Case", "CaseError", "case_to_toml", "load_case", "preset_names", "OutputError",
+           "read_history", "RunResult", "StabilityWarning", "run", "BlowUpError", "Simulation",
+           "__version__"]

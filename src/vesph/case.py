@@ -1,0 +1,525 @@
+"""Case files: the validated TOML description of one drop-impact run.
+
+A case has the sections [fluid], [drop], [wall], [numerics] and [run] plus a
+top-level ``name``. All quantities are SI; each Field's description gives the
+unit. Any problem with a case (missing file, bad TOML, unknown key, wrong type,
+value out of range, inconsistent values) raises :class:`CaseError` with a
+one-line message naming the origin, the key, the bad value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import os
+import tomllib
+from collections.abc import Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Literal, NoReturn, get_args
+
+import tomli_w
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PlainValidator,
+    Strict,
+    ValidationError,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
+
+__all__ = [
+    "Case",
+    "CaseError",
+    "Drop",
+    "Fluid",
+    "Numerics",
+    "Run",
+    "Wall",
+    "case_from_dict",
+    "case_to_dict",
+    "case_to_toml",
+    "load_case",
+    "preset_names",
+    "preset_text",
+]
+
+
+class CaseError(ValueError):
+    """A bad case; ``str(e)`` is a one-line, user-facing message."""
+
+
+# --- values in messages ------------------------------------------------------
+
+_MAX_SHOWN = 60  # characters of a bad value shown in a message
+_RTOL = 1e-9  # relative tolerance of the geometric checks
+
+
+def _fmt(value: Any) -> str:
+    """A short, one-line rendering of a (bad) value."""
+    if isinstance(value, bool):
+        text = "true" if value else "false"
+    elif isinstance(value, (list, tuple)):
+        text = "[" + ", ".join(_fmt(v) for v in value) + "]"
+    else:
+        text = repr(value)
+    return text if len(text) <= _MAX_SHOWN else text[: _MAX_SHOWN - 3] + "..."
+
+
+def _shown(text: str) -> str:
+    """``text`` itself if printable, else its repr (messages stay on one line)."""
+    return text if text.isprintable() else repr(text)
+
+
+def _fail(section: str, key: str, value: Any, text: str) -> NoReturn:
+    """Raise a cross-field check failure for ``[section] key`` (inside a validator)."""
+    raise PydanticCustomError(
+        "case",
+        "[{section}] {key} = {value}: {text}",
+        {"section": section, "key": key, "value": _fmt(value), "text": text},
+    )
+
+
+def _number_or(word: str) -> PlainValidator:
+    """Validator accepting a finite number > 0 (returned as float) or the string ``word``."""
+
+    def check(value: Any) -> float | str:
+        if isinstance(value, str) and value == word:
+            return value
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            try:
+                number = float(value)
+            except OverflowError:
+                number = math.inf
+            if math.isfinite(number) and number > 0:
+                return number
+        raise PydanticCustomError(
+            "number_or_word", "must be a number > 0 or '{word}'", {"word": word}
+        )
+
+    return PlainValidator(check)
+
+
+# --- the case model ----------------------------------------------------------
+
+Vec3 = Annotated[tuple[float, float, float], Strict(False)]  # a TOML list of 3 numbers
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(
+        extra="forbid", strict=True, allow_inf_nan=False, validate_assignment=True
+    )
+
+
+class Fluid(_Model):
+    """Fluid properties."""
+
+    model: Literal["newtonian", "oldroyd-b", "ptt"] = Field(
+        "oldroyd-b", description="constitutive model"
+    )
+    rho0: float = Field(1000.0, gt=0, description="rest density, kg/m^3")
+    eta_s: float = Field(0.4, gt=0, description="solvent viscosity, Pa s")
+    eta_p: float = Field(
+        3.6, ge=0, description="polymer viscosity, Pa s; > 0 for oldroyd-b and ptt"
+    )
+    lambda1: float = Field(0.02, gt=0, description="relaxation time, s")
+    epsilon: float = Field(
+        0.0, ge=0, description="PTT extensibility, dimensionless; 0 for oldroyd-b"
+    )
+
+    @property
+    def eta_total(self) -> float:
+        """Total (zero-shear) viscosity eta_s + eta_p, Pa s."""
+        return self.eta_s + self.eta_p
+
+    @model_validator(mode="after")
+    def _check_model(self) -> Fluid:
+        if self.model == "oldroyd-b" and self.epsilon != 0:
+            _fail(
+                "fluid",
+                "epsilon",
+                self.epsilon,
+                "model 'oldroyd-b' requires epsilon = 0; use model = 'ptt' for epsilon > 0",
+            )
+        if self.model != "newtonian" and self.eta_p == 0:
+            _fail(
+                "fluid",
+                "eta_p",
+                self.eta_p,
+                f"must be > 0 for model '{self.model}' (polymer viscosity, Pa s)",
+            )
+        return self
+
+
+class Drop(_Model):
+    """The drop at t = 0."""
+
+    diameter: float = Field(0.02, gt=0, description="drop diameter, m")
+    center: Vec3 = Field((0.0, 0.0, 0.04), description="drop centre [x, y, z], m")
+    velocity: Vec3 = Field((0.0, 0.0, -1.0), description="drop velocity [vx, vy, vz], m/s")
+
+
+class Wall(_Model):
+    """The wall: the square |x|, |y| <= half_width on the plane z = 0."""
+
+    half_width: float = Field(0.03, gt=0, description="half width of the square wall, m")
+    layers: int = Field(3, ge=1, description="wall particle layers below z = 0")
+    boundary: Literal["improved", "fang2006"] = Field(
+        "improved", description="wall boundary treatment"
+    )
+
+
+class Numerics(_Model):
+    """Discretisation and solver options."""
+
+    dx: float = Field(2.5e-4, gt=0, description="particle spacing, m")
+    h_factor: float = Field(
+        1.5, gt=0, description="smoothing length h = h_factor * dx, dimensionless"
+    )
+    sound_speed: float = Field(12.5, gt=0, description="artificial sound speed, m/s")
+    dt: Annotated[float | Literal["auto"], _number_or("auto")] = Field(
+        1.0e-5, description="time step, s"
+    )
+    artificial_stress_b: float = Field(
+        0.5, ge=0, le=1, description="artificial stress coefficient b, dimensionless"
+    )
+    artificial_stress_n: Annotated[float | Literal["paper"], _number_or("paper")] = Field(
+        "paper", description="artificial stress exponent n; 'paper': W(0,h)/W(dx,h)"
+    )
+    gravity: Vec3 = Field((0.0, 0.0, -9.81), description="gravity [gx, gy, gz], m/s^2")
+    scheme: Literal["paper", "vesph"] = Field(
+        "vesph", description="'paper': the literal method; 'vesph': with documented fixes"
+    )
+    wall_viscous: Literal["zero", "wall-gradient"] = Field(
+        "wall-gradient", description="solvent stress at wall particles: 'zero' or 2 eta_s d"
+    )
+    density_filter_every: int = Field(
+        0, ge=0, description="Shepard density filter every N steps, 0 = off"
+    )
+    density_diffusion: float = Field(
+        0.0, ge=0, le=1, description="delta-SPH density diffusion coefficient delta, 0 = off"
+    )
+    threads: int = Field(0, ge=0, description="numba threads, 0 = all cores")
+
+    @property
+    def h(self) -> float:
+        """Smoothing length h = h_factor * dx, m."""
+        return self.h_factor * self.dx
+
+
+class Run(_Model):
+    """Run length and output intervals."""
+
+    t_end: float = Field(0.2, gt=0, description="end time, s")
+    output_every: float = Field(1.0e-3, gt=0, description="history row interval, s")
+    snapshot_every: float = Field(5.0e-3, gt=0, description="ParaView snapshot interval, s")
+
+    @model_validator(mode="after")
+    def _check_intervals(self) -> Run:
+        if self.output_every > self.t_end:
+            _fail(
+                "run",
+                "output_every",
+                self.output_every,
+                f"must be <= run.t_end = {self.t_end:g} s",
+            )
+        return self
+
+
+class Case(_Model):
+    """One drop-impact case."""
+
+    name: str = Field(
+        "case",
+        min_length=1,
+        max_length=64,
+        pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$",
+        description="case name for run folders: up to 64 letters, digits, '.', '_', '-'",
+    )
+    fluid: Fluid = Field(default_factory=Fluid)
+    drop: Drop = Field(default_factory=Drop)
+    wall: Wall = Field(default_factory=Wall)
+    numerics: Numerics = Field(default_factory=Numerics)
+    run: Run = Field(default_factory=Run)
+
+    @model_validator(mode="after")
+    def _check_consistency(self) -> Case:
+        drop, dx, half = self.drop, self.numerics.dx, self.wall.half_width
+        radius = drop.diameter / 2
+        bottom = drop.center[2] - radius
+        if bottom < dx * (1 - _RTOL):
+            _fail(
+                "drop",
+                "center",
+                drop.center,
+                f"the drop intersects the wall: its bottom center[2] - diameter/2 = "
+                f"{bottom:g} m must be >= numerics.dx = {dx:g} m",
+            )
+        for i in (0, 1):
+            reach = abs(drop.center[i]) + radius
+            if reach > half * (1 + _RTOL):
+                _fail(
+                    "drop",
+                    "center",
+                    drop.center,
+                    f"the drop overhangs the wall: |center[{i}]| + diameter/2 = "
+                    f"{reach:g} m must be <= wall.half_width = {half:g} m",
+                )
+        dt, t_end = self.numerics.dt, self.run.t_end
+        if dt != "auto" and dt >= t_end:
+            _fail("numerics", "dt", dt, f"a fixed dt must be < run.t_end = {t_end:g} s")
+        return self
+
+
+_SECTIONS: dict[str, type[_Model]] = {
+    name: field.annotation for name, field in Case.model_fields.items() if name != "name"
+}
+
+
+# --- validation errors -> one line -------------------------------------------
+
+_LIMITS = {
+    "greater_than": (">", "gt"),
+    "greater_than_equal": (">=", "ge"),
+    "less_than": ("<", "lt"),
+    "less_than_equal": ("<=", "le"),
+}
+_TYPE_TEXT = {
+    "float_type": "must be a number",
+    "finite_number": "must be a finite number",
+    "int_type": "must be an integer",
+    "string_type": "must be a string",
+    "string_pattern_mismatch": "invalid name",
+    "string_too_short": "invalid name",
+    "string_too_long": "invalid name",
+}
+_VECTOR_ERRORS = {"tuple_type", "too_short", "too_long"}
+
+
+def _did_you_mean(key: Any, section: str | None) -> str:
+    """A hint for an unknown key: a close name in ``section``, or the section that has it."""
+    candidates = list(_SECTIONS[section].model_fields) if section else list(Case.model_fields)
+    close = difflib.get_close_matches(str(key), candidates, n=1)
+    if close:
+        return f"; did you mean {close[0]!r}?"
+    for other, model in _SECTIONS.items():
+        if other != section and key in model.model_fields:
+            return f"; did you mean [{other}] {key}?"
+    return ""
+
+
+def _unknown_key(key: Any, section: str | None) -> str:
+    """Message for a key that is not in ``section`` (None: the top level)."""
+    if section is None:
+        allowed = ", ".join(Case.model_fields)
+        return f"unknown key {key!r}; allowed: {allowed}{_did_you_mean(key, None)}"
+    allowed = ", ".join(_SECTIONS[section].model_fields)
+    return f"[{section}] unknown key {key!r}; allowed: {allowed}{_did_you_mean(key, section)}"
+
+
+def _field_text(err: dict[str, Any], annotation: Any, description: str | None) -> str:
+    """What is wrong with one field's value, with the field's description."""
+    kind, ctx, loc = err["type"], err.get("ctx") or {}, err["loc"]
+    element = len(loc) > (1 if loc[0] == "name" else 2)
+    if element or kind in _VECTOR_ERRORS:
+        text = "must be a list of 3 finite numbers"
+    elif kind == "literal_error":
+        text = "must be one of " + ", ".join(repr(a) for a in get_args(annotation))
+    elif kind in _LIMITS:
+        op, name = _LIMITS[kind]
+        text = f"must be {op} {ctx[name]:g}"
+    elif kind == "number_or_word":
+        text = err["msg"]
+    else:
+        text = _TYPE_TEXT.get(kind, err["msg"])
+    return f"{text} ({description})" if description else text
+
+
+def _describe(
+    err: dict[str, Any], data: dict[str, Any], origin: str, set_origins: dict[tuple, str]
+) -> str:
+    """One-line message for one pydantic error on the raw case dict ``data``."""
+    loc, kind = err["loc"], err["type"]
+    if kind == "case":
+        where = (err["ctx"]["section"], err["ctx"]["key"])
+        return f"{set_origins.get(where, origin)}: {err['msg']}"
+    head = loc[0] if loc else None
+    if head == "name":
+        field = Case.model_fields["name"]
+        text = _field_text(err, field.annotation, field.description)
+        return f"{set_origins.get(('name',), origin)}: name = {_fmt(data.get('name'))}: {text}"
+    if head not in _SECTIONS:
+        return f"{origin}: {_unknown_key(head, None)}"
+    if len(loc) == 1:
+        return f"{origin}: {head} = {_fmt(err['input'])}: must be a table [{head}]"
+    key = loc[1]
+    field = _SECTIONS[head].model_fields.get(key) if isinstance(key, str) else None
+    if kind in ("extra_forbidden", "invalid_key") or field is None:
+        return f"{origin}: {_unknown_key(key, head)}"
+    table = data.get(head)
+    raw = table.get(key, err["input"]) if isinstance(table, dict) else err["input"]
+    text = _field_text(err, field.annotation, field.description)
+    return f"{set_origins.get((head, key), origin)}: [{head}] {key} = {_fmt(raw)}: {text}"
+
+
+def _validate(data: Any, origin: str, set_origins: dict[tuple, str]) -> Case:
+    if not isinstance(data, dict):
+        raise CaseError(f"{origin}: a case must be a table of sections, got {_fmt(data)}")
+    try:
+        return Case.model_validate(data)
+    except ValidationError as exc:
+        errors = exc.errors(include_url=False)
+        message = _describe(errors[0], data, origin, set_origins)
+        if len(errors) > 1:
+            message += f" (and {len(errors) - 1} more)"
+        raise CaseError(message) from None
+
+
+def case_from_dict(data: dict, origin: str = "<dict>") -> Case:
+    """Validate a raw case dict (as read from TOML); ``origin`` names it in messages."""
+    return _validate(data, origin, {})
+
+
+# --- presets and files -------------------------------------------------------
+
+
+def _presets_dir():
+    return resources.files("vesph") / "presets"
+
+
+def preset_names() -> list[str]:
+    """Names of the bundled presets, sorted."""
+    files = (p.name for p in _presets_dir().iterdir())
+    return sorted(f[: -len(".toml")] for f in files if f.endswith(".toml"))
+
+
+def _suggest(name: str, choices: list[str]) -> str:
+    close = difflib.get_close_matches(name, choices, n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def preset_text(name: str) -> str:
+    """The TOML text of the preset ``name``."""
+    names = preset_names()
+    if name not in names:
+        listing = ", ".join(names)
+        raise CaseError(f"unknown preset {name!r}; presets: {listing}{_suggest(name, names)}")
+    return (_presets_dir() / f"{name}.toml").read_text(encoding="utf-8")
+
+
+def _parse_toml(text: str, origin: str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(f"{origin}: invalid TOML: {exc}") from None
+
+
+def _read_source(source: str | os.PathLike) -> tuple[dict[str, Any], str]:
+    """The raw case dict and its origin, from a preset name or a file path."""
+    names = preset_names()
+    if isinstance(source, str) and source in names:
+        return _parse_toml(preset_text(source), source), source
+    origin = _shown(os.fspath(source))
+    path = Path(source)
+    try:
+        exists, is_dir = path.exists(), path.is_dir()
+    except (OSError, ValueError):
+        exists = is_dir = False
+    if not exists:
+        bare = isinstance(source, str) and not path.suffix and len(path.parts) == 1
+        if bare:
+            raise CaseError(
+                f"unknown case {source!r}: not a preset ({', '.join(names)}) nor a file"
+                + _suggest(source, names)
+            )
+        raise CaseError(f"{origin}: no such file")
+    if is_dir:
+        raise CaseError(f"{origin}: is a directory, not a case file")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise CaseError(f"{origin}: not a UTF-8 text file") from None
+    except OSError as exc:
+        raise CaseError(f"{origin}: cannot read: {exc.strerror or exc}") from None
+    return _parse_toml(text, origin), origin
+
+
+# --- overrides ---------------------------------------------------------------
+
+
+def _override_value(text: str) -> Any:
+    """A TOML value; text that is not one TOML value is taken as a bare string."""
+    try:
+        parsed = tomllib.loads(f"v = {text}")
+    except tomllib.TOMLDecodeError:
+        return text
+    return parsed["v"] if parsed.keys() == {"v"} else text
+
+
+def _apply_overrides(data: dict[str, Any], overrides: Sequence[str]) -> dict[tuple, str]:
+    """Apply ``section.key=value`` strings to ``data``; return each key path's origin."""
+    origins: dict[tuple, str] = {}
+    for item in overrides:
+        origin = f"--set {_shown(item)}"
+        target, sep, text = item.partition("=")
+        path = tuple(part.strip() for part in target.strip().split("."))
+        if not sep or len(path) > 2 or not all(path):
+            raise CaseError(f"{origin}: expected section.key=value, e.g. numerics.dx=5e-4")
+        if len(path) == 1:
+            if path[0] in _SECTIONS:
+                raise CaseError(f"{origin}: [{path[0]}] is a section; set {path[0]}.KEY=VALUE")
+            if path[0] != "name":
+                raise CaseError(f"{origin}: {_unknown_key(path[0], None)}")
+            data["name"] = _override_value(text.strip())
+        else:
+            section, key = path
+            if section not in _SECTIONS:
+                raise CaseError(
+                    f"{origin}: unknown section {section!r}; allowed: {', '.join(_SECTIONS)}"
+                    + _suggest(section, list(_SECTIONS))
+                )
+            if key not in _SECTIONS[section].model_fields:
+                raise CaseError(f"{origin}: {_unknown_key(key, section)}")
+            table = data.setdefault(section, {})
+            if not isinstance(table, dict):
+                raise CaseError(f"{origin}: {section} in the case is {_fmt(table)}, not a table")
+            table[key] = _override_value(text.strip())
+        origins[path] = origin
+    return origins
+
+
+def load_case(source: str | os.PathLike, overrides: Sequence[str] = ()) -> Case:
+    """Load a case from a preset name or a TOML file, applying ``section.key=value`` overrides."""
+    data, origin = _read_source(source)
+    return _validate(data, origin, _apply_overrides(data, overrides))
+
+
+# --- writing -----------------------------------------------------------------
+
+
+def case_to_dict(case: Case) -> dict:
+    """The case as plain TOML-ready data (lists, floats, ints, strings)."""
+    return case.model_dump(mode="json")
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return tomli_w.dumps({"v": value})[len("v = ") :].rstrip("\n")
+
+
+def case_to_toml(case: Case) -> str:
+    """The fully resolved case as TOML, one commented line per key; load_case reads it back."""
+    data = case_to_dict(case)
+    lines = [
+        "# vesph case, fully resolved (all defaults filled in); SI units",
+        f"name = {_toml_value(data['name'])}",
+    ]
+    for section, model in _SECTIONS.items():
+        lines += ["", f"[{section}]"]
+        for key, field in model.model_fields.items():
+            assignment = f"{key} = {_toml_value(data[section][key])}"
+            lines.append(f"{assignment:<32} # {field.description}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,93 @@
+"""The `vesph` command line: run, info, presets, show."""
+
+import sys
+import warnings
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from .case import CaseError, load_case, preset_names, preset_text
+
+app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True,
+                  help="vesph: viscoelastic free-surface SPH (Xu, Peng & Deng 2015 drop impact).")
+
+SET_HELP = "Override a case value, e.g. --set numerics.dx=1e-3 (value parsed as TOML; a bare word is a string). Repeatable."
+
+
+def _fail(message: str, code: int = 2) -> None:
+    typer.echo(f"vesph: error: {message}", err=True)
+    raise typer.Exit(code)
+
+
+def _load(case: str, overrides: Optional[List[str]]):
+    try:
+        return load_case(case, overrides or ())
+    except CaseError as err:
+        _fail(str(err))
+
+
+@app.command()
+def run(case: str = typer.Argument(..., help="A preset name (see `vesph presets`) or a case TOML file."),
+        set_: Optional[List[str]] = typer.Option(None, "--set", help=SET_HELP),
+        out: Optional[Path] = typer.Option(None, "--out", help="Run folder (default runs/<case>-<timestamp>)."),
+        force: bool = typer.Option(False, "--force", help="Overwrite an existing run folder."),
+        quiet: bool = typer.Option(False, "--quiet", help="No progress bar.")):
+    """Run a case and write its run folder."""
+    from .output import OutputError
+    from .runner import StabilityWarning, run as run_case
+    from .simulation import BlowUpError
+
+    c = _load(case, set_)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", StabilityWarning)
+        try:
+            result = run_case(c, out, force=force, progress=not quiet, command=sys.argv)
+        except OutputError as err:
+            _fail(str(err))
+        except BlowUpError as err:
+            _fail(f"{err}. The run folder keeps the history and the failing state as its last snapshot.", 3)
+        except KeyboardInterrupt:
+            _fail("interrupted; the run folder keeps everything written so far.", 130)
+        finally:
+            for w in caught:
+                typer.echo(f"vesph: warning: {w.message}", err=True)
+    meta = result.meta
+    typer.echo(f"vesph: finished {meta['timings']['steps']} steps in {meta['timings']['loop_s']:.1f} s "
+               f"({meta['fluid_particle_steps_per_s']:.3g} fluid-particle-steps/s); "
+               f"results in {result.path}")
+
+
+@app.command()
+def info(case: str = typer.Argument(..., help="A preset name or a case TOML file."),
+         set_: Optional[List[str]] = typer.Option(None, "--set", help=SET_HELP)):
+    """Print particle counts, h, mass, stability bounds, memory and cost, without running."""
+    from .info import format_summary
+
+    typer.echo(format_summary(_load(case, set_)))
+
+
+@app.command()
+def presets():
+    """List the built-in cases."""
+    for name in preset_names():
+        c = load_case(name)
+        typer.echo(f"{name:<16} model {c.fluid.model:<10} epsilon {c.fluid.epsilon:<5g} dx {c.numerics.dx:g} m"
+                   f"  t_end {c.run.t_end:g} s")
+
+
+@app.command()
+def show(preset: str = typer.Argument(..., help="A preset name.")):
+    """Print a preset's TOML, to copy and edit."""
+    try:
+        typer.echo(preset_text(preset), nl=False)
+    except CaseError as err:
+        _fail(str(err))
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

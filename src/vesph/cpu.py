@@ -1,0 +1,253 @@
+"""CPU backend: numba-parallel loops over particles that call the physics of :mod:`vesph.physics`.
+
+Loops, not physics, live here. One time step evaluates the rates in these passes (sync points
+between them), see :meth:`vesph.simulation.Simulation.compute_rates`:
+
+1. ``fluid_pressure``      p_i = EOS(rho_i) for fluid particles.
+2. ``gradient_pass``       fluid rows: velocity gradient L (eq. 11) and d rho/dt (eq. 9);
+                           wall-on rows: Shepard p and tau (eq. 16) and, optionally, L (SPEC section 4).
+3. ``copy_wall_out``       wall-out particles take p, tau (and L) of their linked wall-on particle.
+4. ``stress_pass``         every particle: s = sigma / rho^2 (eq. 3) and R (eq. 14).
+5. ``momentum_pass``       fluid rows: dv/dt (eq. 15) and d tau/dt (eq. 12).
+"""
+
+import numba as nb
+import numpy as np
+
+from .physics import (artificial_stress, artificial_stress_factor, continuity_pair,
+                      density_diffusion_pair, eos_pressure, kernel_dwdr, kernel_gradient,
+                      kernel_w, momentum_pair, pair_stress, ptt_stress_rate, shepard_weight,
+                      total_stress, velocity_gradient_pair)
+
+
+@nb.njit(parallel=True, cache=True)
+def fluid_pressure(n_fluid, rho, rho0, c, p):
+    """p[:n_fluid] = EOS(rho), Pa."""
+    for i in nb.prange(n_fluid):
+        p[i] = eos_pressure(rho[i], rho0, c)
+
+
+@nb.njit(parallel=True, cache=True)
+def gradient_pass(n_fluid, n_rows, start, nbr, x, v, rho, p, tau, mass, h, c, delta,
+                  wall_gradient, L, drho):
+    """Velocity gradient and continuity for fluid rows; Shepard p, tau (and L) for wall-on rows.
+
+    L: (N, 9) 1/s, drho: (N,) kg/m^3/s, written for rows; p (Pa) and tau (N, 6) Pa written for wall-on rows.
+    """
+    for i in nb.prange(n_rows):
+        l0 = l1 = l2 = l3 = l4 = l5 = l6 = l7 = l8 = 0.0
+        if i < n_fluid:
+            d = 0.0
+            for k in range(start[i], start[i + 1]):
+                j = nbr[k]
+                dx = x[i, 0] - x[j, 0]
+                dy = x[i, 1] - x[j, 1]
+                dz = x[i, 2] - x[j, 2]
+                r = np.sqrt(dx * dx + dy * dy + dz * dz)
+                if r >= 2.0 * h:   # a pair of the Verlet skin, outside the support
+                    continue
+                gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+                vx = v[i, 0] - v[j, 0]
+                vy = v[i, 1] - v[j, 1]
+                vz = v[i, 2] - v[j, 2]
+                d += continuity_pair(mass, vx, vy, vz, gx, gy, gz)
+                if delta > 0.0 and j < n_fluid:
+                    d += density_diffusion_pair(delta, h, c, rho[i], rho[j], mass / rho[j], r,
+                                                kernel_dwdr(r, h))
+                t = velocity_gradient_pair(mass / rho[j], -vx, -vy, -vz, gx, gy, gz)
+                l0 += t[0]; l1 += t[1]; l2 += t[2]
+                l3 += t[3]; l4 += t[4]; l5 += t[5]
+                l6 += t[6]; l7 += t[7]; l8 += t[8]
+            drho[i] = d
+        else:
+            # wall-on row: neighbours are fluid only (see neighbours.py)
+            wsum = 0.0
+            ps = 0.0
+            t0 = t1 = t2 = t3 = t4 = t5 = 0.0
+            for k in range(start[i], start[i + 1]):
+                j = nbr[k]
+                dx = x[i, 0] - x[j, 0]
+                dy = x[i, 1] - x[j, 1]
+                dz = x[i, 2] - x[j, 2]
+                r = np.sqrt(dx * dx + dy * dy + dz * dz)
+                if r >= 2.0 * h:
+                    continue
+                w = shepard_weight(mass, rho[j], kernel_w(r, h))
+                wsum += w
+                ps += w * p[j]
+                t0 += w * tau[j, 0]; t1 += w * tau[j, 1]; t2 += w * tau[j, 2]
+                t3 += w * tau[j, 3]; t4 += w * tau[j, 4]; t5 += w * tau[j, 5]
+                if wall_gradient:
+                    gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+                    t = velocity_gradient_pair(mass / rho[j], v[j, 0], v[j, 1], v[j, 2], gx, gy, gz)
+                    l0 += t[0]; l1 += t[1]; l2 += t[2]
+                    l3 += t[3]; l4 += t[4]; l5 += t[5]
+                    l6 += t[6]; l7 += t[7]; l8 += t[8]
+            if wsum > 0.0:
+                inv = 1.0 / wsum
+                p[i] = ps * inv
+                tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
+                tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
+            else:
+                p[i] = 0.0
+                for a in range(6):
+                    tau[i, a] = 0.0
+        L[i, 0] = l0; L[i, 1] = l1; L[i, 2] = l2
+        L[i, 3] = l3; L[i, 4] = l4; L[i, 5] = l5
+        L[i, 6] = l6; L[i, 7] = l7; L[i, 8] = l8
+
+
+@nb.njit(parallel=True, cache=True)
+def copy_wall_out(first_out, link, p, tau, L):
+    """Wall-out particle first_out + k copies p, tau and L of wall-on particle link[k] (homogeneous Neumann)."""
+    for k in nb.prange(link.shape[0]):
+        i = first_out + k
+        j = link[k]
+        p[i] = p[j]
+        for a in range(6):
+            tau[i, a] = tau[j, a]
+        for a in range(9):
+            L[i, a] = L[j, a]
+
+
+@nb.njit(parallel=True, cache=True)
+def stress_pass(n, p, tau, L, rho, eta_s, b, s, R, has_tension):
+    """s = sigma / rho^2 (eq. 3) and R (eq. 14) for particles 0..n-1; both (N, 6).
+
+    has_tension[i]: some component of R_i is non-zero (lets the momentum pass skip f_ij^n).
+    """
+    for i in nb.prange(n):
+        sg = total_stress(p[i], tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
+                          eta_s, L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
+                          L[i, 7], L[i, 8])
+        ra = artificial_stress(sg[0], sg[1], sg[2], sg[3], sg[4], sg[5], rho[i], b)
+        inv_rho2 = 1.0 / (rho[i] * rho[i])
+        any_r = False
+        for a in range(6):
+            s[i, a] = sg[a] * inv_rho2
+            R[i, a] = ra[a]
+            any_r = any_r or ra[a] != 0.0
+        has_tension[i] = any_r
+
+
+@nb.njit(parallel=True, cache=True)
+def momentum_pass(n_fluid, start, nbr, x, tau, L, s, R, has_tension, mass, h, w_dx, n_exp, use_art,
+                  gravity, polymer, eta_p, lambda1, epsilon, dv, dtau):
+    """dv/dt (eq. 15, m/s^2) and, if ``polymer``, d tau/dt (eq. 12, Pa/s) for fluid rows."""
+    for i in nb.prange(n_fluid):
+        ax = gravity[0]
+        ay = gravity[1]
+        az = gravity[2]
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            dx = x[i, 0] - x[j, 0]
+            dy = x[i, 1] - x[j, 1]
+            dz = x[i, 2] - x[j, 2]
+            r = np.sqrt(dx * dx + dy * dy + dz * dz)
+            if r >= 2.0 * h:
+                continue
+            gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+            fn = 0.0
+            if use_art and (has_tension[i] or has_tension[j]):
+                fn = artificial_stress_factor(kernel_w(r, h), w_dx, n_exp)
+            a = momentum_pair(mass,
+                              pair_stress(s[i, 0], s[j, 0], R[i, 0], R[j, 0], fn),
+                              pair_stress(s[i, 1], s[j, 1], R[i, 1], R[j, 1], fn),
+                              pair_stress(s[i, 2], s[j, 2], R[i, 2], R[j, 2], fn),
+                              pair_stress(s[i, 3], s[j, 3], R[i, 3], R[j, 3], fn),
+                              pair_stress(s[i, 4], s[j, 4], R[i, 4], R[j, 4], fn),
+                              pair_stress(s[i, 5], s[j, 5], R[i, 5], R[j, 5], fn),
+                              gx, gy, gz)
+            ax += a[0]
+            ay += a[1]
+            az += a[2]
+        dv[i, 0] = ax
+        dv[i, 1] = ay
+        dv[i, 2] = az
+        if polymer:
+            t = ptt_stress_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
+                                L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
+                                L[i, 7], L[i, 8], eta_p, lambda1, epsilon)
+            for a in range(6):
+                dtau[i, a] = t[a]
+
+
+@nb.njit(parallel=True, cache=True)
+def density_filter(n_fluid, start, nbr, x, rho, mass, h, out):
+    """Shepard filter of the density (not in the paper; numerics.density_filter_every):
+    rho_i = sum_j m_j W_ij / sum_j (m_j / rho_j) W_ij over i itself and its neighbours. out: (n_fluid,)."""
+    w0 = kernel_w(0.0, h)
+    for i in nb.prange(n_fluid):
+        num = mass * w0
+        den = shepard_weight(mass, rho[i], w0)
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            dx = x[i, 0] - x[j, 0]
+            dy = x[i, 1] - x[j, 1]
+            dz = x[i, 2] - x[j, 2]
+            w = kernel_w(np.sqrt(dx * dx + dy * dy + dz * dz), h)
+            num += mass * w
+            den += shepard_weight(mass, rho[j], w)
+        out[i] = num / den
+
+
+@nb.njit(parallel=True, cache=True)
+def kick(n_fluid, half_dt, v, dv, rho, drho, tau, dtau, polymer):
+    """Half kick of v, rho (and tau) of the fluid by half_dt with the current rates."""
+    for i in nb.prange(n_fluid):
+        for a in range(3):
+            v[i, a] += half_dt * dv[i, a]
+        rho[i] += half_dt * drho[i]
+        if polymer:
+            for a in range(6):
+                tau[i, a] += half_dt * dtau[i, a]
+
+
+@nb.njit(parallel=True, cache=True)
+def drift(n_fluid, dt, x, v):
+    """x += dt v for the fluid."""
+    for i in nb.prange(n_fluid):
+        for a in range(3):
+            x[i, a] += dt * v[i, a]
+
+
+@nb.njit(parallel=True, cache=True)
+def diagnostics(n_fluid, x, v, rho, rho0, mass, axis_x, axis_y):
+    """History quantities over the fluid (SPEC section 7).
+
+    Returns (xmin, xmax, ymin, ymax, rmax, zmax, n_below, vmax, kinetic energy J, max |rho/rho0-1|, n_bad)
+    where n_bad counts non-finite positions, velocities or densities.
+    """
+    xmin = np.inf; xmax = -np.inf; ymin = np.inf; ymax = -np.inf
+    rmax2 = 0.0; zmax = -np.inf; v2max = 0.0; ke = 0.0; derr = 0.0
+    n_below = 0
+    n_bad = 0
+    for i in nb.prange(n_fluid):
+        xi = x[i, 0]; yi = x[i, 1]; zi = x[i, 2]
+        v2 = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
+        if not (np.isfinite(xi) and np.isfinite(yi) and np.isfinite(zi) and np.isfinite(v2)
+                and np.isfinite(rho[i])):
+            n_bad += 1
+            continue
+        xmin = min(xmin, xi); xmax = max(xmax, xi)
+        ymin = min(ymin, yi); ymax = max(ymax, yi)
+        zmax = max(zmax, zi)
+        rmax2 = max(rmax2, (xi - axis_x) ** 2 + (yi - axis_y) ** 2)
+        v2max = max(v2max, v2)
+        ke += 0.5 * mass * v2
+        derr = max(derr, abs(rho[i] / rho0 - 1.0))
+        if zi < 0.0:
+            n_below += 1
+    return (xmin, xmax, ymin, ymax, np.sqrt(rmax2), zmax, n_below, np.sqrt(v2max), ke, derr, n_bad)
+
+
+@nb.njit(parallel=True, cache=True)
+def max_displacement(n_fluid, x, x_ref):
+    """Largest |x_i - x_ref_i| over the fluid, m."""
+    d2 = 0.0
+    for i in nb.prange(n_fluid):
+        dx = x[i, 0] - x_ref[i, 0]
+        dy = x[i, 1] - x_ref[i, 1]
+        dz = x[i, 2] - x_ref[i, 2]
+        d2 = max(d2, dx * dx + dy * dy + dz * dz)
+    return np.sqrt(d2)

@@ -1,0 +1,95 @@
+"""Initial particle set-up of the drop-impact case (SPEC section 1).
+
+Particles are stored fluid first, then wall-on (the plane z = 0), then wall-out (``layers`` planes
+at z = -dx, -2 dx, ...), each wall-out particle directly below the wall-on particle it is linked to.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+FLUID, WALL_ON, WALL_OUT = 0, 1, 2
+KIND_NAMES = {FLUID: "fluid", WALL_ON: "wall-on", WALL_OUT: "wall-out"}
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Particle positions and bookkeeping of a case.
+
+    x: (N, 3) float64 positions, m; kind: (N,) int8 (FLUID, WALL_ON, WALL_OUT);
+    link: (n_wall_out,) int64, index (into the full arrays) of the wall-on particle each wall-out
+    particle copies; counts of each kind.
+    """
+
+    x: np.ndarray
+    kind: np.ndarray
+    link: np.ndarray
+    n_fluid: int
+    n_wall_on: int
+    n_wall_out: int
+
+    @property
+    def n_total(self) -> int:
+        return self.n_fluid + self.n_wall_on + self.n_wall_out
+
+    @property
+    def wall_on_slice(self) -> slice:
+        return slice(self.n_fluid, self.n_fluid + self.n_wall_on)
+
+    @property
+    def wall_out_slice(self) -> slice:
+        return slice(self.n_fluid + self.n_wall_on, self.n_total)
+
+
+def _lattice_offsets(radius_cells: float) -> np.ndarray:
+    """Integer offsets (i, j, k) with i^2 + j^2 + k^2 <= radius_cells^2, shape (n, 3)."""
+    n = int(np.floor(radius_cells + 1e-9))
+    r = np.arange(-n, n + 1)
+    i, j, k = np.meshgrid(r, r, r, indexing="ij")
+    s = (i * i + j * j + k * k).astype(np.float64)
+    # relative tolerance: lattice points that fall exactly on the sphere are inside (SPEC section 1)
+    inside = s <= radius_cells * radius_cells * (1.0 + 1e-12)
+    return np.stack([i[inside], j[inside], k[inside]], axis=1)
+
+
+def drop_positions(diameter: float, center, dx: float) -> np.ndarray:
+    """Fluid lattice centre + dx (i, j, k) clipped to |x - centre| <= D/2, shape (n_fluid, 3), m."""
+    offsets = _lattice_offsets(0.5 * diameter / dx)
+    return np.asarray(center, dtype=np.float64) + dx * offsets.astype(np.float64)
+
+
+def wall_positions(half_width: float, dx: float, layers: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Wall-on lattice on z = 0 over |x|, |y| <= half_width (centred on the axis) and its wall-out copies.
+
+    Returns (x_on (n_on, 3), x_out (layers * n_on, 3), link (layers * n_on,)) where link indexes x_on.
+    """
+    n_half = int(np.floor(half_width / dx + 1e-9))
+    r = dx * np.arange(-n_half, n_half + 1, dtype=np.float64)
+    gx, gy = np.meshgrid(r, r, indexing="ij")
+    x_on = np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)], axis=1)
+    n_on = x_on.shape[0]
+    x_out = np.concatenate([x_on - np.array([0.0, 0.0, dx * (k + 1)]) for k in range(layers)])
+    link = np.tile(np.arange(n_on, dtype=np.int64), layers)
+    return x_on, x_out, link
+
+
+def build_layout(case) -> Layout:
+    """All particles of a :class:`vesph.case.Case`: the drop above the wall."""
+    dx = case.numerics.dx
+    xf = drop_positions(case.drop.diameter, case.drop.center, dx)
+    x_on, x_out, link = wall_positions(case.wall.half_width, dx, case.wall.layers)
+    nf, non, nout = xf.shape[0], x_on.shape[0], x_out.shape[0]
+    kind = np.concatenate([np.full(nf, FLUID, np.int8), np.full(non, WALL_ON, np.int8),
+                           np.full(nout, WALL_OUT, np.int8)])
+    return Layout(x=np.concatenate([xf, x_on, x_out]), kind=kind, link=link + nf,
+                  n_fluid=nf, n_wall_on=non, n_wall_out=nout)
+
+
+def count_particles(case) -> dict[str, int]:
+    """Particle counts by kind without building the arrays' final form (cheap)."""
+    dx = case.numerics.dx
+    nf = _lattice_offsets(0.5 * case.drop.diameter / dx).shape[0]
+    n_side = 2 * int(np.floor(case.wall.half_width / dx + 1e-9)) + 1
+    non = n_side * n_side
+    nout = non * case.wall.layers
+    return {"fluid": nf, "wall-on": non, "wall-out": nout, "total": nf + non + nout}

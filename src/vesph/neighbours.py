@@ -1,0 +1,142 @@
+"""O(N) neighbour search: a cell list (counting sort) and a compressed neighbour list.
+
+The cell size is the kernel support 2h, so the neighbours of a particle lie in its own and the 26
+adjacent cells. The neighbour list holds, for each *row* particle (fluid and wall-on particles,
+indices ``0 .. n_rows-1``), the indices of all particles within 2h, in a fixed order (cell by cell,
+then by index), so that every sum over neighbours is deterministic whatever the thread count.
+Rows of wall-on particles list fluid neighbours only: nothing else enters their sums.
+"""
+
+import numba as nb
+import numpy as np
+
+from .geometry import FLUID
+
+
+@nb.njit(cache=True)
+def build_cells(x, cand, cell_size):
+    """Counting sort of the particles ``cand`` (indices, increasing) into cells of side ``cell_size`` (m)
+    over their bounding box.
+
+    Returns (dims (3,) int64, cell_start (ncells + 1,) int64, order (len(cand),) int64, cell_of (N,) int64):
+    the particles of cell c are ``order[cell_start[c]:cell_start[c+1]]`` in increasing index;
+    cell_of is -1 for particles not in ``cand``.
+    """
+    origin = np.empty(3)
+    dims = np.empty(3, np.int64)
+    for a in range(3):
+        lo = x[cand[0], a]
+        hi = lo
+        for i in cand:
+            lo = min(lo, x[i, a])
+            hi = max(hi, x[i, a])
+        origin[a] = lo
+        dims[a] = int((hi - lo) / cell_size) + 1
+    ncells = dims[0] * dims[1] * dims[2]
+    cell_of = np.full(x.shape[0], -1, np.int64)
+    counts = np.zeros(ncells + 1, np.int64)
+    for i in cand:
+        cx = int((x[i, 0] - origin[0]) / cell_size)
+        cy = int((x[i, 1] - origin[1]) / cell_size)
+        cz = int((x[i, 2] - origin[2]) / cell_size)
+        c = (cx * dims[1] + cy) * dims[2] + cz
+        cell_of[i] = c
+        counts[c + 1] += 1
+    for c in range(ncells):
+        counts[c + 1] += counts[c]
+    cell_start = counts.copy()
+    fill = counts[:ncells].copy()
+    order = np.empty(cand.shape[0], np.int64)
+    for i in cand:
+        c = cell_of[i]
+        order[fill[c]] = i
+        fill[c] += 1
+    return dims, cell_start, order, cell_of
+
+
+@nb.njit(cache=True)
+def _scan_row(i, x, kind, fluid_only, radius2, dims, cell_start, order, cell_of, out, offset):
+    """Count (out is None-like: size 0) or write the neighbours of particle i; returns the count."""
+    c = cell_of[i]
+    if c < 0:
+        return 0
+    cz = c % dims[2]
+    cy = (c // dims[2]) % dims[1]
+    cx = c // (dims[1] * dims[2])
+    count = 0
+    write = out.shape[0] > 0
+    for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+        for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+            for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+                cc = (ax * dims[1] + ay) * dims[2] + az
+                for k in range(cell_start[cc], cell_start[cc + 1]):
+                    j = order[k]
+                    if j == i or (fluid_only and kind[j] != FLUID):
+                        continue
+                    dx = x[i, 0] - x[j, 0]
+                    dy = x[i, 1] - x[j, 1]
+                    dz = x[i, 2] - x[j, 2]
+                    if dx * dx + dy * dy + dz * dz < radius2:
+                        if write:
+                            out[offset + count] = j
+                        count += 1
+    return count
+
+
+@nb.njit(cache=True)
+def active_particles(x, kind, n_fluid, margin):
+    """Indices of the fluid and of the wall particles within ``margin`` (m) of the fluid's bounding box.
+
+    Only these can be (or have) neighbours of fluid particles; the rest of the wall is idle.
+    """
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for a in range(3):
+        lo[a] = x[0, a]
+        hi[a] = x[0, a]
+        for i in range(n_fluid):
+            lo[a] = min(lo[a], x[i, a])
+            hi[a] = max(hi[a], x[i, a])
+        lo[a] -= margin
+        hi[a] += margin
+    keep = np.zeros(x.shape[0], np.bool_)
+    count = 0
+    for i in range(x.shape[0]):
+        if (i < n_fluid or (lo[0] <= x[i, 0] <= hi[0] and lo[1] <= x[i, 1] <= hi[1]
+                            and lo[2] <= x[i, 2] <= hi[2])):
+            keep[i] = True
+            count += 1
+    out = np.empty(count, np.int64)
+    k = 0
+    for i in range(x.shape[0]):
+        if keep[i]:
+            out[k] = i
+            k += 1
+    return out
+
+
+@nb.njit(parallel=True, cache=True)
+def build_neighbour_list(x, kind, n_fluid, n_rows, radius, cell_size):
+    """Compressed neighbour list of rows 0..n_rows-1 within ``radius`` (m).
+
+    Returns (start (n_rows + 1,) int64, nbr (n_pairs,) int32): the neighbours of row i are
+    ``nbr[start[i]:start[i+1]]``. Rows whose kind is not FLUID list FLUID neighbours only; rows of
+    idle wall particles (farther than ``radius`` from the fluid's bounding box) are empty.
+    """
+    cand = active_particles(x, kind, n_fluid, radius)
+    dims, cell_start, order, cell_of = build_cells(x, cand, cell_size)
+    radius2 = radius * radius
+    empty = np.empty(0, np.int32)
+    counts = np.empty(n_rows, np.int64)
+    for i in nb.prange(n_rows):
+        counts[i] = _scan_row(i, x, kind, kind[i] != FLUID, radius2, dims, cell_start, order,
+                              cell_of, empty, 0)
+    start = np.empty(n_rows + 1, np.int64)
+    start[0] = 0
+    for i in range(n_rows):
+        start[i + 1] = start[i] + counts[i]
+    nbr = np.empty(start[n_rows], np.int32)
+    for i in nb.prange(n_rows):
+        _scan_row(i, x, kind, kind[i] != FLUID, radius2, dims, cell_start, order, cell_of, nbr,
+                  start[i])
+    return start, nbr

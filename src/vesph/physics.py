@@ -1,0 +1,190 @@
+"""Every equation of vesph, written once.
+
+Per-pair and per-particle physics of Xu, Peng & Deng (2015) (eq. N = the paper's numbering, see
+SPEC.md). Each function is a pure scalar function decorated with ``register_jitable``: it runs as
+plain Python (``NUMBA_DISABLE_JIT=1``), inlines into the numba CPU loops of :mod:`vesph.cpu`, and
+compiles unchanged as a CUDA device function. No function here allocates or loops over particles.
+
+Conventions: ``i`` is the particle being updated, ``j`` its neighbour; ``x_ij = x_i - x_j``;
+``grad_i W_ij = x_ij / r * dW/dr`` (components ``gx, gy, gz``, 1/m^4). Symmetric tensors are passed
+as six scalars in the order xx, yy, zz, xy, xz, yz; the velocity gradient ``L_ab = dv_a/dx_b`` as
+nine scalars row by row (L_xx, L_xy, L_xz, L_yx, ..., L_zz). SI units throughout.
+"""
+
+import math
+
+from numba.extending import register_jitable
+
+# --------------------------------------------------------------------------------------------
+# Kernel: 3D cubic spline (Monaghan & Lattanzio 1985), support radius 2h.
+#   W(q) = 1/(pi h^3) * { 1 - 1.5 q^2 + 0.75 q^3   (0 <= q < 1)
+#                         0.25 (2 - q)^3           (1 <= q < 2)
+#                         0                        (q >= 2) },   q = r / h
+# --------------------------------------------------------------------------------------------
+
+
+@register_jitable
+def kernel_w(r, h):
+    """Cubic spline W(r, h) in 1/m^3."""
+    q = r / h
+    sigma = 1.0 / (math.pi * h * h * h)
+    if q < 1.0:
+        return sigma * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
+    if q < 2.0:
+        t = 2.0 - q
+        return sigma * 0.25 * t * t * t
+    return 0.0
+
+
+@register_jitable
+def kernel_dwdr(r, h):
+    """Radial derivative dW/dr of the cubic spline in 1/m^4 (<= 0)."""
+    q = r / h
+    sigma = 1.0 / (math.pi * h * h * h * h)
+    if q < 1.0:
+        return sigma * (-3.0 * q + 2.25 * q * q)
+    if q < 2.0:
+        t = 2.0 - q
+        return -sigma * 0.75 * t * t
+    return 0.0
+
+
+@register_jitable
+def kernel_gradient(dx, dy, dz, r, h):
+    """grad_i W_ij for x_ij = (dx, dy, dz) at distance r > 0, in 1/m^4."""
+    f = kernel_dwdr(r, h) / r
+    return f * dx, f * dy, f * dz
+
+
+# --------------------------------------------------------------------------------------------
+# Per-particle algebra
+# --------------------------------------------------------------------------------------------
+
+
+@register_jitable
+def eos_pressure(rho, rho0, c):
+    """Linear equation of state (eq. 8): p = c^2 (rho - rho0), Pa."""
+    return c * c * (rho - rho0)
+
+
+@register_jitable
+def total_stress(p, txx, tyy, tzz, txy, txz, tyz, eta_s,
+                 lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz):
+    """Total stress (eq. 3): sigma = -p I + 2 eta_s d + tau, d = (L + L^T)/2. Six components, Pa."""
+    return (-p + 2.0 * eta_s * lxx + txx,
+            -p + 2.0 * eta_s * lyy + tyy,
+            -p + 2.0 * eta_s * lzz + tzz,
+            eta_s * (lxy + lyx) + txy,
+            eta_s * (lxz + lzx) + txz,
+            eta_s * (lyz + lzy) + tyz)
+
+
+@register_jitable
+def _tensile_part(s, b, inv_rho2):
+    # eq. 14, one component: R = -b sigma / rho^2 where sigma > 0, else 0
+    if s > 0.0:
+        return -b * s * inv_rho2
+    return 0.0
+
+
+@register_jitable
+def artificial_stress(sxx, syy, szz, sxy, sxz, syz, rho, b):
+    """Simplified artificial stress tensor R (eq. 14), component by component, in m^2/s^2 * kg/m^3 / (kg/m^3)^2."""
+    inv_rho2 = 1.0 / (rho * rho)
+    return (_tensile_part(sxx, b, inv_rho2), _tensile_part(syy, b, inv_rho2),
+            _tensile_part(szz, b, inv_rho2), _tensile_part(sxy, b, inv_rho2),
+            _tensile_part(sxz, b, inv_rho2), _tensile_part(syz, b, inv_rho2))
+
+
+@register_jitable
+def ptt_stress_rate(txx, tyy, tzz, txy, txz, tyz,
+                    lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                    eta_p, lambda1, epsilon):
+    """Linear PTT stress rate (eqs. 7, 12), Pa/s; epsilon = 0 is Oldroyd-B.
+
+    d tau/dt = L tau + tau L^T - f(tr tau)/lambda1 tau + (eta_p/lambda1)(L + L^T),
+    f = 1 + (lambda1 epsilon / eta_p) tr tau.
+    """
+    f = 1.0 + (lambda1 * epsilon / eta_p) * (txx + tyy + tzz)
+    k = f / lambda1
+    g = eta_p / lambda1
+    # (L tau)_ab = L_ac tau_cb ; the rate is (L tau) + (L tau)^T
+    a_xx = lxx * txx + lxy * txy + lxz * txz
+    a_yy = lyx * txy + lyy * tyy + lyz * tyz
+    a_zz = lzx * txz + lzy * tyz + lzz * tzz
+    a_xy = lxx * txy + lxy * tyy + lxz * tyz   # (L tau)_xy
+    a_yx = lyx * txx + lyy * txy + lyz * txz   # (L tau)_yx
+    a_xz = lxx * txz + lxy * tyz + lxz * tzz
+    a_zx = lzx * txx + lzy * txy + lzz * txz
+    a_yz = lyx * txz + lyy * tyz + lyz * tzz
+    a_zy = lzx * txy + lzy * tyy + lzz * tyz
+    return (2.0 * a_xx - k * txx + 2.0 * g * lxx,
+            2.0 * a_yy - k * tyy + 2.0 * g * lyy,
+            2.0 * a_zz - k * tzz + 2.0 * g * lzz,
+            a_xy + a_yx - k * txy + g * (lxy + lyx),
+            a_xz + a_zx - k * txz + g * (lxz + lzx),
+            a_yz + a_zy - k * tyz + g * (lyz + lzy))
+
+
+# --------------------------------------------------------------------------------------------
+# Per-pair terms
+# --------------------------------------------------------------------------------------------
+
+
+@register_jitable
+def continuity_pair(m_j, vx_ij, vy_ij, vz_ij, gx, gy, gz):
+    """Continuity (eq. 9), the j-term of d rho_i/dt = sum_j m_j v_ij . grad_i W_ij, kg/m^3/s."""
+    return m_j * (vx_ij * gx + vy_ij * gy + vz_ij * gz)
+
+
+@register_jitable
+def density_diffusion_pair(delta, h, c, rho_i, rho_j, vol_j, r, dwdr):
+    """delta-SPH density diffusion (Molteni & Colagrossi 2009), the j-term, kg/m^3/s.
+
+    D_i = 2 delta h c sum_j (rho_j - rho_i) (x_ji . grad_i W_ij) / r^2 V_j, with x_ji . grad_i W = -r dW/dr.
+    Not in the paper: a named option of vesph (numerics.density_diffusion).
+    """
+    return 2.0 * delta * h * c * (rho_j - rho_i) * (-dwdr / r) * vol_j
+
+
+@register_jitable
+def velocity_gradient_pair(vol_j, vx_ji, vy_ji, vz_ji, gx, gy, gz):
+    """Velocity gradient (eq. 11), the j-term of L_i^ab = sum_j V_j (v_j - v_i)^a grad_i^b W_ij, 1/s.
+
+    vol_j = m_j / rho_j (m^3). Returns nine components row by row.
+    """
+    return (vol_j * vx_ji * gx, vol_j * vx_ji * gy, vol_j * vx_ji * gz,
+            vol_j * vy_ji * gx, vol_j * vy_ji * gy, vol_j * vy_ji * gz,
+            vol_j * vz_ji * gx, vol_j * vz_ji * gy, vol_j * vz_ji * gz)
+
+
+@register_jitable
+def artificial_stress_factor(w_ij, w_dx, n):
+    """f_ij^n of eq. 13: (W_ij / W(dx, h))^n, dimensionless."""
+    return (w_ij / w_dx) ** n
+
+
+@register_jitable
+def momentum_pair(m_j,
+                  axx, ayy, azz, axy, axz, ayz,
+                  gx, gy, gz):
+    """Momentum (eq. 15), the j-term m_j A . grad_i W_ij, m/s^2.
+
+    A = sigma_i/rho_i^2 + sigma_j/rho_j^2 + f_ij^n (R_i + R_j), assembled by the caller with
+    :func:`pair_stress`; (A . g)^a = A^ab g^b.
+    """
+    return (m_j * (axx * gx + axy * gy + axz * gz),
+            m_j * (axy * gx + ayy * gy + ayz * gz),
+            m_j * (axz * gx + ayz * gy + azz * gz))
+
+
+@register_jitable
+def pair_stress(si, sj, ri, rj, fn):
+    """A = s_i + s_j + fn (R_i + R_j) for one component (s = sigma / rho^2), m^2/s^2 / (kg/m^3)."""
+    return si + sj + fn * (ri + rj)
+
+
+@register_jitable
+def shepard_weight(m_j, rho_j, w_ij):
+    """Weight of neighbour j in a Shepard average (eq. 16): (m_j / rho_j) W_ij, dimensionless."""
+    return m_j / rho_j * w_ij

@@ -1,0 +1,183 @@
+"""The simulation state and its time stepping (SPEC section 6).
+
+Kick-drift-kick leapfrog, one rate evaluation per step, rho and tau kicked alongside v:
+
+1. half kick v, rho, tau by dt/2 with the rates of step n;
+2. drift x by dt with the half-step velocity;
+3. evaluate the rates at the new positions (with the half-step v, rho, tau);
+4. half kick again.
+
+Wall particles never move and keep v = 0 and rho = rho0; their p, tau (and L) are re-derived at
+every rate evaluation from the fluid (the improved wall, SPEC section 4).
+"""
+
+import math
+
+import numba as nb
+import numpy as np
+
+from . import cpu
+from .geometry import FLUID, build_layout
+from .neighbours import build_neighbour_list
+from .physics import kernel_w
+from .stability import choose_dt
+
+
+class BlowUpError(RuntimeError):
+    """The run became unstable; the message says where, what and the likely cause."""
+
+
+class Simulation:
+    """A drop-impact run in memory.
+
+    Arrays (N particles, fluid first, then wall-on, then wall-out): ``x`` (N, 3) m, ``v`` (N, 3) m/s,
+    ``rho`` (N,) kg/m^3, ``p`` (N,) Pa, ``tau`` (N, 6) Pa (xx, yy, zz, xy, xz, yz), ``L`` (N, 9) 1/s.
+    Rates of the fluid: ``dv`` (nf, 3), ``drho`` (n_rows,), ``dtau`` (nf, 6).
+    """
+
+    def __init__(self, case):
+        self.case = case
+        n = case.numerics
+        f = case.fluid
+        if n.threads > 0:
+            nb.set_num_threads(min(n.threads, nb.config.NUMBA_NUM_THREADS))
+        self.layout = build_layout(case)
+        lay = self.layout
+        self.n_fluid = lay.n_fluid
+        self.n_rows = lay.n_fluid + lay.n_wall_on          # particles that own a neighbour row
+        N = lay.n_total
+        self.x = lay.x.copy()
+        self.kind = lay.kind
+        self.v = np.zeros((N, 3))
+        self.v[: self.n_fluid] = np.asarray(case.drop.velocity, dtype=np.float64)
+        self.rho = np.full(N, f.rho0)
+        self.p = np.zeros(N)
+        self.tau = np.zeros((N, 6))
+        self.L = np.zeros((N, 9))
+        self.s = np.zeros((N, 6))
+        self.R = np.zeros((N, 6))
+        self.has_tension = np.zeros(N, np.bool_)
+        self.dv = np.zeros((self.n_fluid, 3))
+        self.drho = np.zeros(self.n_rows)
+        self.dtau = np.zeros((self.n_fluid, 6))
+        self._rho_filtered = np.zeros(self.n_fluid)
+
+        self.h = n.h
+        self.mass = f.rho0 * n.dx ** 3
+        self.dt = choose_dt(case)
+        self.polymer = f.model != "newtonian"
+        # Newtonian: eta = eta_s + eta_p is the solvent viscosity and there is no polymer stress
+        self.eta_solvent = f.eta_total if not self.polymer else f.eta_s
+        self.w_dx = kernel_w(n.dx, self.h)
+        self.n_exp = (kernel_w(0.0, self.h) / self.w_dx if n.artificial_stress_n == "paper"
+                      else float(n.artificial_stress_n))
+        self.gravity = np.asarray(n.gravity, dtype=np.float64)
+        self.step_count = 0
+        self.t = 0.0
+        self._start = None
+        self._nbr = None
+        self.skin = SKIN_FRACTION * 2.0 * self.h
+        self.x_ref = self.x[: self.n_fluid].copy()
+        self.n_neighbour_builds = 0
+        self.compute_rates()
+
+    # ----------------------------------------------------------------------------------------
+    def compute_rates(self):
+        """Evaluate every rate at the current state (the passes of :mod:`vesph.cpu`)."""
+        c = self.case
+        n = c.numerics
+        self.update_neighbours()
+        cpu.fluid_pressure(self.n_fluid, self.rho, c.fluid.rho0, n.sound_speed, self.p)
+        cpu.gradient_pass(self.n_fluid, self.n_rows, self._start, self._nbr, self.x, self.v,
+                          self.rho, self.p, self.tau, self.mass, self.h, n.sound_speed,
+                          n.density_diffusion, n.wall_viscous == "wall-gradient", self.L, self.drho)
+        cpu.copy_wall_out(self.n_rows, self.layout.link, self.p, self.tau, self.L)
+        cpu.stress_pass(self.x.shape[0], self.p, self.tau, self.L, self.rho, self.eta_solvent,
+                        n.artificial_stress_b, self.s, self.R, self.has_tension)
+        cpu.momentum_pass(self.n_fluid, self._start, self._nbr, self.x, self.tau, self.L, self.s,
+                          self.R, self.has_tension, self.mass, self.h, self.w_dx, self.n_exp,
+                          n.artificial_stress_b > 0.0, self.gravity, self.polymer, c.fluid.eta_p,
+                          c.fluid.lambda1, c.fluid.epsilon, self.dv, self.dtau)
+
+    def update_neighbours(self, force=False):
+        """Rebuild the Verlet neighbour list (radius 2h + skin) once a fluid particle has moved skin/2.
+
+        The list depends only on the positions at its last build (``x_ref``), so a run resumed with
+        ``x_ref`` rebuilds exactly the same list.
+        """
+        nf = self.n_fluid
+        if (not force and self._nbr is not None
+                and cpu.max_displacement(nf, self.x, self.x_ref) < 0.5 * self.skin):
+            return
+        self.x_ref[:] = self.x[:nf]
+        x_build = self.x.copy()
+        x_build[:nf] = self.x_ref
+        radius = 2.0 * self.h + self.skin
+        self._start, self._nbr = build_neighbour_list(x_build, self.kind, nf, self.n_rows, radius,
+                                                      radius)
+        self.n_neighbour_builds += 1
+
+    def step(self):
+        """Advance one time step dt (kick-drift-kick)."""
+        dt = self.dt
+        nf = self.n_fluid
+        cpu.kick(nf, 0.5 * dt, self.v, self.dv, self.rho, self.drho, self.tau, self.dtau, self.polymer)
+        cpu.drift(nf, dt, self.x, self.v)
+        self.compute_rates()
+        cpu.kick(nf, 0.5 * dt, self.v, self.dv, self.rho, self.drho, self.tau, self.dtau, self.polymer)
+        self.step_count += 1
+        self.t = self.step_count * dt
+        every = self.case.numerics.density_filter_every
+        if every > 0 and self.step_count % every == 0:
+            cpu.density_filter(nf, self._start, self._nbr, self.x, self.rho, self.mass, self.h,
+                               self._rho_filtered)
+            self.rho[:nf] = self._rho_filtered
+
+    # ----------------------------------------------------------------------------------------
+    def diagnostics(self) -> dict:
+        """The history quantities of SPEC section 7 at the current state (m, J, kg; wall_s excluded)."""
+        c = self.case
+        (xmin, xmax, ymin, ymax, rmax, zmax, n_below, vmax, ke, derr, n_bad) = cpu.diagnostics(
+            self.n_fluid, self.x, self.v, self.rho, c.fluid.rho0, self.mass,
+            c.drop.center[0], c.drop.center[1])
+        speed = math.sqrt(sum(vi * vi for vi in c.drop.velocity)) or 1.0
+        return {"step": self.step_count, "t": self.t, "T": self.t * speed / c.drop.diameter,
+                "width_x": xmax - xmin, "width_y": ymax - ymin, "width_r": 2.0 * rmax,
+                "height": zmax, "n_below_wall": int(n_below), "max_speed": vmax,
+                "kinetic_energy": ke, "mass": self.n_fluid * self.mass,
+                "max_density_error": derr, "n_nonfinite": int(n_bad)}
+
+    def snapshot_fields(self) -> dict:
+        """Per-particle arrays for a snapshot: position, velocity, density, pressure, tau, kind."""
+        return {"x": self.x, "velocity": self.v, "density": self.rho, "pressure": self.p,
+                "tau": self.tau, "kind": self.kind.astype(np.int32)}
+
+    def check_health(self, diag: dict) -> None:
+        """Raise :class:`BlowUpError` on a non-finite value, a density far from rho0 or an escaped particle."""
+        from .stability import likely_cause
+
+        c = self.case
+        where = f"at step {self.step_count}, t = {self.t:.6g} s (T = {diag['T']:.4g})"
+        cause = likely_cause(c, self.dt)
+        if diag["n_nonfinite"] > 0:
+            raise BlowUpError(f"numerical blow-up {where}: {diag['n_nonfinite']} fluid particles "
+                              f"have a non-finite position, velocity or density. Likely cause: {cause}")
+        if diag["max_density_error"] > MAX_DENSITY_ERROR:
+            raise BlowUpError(f"numerical blow-up {where}: density error max |rho/rho0 - 1| = "
+                              f"{diag['max_density_error']:.3g} exceeds {MAX_DENSITY_ERROR}. "
+                              f"Likely cause: {cause}")
+        xf = self.x[: self.n_fluid]
+        lim = c.wall.half_width + 4.0 * self.h
+        bottom = -(c.wall.layers + 1) * c.numerics.dx
+        top = c.drop.center[2] + 2.0 * c.drop.diameter
+        out = ((np.abs(xf[:, 0] - 0.0) > lim) | (np.abs(xf[:, 1]) > lim) | (xf[:, 2] < bottom)
+               | (xf[:, 2] > top))
+        if out.any():
+            k = int(np.argmax(out))
+            raise BlowUpError(f"numerical blow-up {where}: {int(out.sum())} fluid particles left the "
+                              f"domain (e.g. particle {k} at {xf[k].tolist()} m; the domain is |x|, |y| <= "
+                              f"{lim:.4g} m, {bottom:.4g} <= z <= {top:.4g} m). Likely cause: {cause}")
+
+
+SKIN_FRACTION = 0.10    # Verlet skin as a fraction of the support 2h (performance only: results do not depend on it)
+MAX_DENSITY_ERROR = 0.5   # |rho/rho0 - 1| beyond which a weakly compressible run is taken as failed

@@ -1,0 +1,53 @@
+"""Time-step bounds of SPEC section 6 and the choice of dt."""
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Bound:
+    name: str      # "acoustic", "viscous", "body force"
+    dt_max: float  # s
+    formula: str   # how it is computed, for messages
+
+
+def stability_bounds(case) -> list[Bound]:
+    """The explicit stability limits of a case (h = h_factor dx), in s.
+
+    acoustic dt <= 0.4 h / c; viscous dt <= 0.125 h^2 rho0 / eta, with eta = eta_s when a polymer
+    stress is integrated separately and eta_s + eta_p for Newtonian; body force dt <= 0.25 sqrt(h / |g|).
+    """
+    n = case.numerics
+    h = n.h
+    eta = case.fluid.eta_total if case.fluid.model == "newtonian" else case.fluid.eta_s
+    bounds = [Bound("acoustic", 0.4 * h / n.sound_speed, "0.4 h / c"),
+              Bound("viscous", 0.125 * h * h * case.fluid.rho0 / eta,
+                    "0.125 h^2 rho0 / eta" + (" (eta = eta_s + eta_p)" if case.fluid.model == "newtonian" else " (eta = eta_s)"))]
+    g = math.sqrt(sum(gi * gi for gi in n.gravity))
+    if g > 0.0:
+        bounds.append(Bound("body force", 0.25 * math.sqrt(h / g), "0.25 sqrt(h / |g|)"))
+    return bounds
+
+
+def choose_dt(case) -> float:
+    """The case's dt: its number, or the smallest bound for dt = "auto" (s)."""
+    if case.numerics.dt == "auto":
+        return min(b.dt_max for b in stability_bounds(case))
+    return float(case.numerics.dt)
+
+
+def violated_bounds(case, dt: float) -> list[Bound]:
+    """The bounds that dt exceeds."""
+    return [b for b in stability_bounds(case) if dt > b.dt_max]
+
+
+def likely_cause(case, dt: float) -> str:
+    """A sentence naming the bound most likely behind a blow-up at this dt."""
+    bounds = sorted(stability_bounds(case), key=lambda b: dt / b.dt_max, reverse=True)
+    worst = bounds[0]
+    ratio = dt / worst.dt_max
+    if ratio > 1.0:
+        return (f"dt = {dt:.3g} s exceeds the {worst.name} bound {worst.dt_max:.3g} s "
+                f"({worst.formula}) by {ratio:.2f}x: lower numerics.dt or set numerics.dt = \"auto\"")
+    return (f"dt = {dt:.3g} s is within every bound (closest: {worst.name}, {ratio:.0%} of "
+            f"{worst.dt_max:.3g} s); try a smaller dt, a finer dx, or numerics.density_filter_every")
