@@ -171,8 +171,32 @@ class Wall(_Model):
     )
 
 
+# The remedies of SPEC section 8: each a named [numerics] key. ``scheme`` sets the ones a case
+# leaves out: "paper" is the literal method of Xu, Peng & Deng (2015), "vesph" the measured best
+# (docs/numerics.md). A key given explicitly always wins, and case.toml records the resolved values.
+SCHEME_DEFAULTS: dict[str, dict[str, Any]] = {
+    "paper": {"density": "continuity", "wall_viscous": "zero", "gradient_correction": False, "density_diffusion": 0.0,
+              "wall_pressure": "shepard", "wall_tension": True, "negative_pressure": "keep", "artificial_viscosity": 0.0,
+              "density_filter_every": 0},
+    "vesph": {"density": "continuity", "wall_viscous": "wall-gradient", "gradient_correction": True,
+              "density_diffusion": 0.1, "wall_pressure": "shepard-compression",
+              "wall_tension": False, "negative_pressure": "keep", "artificial_viscosity": 0.2,
+              "density_filter_every": 0},
+}
+
+
 class Numerics(_Model):
     """Discretisation and solver options."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _scheme_defaults(cls, data: Any) -> Any:
+        """Fill the remedy keys a case leaves out from its ``scheme`` (default "vesph")."""
+        if isinstance(data, dict):
+            scheme = data.get("scheme", "vesph")
+            if isinstance(scheme, str) and scheme in SCHEME_DEFAULTS:
+                data = {**SCHEME_DEFAULTS[scheme], **data}
+        return data
 
     dx: float = Field(2.5e-4, gt=0, description="particle spacing, m")
     h_factor: float = Field(
@@ -195,11 +219,29 @@ class Numerics(_Model):
     wall_viscous: Literal["zero", "wall-gradient"] = Field(
         "wall-gradient", description="solvent stress at wall particles: 'zero' or 2 eta_s d"
     )
+    wall_pressure: Literal["shepard", "shepard-compression"] = Field(
+        "shepard-compression", description="wall-on pressure: 'shepard' (eq. 16) or at least the EOS pressure of the wall particle's summation density"
+    )
+    gradient_correction: bool = Field(
+        True, description="kernel gradient correction of the velocity gradient (eq. 11), not in the paper"
+    )
+    wall_tension: bool = Field(
+        False, description="true (paper): fluid-wall pairs carry negative pressure; false: a wall pushes, never pulls"
+    )
+    negative_pressure: Literal["keep", "clip"] = Field(
+        "keep", description="'keep' (paper): p = c^2 (rho - rho0); 'clip': max(p, 0), no tension in the fluid"
+    )
+    density: Literal["continuity", "summation"] = Field(
+        "continuity", description="'continuity' (paper, eq. 9) or 'summation': rho = sum m W over fluid and wall, scaled so a lattice has rho0"
+    )
+    artificial_viscosity: float = Field(
+        0.2, ge=0, le=1, description="Monaghan artificial viscosity alpha, 0 = off (paper)"
+    )
     density_filter_every: int = Field(
         0, ge=0, description="Shepard density filter every N steps, 0 = off"
     )
     density_diffusion: float = Field(
-        0.0, ge=0, le=1, description="delta-SPH density diffusion coefficient delta, 0 = off"
+        0.1, ge=0, le=1, description="delta-SPH density diffusion coefficient delta, 0 = off"
     )
     threads: int = Field(0, ge=0, description="numba threads, 0 = all cores")
 

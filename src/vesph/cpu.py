@@ -14,28 +14,39 @@ between them), see :meth:`vesph.simulation.Simulation.compute_rates`:
 import numba as nb
 import numpy as np
 
-from .physics import (artificial_stress, artificial_stress_factor, continuity_pair,
+from .physics import (artificial_stress, artificial_stress_factor, artificial_viscosity_pair,
+                      continuity_pair, corrected_gradient,
                       density_diffusion_pair, eos_pressure, kernel_dwdr, kernel_gradient,
                       kernel_w, momentum_pair, pair_stress, ptt_stress_rate, shepard_weight,
                       total_stress, velocity_gradient_pair)
 
 
+# Below this det M a particle has too few neighbours for the gradient correction (M = I in a full kernel).
+CORRECTION_DET_MIN = 0.05
+
+
 @nb.njit(parallel=True, cache=True)
-def fluid_pressure(n_fluid, rho, rho0, c, p):
-    """p[:n_fluid] = EOS(rho), Pa."""
+def fluid_pressure(n_fluid, rho, rho0, c, clip_negative, p):
+    """p[:n_fluid] = EOS(rho), Pa; with clip_negative, max(EOS(rho), 0) (numerics.negative_pressure)."""
     for i in nb.prange(n_fluid):
         p[i] = eos_pressure(rho[i], rho0, c)
+        if clip_negative and p[i] < 0.0:
+            p[i] = 0.0
 
 
 @nb.njit(parallel=True, cache=True)
 def gradient_pass(n_fluid, n_rows, start, nbr, x, v, rho, p, tau, mass, h, c, delta,
-                  wall_gradient, L, drho):
+                  wall_gradient, wall_compression, rho0, rho_wall_static, correct, L, drho):
     """Velocity gradient and continuity for fluid rows; Shepard p, tau (and L) for wall-on rows.
 
     L: (N, 9) 1/s, drho: (N,) kg/m^3/s, written for rows; p (Pa) and tau (N, 6) Pa written for wall-on rows.
+    wall_compression: a wall-on particle's pressure is at least the EOS pressure of its summation
+    density (rho_wall_static, the wall's own part, plus the fluid's), see numerics.wall_pressure.
+    correct: apply the kernel gradient correction to L (numerics.gradient_correction).
     """
     for i in nb.prange(n_rows):
         l0 = l1 = l2 = l3 = l4 = l5 = l6 = l7 = l8 = 0.0
+        m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = m8 = 0.0
         if i < n_fluid:
             d = 0.0
             for k in range(start[i], start[i + 1]):
@@ -58,11 +69,17 @@ def gradient_pass(n_fluid, n_rows, start, nbr, x, v, rho, p, tau, mass, h, c, de
                 l0 += t[0]; l1 += t[1]; l2 += t[2]
                 l3 += t[3]; l4 += t[4]; l5 += t[5]
                 l6 += t[6]; l7 += t[7]; l8 += t[8]
+                if correct:
+                    t = velocity_gradient_pair(mass / rho[j], -dx, -dy, -dz, gx, gy, gz)
+                    m0 += t[0]; m1 += t[1]; m2 += t[2]
+                    m3 += t[3]; m4 += t[4]; m5 += t[5]
+                    m6 += t[6]; m7 += t[7]; m8 += t[8]
             drho[i] = d
         else:
             # wall-on row: neighbours are fluid only (see neighbours.py)
             wsum = 0.0
             ps = 0.0
+            rho_sum = rho_wall_static[i]
             t0 = t1 = t2 = t3 = t4 = t5 = 0.0
             for k in range(start[i], start[i + 1]):
                 j = nbr[k]
@@ -72,7 +89,9 @@ def gradient_pass(n_fluid, n_rows, start, nbr, x, v, rho, p, tau, mass, h, c, de
                 r = np.sqrt(dx * dx + dy * dy + dz * dz)
                 if r >= 2.0 * h:
                     continue
-                w = shepard_weight(mass, rho[j], kernel_w(r, h))
+                wk = kernel_w(r, h)
+                w = shepard_weight(mass, rho[j], wk)
+                rho_sum += mass * wk
                 wsum += w
                 ps += w * p[j]
                 t0 += w * tau[j, 0]; t1 += w * tau[j, 1]; t2 += w * tau[j, 2]
@@ -83,15 +102,26 @@ def gradient_pass(n_fluid, n_rows, start, nbr, x, v, rho, p, tau, mass, h, c, de
                     l0 += t[0]; l1 += t[1]; l2 += t[2]
                     l3 += t[3]; l4 += t[4]; l5 += t[5]
                     l6 += t[6]; l7 += t[7]; l8 += t[8]
+                    if correct:
+                        t = velocity_gradient_pair(mass / rho[j], -dx, -dy, -dz, gx, gy, gz)
+                        m0 += t[0]; m1 += t[1]; m2 += t[2]
+                        m3 += t[3]; m4 += t[4]; m5 += t[5]
+                        m6 += t[6]; m7 += t[7]; m8 += t[8]
             if wsum > 0.0:
                 inv = 1.0 / wsum
                 p[i] = ps * inv
+                if wall_compression:
+                    p[i] = max(p[i], eos_pressure(rho_sum, rho0, c))
                 tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
                 tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
             else:
                 p[i] = 0.0
                 for a in range(6):
                     tau[i, a] = 0.0
+        if correct:
+            l0, l1, l2, l3, l4, l5, l6, l7, l8 = corrected_gradient(
+                l0, l1, l2, l3, l4, l5, l6, l7, l8, m0, m1, m2, m3, m4, m5, m6, m7, m8,
+                CORRECTION_DET_MIN)
         L[i, 0] = l0; L[i, 1] = l1; L[i, 2] = l2
         L[i, 3] = l3; L[i, 4] = l4; L[i, 5] = l5
         L[i, 6] = l6; L[i, 7] = l7; L[i, 8] = l8
@@ -131,9 +161,14 @@ def stress_pass(n, p, tau, L, rho, eta_s, b, s, R, has_tension):
 
 
 @nb.njit(parallel=True, cache=True)
-def momentum_pass(n_fluid, start, nbr, x, tau, L, s, R, has_tension, mass, h, w_dx, n_exp, use_art,
-                  gravity, polymer, eta_p, lambda1, epsilon, dv, dtau):
-    """dv/dt (eq. 15, m/s^2) and, if ``polymer``, d tau/dt (eq. 12, Pa/s) for fluid rows."""
+def momentum_pass(n_fluid, start, nbr, x, v, rho, p, tau, L, s, R, has_tension, mass, h, w_dx,
+                  n_exp, use_art, wall_tension, alpha, c, gravity, polymer, eta_p, lambda1, epsilon,
+                  dv, dtau):
+    """dv/dt (eq. 15, m/s^2) and, if ``polymer``, d tau/dt (eq. 12, Pa/s) for fluid rows.
+
+    wall_tension False: in fluid-wall pairs the pressures enter as max(p, 0), so that a wall
+    pushes but never pulls on the fluid (numerics.wall_tension).
+    """
     for i in nb.prange(n_fluid):
         ax = gravity[0]
         ay = gravity[1]
@@ -150,10 +185,18 @@ def momentum_pass(n_fluid, start, nbr, x, tau, L, s, R, has_tension, mass, h, w_
             fn = 0.0
             if use_art and (has_tension[i] or has_tension[j]):
                 fn = artificial_stress_factor(kernel_w(r, h), w_dx, n_exp)
+            # s holds -p/rho^2 on its diagonal; replacing p by max(p, 0) adds min(p, 0)/rho^2
+            dp = 0.0
+            if not wall_tension and j >= n_fluid:
+                dp = min(p[i], 0.0) / (rho[i] * rho[i]) + min(p[j], 0.0) / (rho[j] * rho[j])
+            if alpha > 0.0:
+                # -m Pi grad W is the pressure-like term of an isotropic A = -Pi I
+                dp -= artificial_viscosity_pair(alpha, h, c, rho[i], rho[j], v[i, 0] - v[j, 0],
+                                                v[i, 1] - v[j, 1], v[i, 2] - v[j, 2], dx, dy, dz)
             a = momentum_pair(mass,
-                              pair_stress(s[i, 0], s[j, 0], R[i, 0], R[j, 0], fn),
-                              pair_stress(s[i, 1], s[j, 1], R[i, 1], R[j, 1], fn),
-                              pair_stress(s[i, 2], s[j, 2], R[i, 2], R[j, 2], fn),
+                              pair_stress(s[i, 0], s[j, 0], R[i, 0], R[j, 0], fn) + dp,
+                              pair_stress(s[i, 1], s[j, 1], R[i, 1], R[j, 1], fn) + dp,
+                              pair_stress(s[i, 2], s[j, 2], R[i, 2], R[j, 2], fn) + dp,
                               pair_stress(s[i, 3], s[j, 3], R[i, 3], R[j, 3], fn),
                               pair_stress(s[i, 4], s[j, 4], R[i, 4], R[j, 4], fn),
                               pair_stress(s[i, 5], s[j, 5], R[i, 5], R[j, 5], fn),
@@ -173,9 +216,10 @@ def momentum_pass(n_fluid, start, nbr, x, tau, L, s, R, has_tension, mass, h, w_
 
 
 @nb.njit(parallel=True, cache=True)
-def density_filter(n_fluid, start, nbr, x, rho, mass, h, out):
-    """Shepard filter of the density (not in the paper; numerics.density_filter_every):
-    rho_i = sum_j m_j W_ij / sum_j (m_j / rho_j) W_ij over i itself and its neighbours. out: (n_fluid,)."""
+def kernel_sums(n_fluid, start, nbr, x, rho, mass, h, mass_sum, volume_sum):
+    """Over i itself and its neighbours (fluid and wall): mass_sum_i = sum_j m_j W_ij (kg/m^3, the
+    summation density) and volume_sum_i = sum_j (m_j / rho_j) W_ij (dimensionless, the Shepard
+    normaliser). Both (n_fluid,). Used by numerics.density = "summation" and the density filter."""
     w0 = kernel_w(0.0, h)
     for i in nb.prange(n_fluid):
         num = mass * w0
@@ -188,16 +232,18 @@ def density_filter(n_fluid, start, nbr, x, rho, mass, h, out):
             w = kernel_w(np.sqrt(dx * dx + dy * dy + dz * dz), h)
             num += mass * w
             den += shepard_weight(mass, rho[j], w)
-        out[i] = num / den
+        mass_sum[i] = num
+        volume_sum[i] = den
 
 
 @nb.njit(parallel=True, cache=True)
-def kick(n_fluid, half_dt, v, dv, rho, drho, tau, dtau, polymer):
-    """Half kick of v, rho (and tau) of the fluid by half_dt with the current rates."""
+def kick(n_fluid, half_dt, v, dv, rho, drho, kick_rho, tau, dtau, polymer):
+    """Half kick of v, rho (if kick_rho: continuity density) and tau (if polymer) of the fluid."""
     for i in nb.prange(n_fluid):
         for a in range(3):
             v[i, a] += half_dt * dv[i, a]
-        rho[i] += half_dt * drho[i]
+        if kick_rho:
+            rho[i] += half_dt * drho[i]
         if polymer:
             for a in range(6):
                 tau[i, a] += half_dt * dtau[i, a]
@@ -251,3 +297,20 @@ def max_displacement(n_fluid, x, x_ref):
         dz = x[i, 2] - x_ref[i, 2]
         d2 = max(d2, dx * dx + dy * dy + dz * dz)
     return np.sqrt(d2)
+
+
+@nb.njit(parallel=True, cache=True)
+def static_self_density(rows, start, nbr, x, mass, h, out):
+    """out[rows[k]] = sum over i itself and its listed neighbours of m W_ij, kg/m^3 (the wall's own
+    contribution to the summation density of a wall particle; walls do not move)."""
+    w0 = kernel_w(0.0, h)
+    for k in nb.prange(rows.shape[0]):
+        i = rows[k]
+        acc = mass * w0
+        for q in range(start[k], start[k + 1]):
+            j = nbr[q]
+            dx = x[i, 0] - x[j, 0]
+            dy = x[i, 1] - x[j, 1]
+            dz = x[i, 2] - x[j, 2]
+            acc += mass * kernel_w(np.sqrt(dx * dx + dy * dy + dz * dz), h)
+        out[i] = acc

@@ -140,3 +140,23 @@ def build_neighbour_list(x, kind, n_fluid, n_rows, radius, cell_size):
         _scan_row(i, x, kind, kind[i] != FLUID, radius2, dims, cell_start, order, cell_of, nbr,
                   start[i])
     return start, nbr
+
+
+@nb.njit(cache=True)
+def build_pair_list(x, kind, rows, cand, radius):
+    """Neighbour list of the particles ``rows`` among the particles ``cand`` (both index arrays,
+    increasing) within ``radius`` (m), for set-up work such as the wall's static sums.
+
+    Returns (start (len(rows) + 1,), nbr) as :func:`build_neighbour_list`.
+    """
+    dims, cell_start, order, cell_of = build_cells(x, cand, radius)
+    radius2 = radius * radius
+    empty = np.empty(0, np.int32)
+    start = np.zeros(rows.shape[0] + 1, np.int64)
+    for k in range(rows.shape[0]):
+        start[k + 1] = start[k] + _scan_row(rows[k], x, kind, False, radius2, dims, cell_start,
+                                            order, cell_of, empty, 0)
+    nbr = np.empty(start[rows.shape[0]], np.int32)
+    for k in range(rows.shape[0]):
+        _scan_row(rows[k], x, kind, False, radius2, dims, cell_start, order, cell_of, nbr, start[k])
+    return start, nbr

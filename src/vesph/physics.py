@@ -159,6 +159,20 @@ def velocity_gradient_pair(vol_j, vx_ji, vy_ji, vz_ji, gx, gy, gz):
 
 
 @register_jitable
+def artificial_viscosity_pair(alpha, h, c, rho_i, rho_j, vx_ij, vy_ij, vz_ij, dx, dy, dz):
+    """Monaghan (1992) artificial viscosity Pi_ij, m^5/(kg s^2): it enters dv_i/dt as -m_j Pi_ij grad_i W_ij.
+
+    Pi_ij = -alpha c h (v_ij . x_ij) / (rho_ij (r^2 + 0.01 h^2)) for approaching pairs (v_ij . x_ij < 0),
+    else 0; rho_ij = (rho_i + rho_j) / 2. Not in the paper: numerics.artificial_viscosity = alpha.
+    """
+    vr = vx_ij * dx + vy_ij * dy + vz_ij * dz
+    if vr >= 0.0:
+        return 0.0
+    r2 = dx * dx + dy * dy + dz * dz
+    return -alpha * c * h * vr / (0.5 * (rho_i + rho_j) * (r2 + 0.01 * h * h))
+
+
+@register_jitable
 def artificial_stress_factor(w_ij, w_dx, n):
     """f_ij^n of eq. 13: (W_ij / W(dx, h))^n, dimensionless."""
     return (w_ij / w_dx) ** n
@@ -188,3 +202,36 @@ def pair_stress(si, sj, ri, rj, fn):
 def shepard_weight(m_j, rho_j, w_ij):
     """Weight of neighbour j in a Shepard average (eq. 16): (m_j / rho_j) W_ij, dimensionless."""
     return m_j / rho_j * w_ij
+
+
+@register_jitable
+def corrected_gradient(lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                       mxx, mxy, mxz, myx, myy, myz, mzx, mzy, mzz, det_min):
+    """Kernel gradient correction (Bonet & Lok 1999; Randles & Libersky 1996) of eq. 11, 1/s.
+
+    L = L_raw M^-1 with M_ab = sum_j V_j (x_j - x_i)^a grad_i^b W_ij (the raw operator applied to
+    x itself, built with :func:`velocity_gradient_pair`), so that L is exact for linear velocity
+    fields also where the kernel is truncated (free surface, wall). Not in the paper: the option
+    numerics.gradient_correction. Where det M < det_min (a particle with too few neighbours) the
+    raw L is returned unchanged.
+    """
+    det = (mxx * (myy * mzz - myz * mzy) - mxy * (myx * mzz - myz * mzx)
+           + mxz * (myx * mzy - myy * mzx))
+    if not det > det_min:
+        return lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz
+    inv = 1.0 / det
+    ixx = (myy * mzz - myz * mzy) * inv
+    ixy = (mxz * mzy - mxy * mzz) * inv
+    ixz = (mxy * myz - mxz * myy) * inv
+    iyx = (myz * mzx - myx * mzz) * inv
+    iyy = (mxx * mzz - mxz * mzx) * inv
+    iyz = (mxz * myx - mxx * myz) * inv
+    izx = (myx * mzy - myy * mzx) * inv
+    izy = (mxy * mzx - mxx * mzy) * inv
+    izz = (mxx * myy - mxy * myx) * inv
+    return (lxx * ixx + lxy * iyx + lxz * izx, lxx * ixy + lxy * iyy + lxz * izy,
+            lxx * ixz + lxy * iyz + lxz * izz,
+            lyx * ixx + lyy * iyx + lyz * izx, lyx * ixy + lyy * iyy + lyz * izy,
+            lyx * ixz + lyy * iyz + lyz * izz,
+            lzx * ixx + lzy * iyx + lzz * izx, lzx * ixy + lzy * iyy + lzz * izy,
+            lzx * ixz + lzy * iyz + lzz * izz)

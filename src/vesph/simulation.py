@@ -18,9 +18,22 @@ import numpy as np
 
 from . import cpu
 from .geometry import FLUID, build_layout
-from .neighbours import build_neighbour_list
+from .neighbours import build_neighbour_list, build_pair_list
 from .physics import kernel_w
 from .stability import choose_dt
+
+
+def lattice_density(rho0, dx, h) -> float:
+    """Summation density sum_j m W(|x_j|, h) of a perfect cubic lattice of spacing dx (kg/m^3).
+
+    For the cubic spline at h = 1.5 dx it is 1.0018 rho0, not rho0: the summation density is scaled
+    by rho0 over this, so that the undisturbed lattice has p = 0.
+    """
+    n = int(np.ceil(2.0 * h / dx))
+    r = np.arange(-n, n + 1) * dx
+    X, Y, Z = np.meshgrid(r, r, r, indexing="ij")
+    dist = np.sqrt(X * X + Y * Y + Z * Z).ravel()
+    return rho0 * dx ** 3 * sum(kernel_w(d, h) for d in dist)
 
 
 class BlowUpError(RuntimeError):
@@ -60,7 +73,8 @@ class Simulation:
         self.dv = np.zeros((self.n_fluid, 3))
         self.drho = np.zeros(self.n_rows)
         self.dtau = np.zeros((self.n_fluid, 6))
-        self._rho_filtered = np.zeros(self.n_fluid)
+        self._mass_sum = np.zeros(self.n_fluid)
+        self._volume_sum = np.zeros(self.n_fluid)
 
         self.h = n.h
         self.mass = f.rho0 * n.dx ** 3
@@ -69,6 +83,7 @@ class Simulation:
         # Newtonian: eta = eta_s + eta_p is the solvent viscosity and there is no polymer stress
         self.eta_solvent = f.eta_total if not self.polymer else f.eta_s
         self.w_dx = kernel_w(n.dx, self.h)
+        self.summation_scale = f.rho0 / lattice_density(f.rho0, n.dx, self.h)
         self.n_exp = (kernel_w(0.0, self.h) / self.w_dx if n.artificial_stress_n == "paper"
                       else float(n.artificial_stress_n))
         self.gravity = np.asarray(n.gravity, dtype=np.float64)
@@ -79,7 +94,22 @@ class Simulation:
         self.skin = SKIN_FRACTION * 2.0 * self.h
         self.x_ref = self.x[: self.n_fluid].copy()
         self.n_neighbour_builds = 0
+        self.rho_wall_static = self._wall_static_density()
         self.compute_rates()
+
+    def _kernel_sums(self):
+        cpu.kernel_sums(self.n_fluid, self._start, self._nbr, self.x, self.rho, self.mass, self.h,
+                        self._mass_sum, self._volume_sum)
+
+    def _wall_static_density(self) -> np.ndarray:
+        """(N,) the wall's own part of each wall-on particle's summation density, kg/m^3 (0 elsewhere)."""
+        out = np.zeros(self.x.shape[0])
+        rows = np.arange(self.n_fluid, self.n_rows, dtype=np.int64)
+        cand = np.arange(self.n_fluid, self.x.shape[0], dtype=np.int64)
+        if rows.size:
+            start, nbr = build_pair_list(self.x, self.kind, rows, cand, 2.0 * self.h)
+            cpu.static_self_density(rows, start, nbr, self.x, self.mass, self.h, out)
+        return out
 
     # ----------------------------------------------------------------------------------------
     def compute_rates(self):
@@ -87,16 +117,24 @@ class Simulation:
         c = self.case
         n = c.numerics
         self.update_neighbours()
-        cpu.fluid_pressure(self.n_fluid, self.rho, c.fluid.rho0, n.sound_speed, self.p)
+        if n.density == "summation":
+            # rho_i = (rho0 / rho_lattice) sum_j m_j W_ij: a perfect lattice is exactly at rho0
+            self._kernel_sums()
+            self.rho[: self.n_fluid] = self._mass_sum * self.summation_scale
+        cpu.fluid_pressure(self.n_fluid, self.rho, c.fluid.rho0, n.sound_speed,
+                           n.negative_pressure == "clip", self.p)
         cpu.gradient_pass(self.n_fluid, self.n_rows, self._start, self._nbr, self.x, self.v,
                           self.rho, self.p, self.tau, self.mass, self.h, n.sound_speed,
-                          n.density_diffusion, n.wall_viscous == "wall-gradient", self.L, self.drho)
+                          n.density_diffusion, n.wall_viscous == "wall-gradient",
+                          n.wall_pressure == "shepard-compression", c.fluid.rho0,
+                          self.rho_wall_static, n.gradient_correction, self.L, self.drho)
         cpu.copy_wall_out(self.n_rows, self.layout.link, self.p, self.tau, self.L)
         cpu.stress_pass(self.x.shape[0], self.p, self.tau, self.L, self.rho, self.eta_solvent,
                         n.artificial_stress_b, self.s, self.R, self.has_tension)
-        cpu.momentum_pass(self.n_fluid, self._start, self._nbr, self.x, self.tau, self.L, self.s,
-                          self.R, self.has_tension, self.mass, self.h, self.w_dx, self.n_exp,
-                          n.artificial_stress_b > 0.0, self.gravity, self.polymer, c.fluid.eta_p,
+        cpu.momentum_pass(self.n_fluid, self._start, self._nbr, self.x, self.v, self.rho, self.p,
+                          self.tau, self.L, self.s, self.R, self.has_tension, self.mass, self.h,
+                          self.w_dx, self.n_exp, n.artificial_stress_b > 0.0, n.wall_tension,
+                          n.artificial_viscosity, n.sound_speed, self.gravity, self.polymer, c.fluid.eta_p,
                           c.fluid.lambda1, c.fluid.epsilon, self.dv, self.dtau)
 
     def update_neighbours(self, force=False):
@@ -121,17 +159,20 @@ class Simulation:
         """Advance one time step dt (kick-drift-kick)."""
         dt = self.dt
         nf = self.n_fluid
-        cpu.kick(nf, 0.5 * dt, self.v, self.dv, self.rho, self.drho, self.tau, self.dtau, self.polymer)
+        continuity = self.case.numerics.density == "continuity"
+        cpu.kick(nf, 0.5 * dt, self.v, self.dv, self.rho, self.drho, continuity, self.tau,
+                 self.dtau, self.polymer)
         cpu.drift(nf, dt, self.x, self.v)
         self.compute_rates()
-        cpu.kick(nf, 0.5 * dt, self.v, self.dv, self.rho, self.drho, self.tau, self.dtau, self.polymer)
+        cpu.kick(nf, 0.5 * dt, self.v, self.dv, self.rho, self.drho, continuity, self.tau,
+                 self.dtau, self.polymer)
         self.step_count += 1
         self.t = self.step_count * dt
         every = self.case.numerics.density_filter_every
-        if every > 0 and self.step_count % every == 0:
-            cpu.density_filter(nf, self._start, self._nbr, self.x, self.rho, self.mass, self.h,
-                               self._rho_filtered)
-            self.rho[:nf] = self._rho_filtered
+        if every > 0 and self.step_count % every == 0 and self.case.numerics.density == "continuity":
+            # Shepard filter: rho_i = sum_j m_j W_ij / sum_j (m_j / rho_j) W_ij
+            self._kernel_sums()
+            self.rho[:nf] = self._mass_sum / self._volume_sum
 
     # ----------------------------------------------------------------------------------------
     def diagnostics(self) -> dict:
