@@ -1,0 +1,110 @@
+"""Tests of the `vesph` command line (vesph.cli.app): presets, show, info, run's error paths."""
+
+import tomllib
+
+import pytest
+from typer.testing import CliRunner
+
+from vesph.cli import app
+
+PRESETS = ["drop-newtonian", "drop-oldroyd-b", "drop-ptt"]
+# a run that, if it ever started by mistake, would be over in a fraction of a second
+TINY = ["--set", "numerics.dx=2e-3", "--set", "drop.center=[0,0,0.0125]",
+        "--set", "run.t_end=0.0001", "--set", "run.output_every=0.0001"]
+
+
+@pytest.fixture
+def cli():
+    runner = CliRunner()
+
+    def invoke(*args):
+        result = runner.invoke(app, list(args))
+        # no error path may crash: an uncaught exception would print a traceback in a terminal
+        # (CliRunner catches it into result.exception instead); and no traceback text either
+        assert result.exception is None or isinstance(result.exception, SystemExit), \
+            repr(result.exception)
+        assert "Traceback" not in result.output
+        assert "Traceback" not in (result.stderr or "")
+        return result
+
+    return invoke
+
+
+def _error_line(result) -> str:
+    """The error message on stderr: exactly one line starting 'vesph: error:'."""
+    lines = [ln for ln in result.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("vesph: error: ")
+    return lines[0]
+
+
+def test_presets_lists_the_three(cli):
+    r = cli("presets")
+    assert r.exit_code == 0
+    names = [ln.split()[0] for ln in r.stdout.splitlines() if ln.strip()]
+    assert names == PRESETS
+    # and each line says its model
+    assert "ptt" in r.stdout.splitlines()[2] and "epsilon 0.25" in r.stdout.splitlines()[2]
+
+
+def test_show_prints_loadable_toml(cli):
+    r = cli("show", "drop-ptt")
+    assert r.exit_code == 0
+    data = tomllib.loads(r.stdout)
+    assert data["fluid"]["model"] == "ptt"
+    assert data["fluid"]["epsilon"] == 0.25
+    assert data["name"] == "drop-ptt"
+
+
+def test_show_unknown_preset(cli):
+    r = cli("show", "drop-pt")
+    assert r.exit_code == 2
+    line = _error_line(r)
+    assert "drop-pt" in line and "did you mean 'drop-ptt'" in line
+
+
+def test_info_prints_the_paper_counts(cli):
+    r = cli("info", "drop-oldroyd-b")
+    assert r.exit_code == 0
+    for number in ("267761", "58081", "174243", "500085"):
+        assert number in r.stdout
+    assert "fluid 267761" in r.stdout and "total 500085" in r.stdout
+
+
+def test_info_typo_key(cli):
+    r = cli("info", "drop-oldroyd-b", "--set", "numerics.dxx=1e-3")
+    assert r.exit_code == 2
+    line = _error_line(r)
+    assert "dxx" in line
+    assert "did you mean" in line and "'dx'" in line
+    assert r.stdout == ""
+
+
+def test_bad_model_names_the_allowed_values(cli):
+    for command in ("info", "run"):
+        r = cli(command, "drop-oldroyd-b", "--set", "fluid.model=maxwell", *TINY)
+        assert r.exit_code == 2, command
+        line = _error_line(r)
+        assert "maxwell" in line
+        for allowed in ("'newtonian'", "'oldroyd-b'", "'ptt'"):
+            assert allowed in line
+
+
+def test_run_into_non_empty_folder_needs_force(cli, tmp_path):
+    out = tmp_path / "existing"
+    out.mkdir()
+    keep = out / "notes.txt"
+    keep.write_text("mine")
+    r = cli("run", "drop-oldroyd-b", *TINY, "--out", str(out), "--quiet")
+    assert r.exit_code != 0
+    line = _error_line(r)
+    assert str(out) in line and "--force" in line
+    # nothing was written or removed
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    assert keep.read_text() == "mine"
+
+
+def test_unknown_case_source(cli, tmp_path):
+    r = cli("info", str(tmp_path / "missing.toml"))
+    assert r.exit_code == 2
+    assert "no such file" in _error_line(r)
