@@ -20,7 +20,7 @@ from . import cpu
 from .geometry import FLUID, build_layout
 from .neighbours import build_neighbour_list, build_pair_list
 from .physics import kernel_w
-from .stability import choose_dt
+from .stability import choose_dt, likely_cause
 
 
 def lattice_density(rho0, dx, h) -> float:
@@ -195,8 +195,6 @@ class Simulation:
 
     def check_health(self, diag: dict) -> None:
         """Raise :class:`BlowUpError` on a non-finite value, a density far from rho0 or an escaped particle."""
-        from .stability import likely_cause
-
         c = self.case
         where = f"at step {self.step_count}, t = {self.t:.6g} s (T = {diag['T']:.4g})"
         cause = likely_cause(c, self.dt)
@@ -211,7 +209,7 @@ class Simulation:
         lim = c.wall.half_width + 4.0 * self.h
         bottom = -(c.wall.layers + 1) * c.numerics.dx
         top = c.drop.center[2] + 2.0 * c.drop.diameter
-        out = ((np.abs(xf[:, 0] - 0.0) > lim) | (np.abs(xf[:, 1]) > lim) | (xf[:, 2] < bottom)
+        out = ((np.abs(xf[:, 0]) > lim) | (np.abs(xf[:, 1]) > lim) | (xf[:, 2] < bottom)
                | (xf[:, 2] > top))
         if out.any():
             k = int(np.argmax(out))
@@ -220,5 +218,6 @@ class Simulation:
                               f"{lim:.4g} m, {bottom:.4g} <= z <= {top:.4g} m). Likely cause: {cause}")
 
 
-SKIN_FRACTION = 0.10    # Verlet skin as a fraction of the support 2h (performance only: results do not depend on it)
+SKIN_FRACTION = 0.10    # Verlet skin as a fraction of the support 2h: pairs beyond 2h add nothing, so the skin
+                        # changes results only at round-off (the order of the sums)
 MAX_DENSITY_ERROR = 0.5   # |rho/rho0 - 1| beyond which a weakly compressible run is taken as failed
