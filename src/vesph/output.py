@@ -269,6 +269,36 @@ class RunFolder:
                 "choose another --out or pass --force to overwrite"
             ) from exc
 
+    def truncate_after(self, step: int) -> None:
+        """Forget what was written after ``step`` (resume from a checkpoint at ``step``).
+
+        Drops history rows with a larger step (history.csv rewritten atomically), and the
+        snapshots of larger steps: their .vtu files, listed or not, their snapshots.pvd entries
+        and stray temporaries. Rows and snapshots up to ``step`` stay, so the continued run adds
+        neither duplicates nor gaps.
+        """
+        if self._history is not None:
+            raise RuntimeError("truncate_after must be called before the first append")
+        hist = self.path / HISTORY_FILE
+        if hist.exists():
+            with _guard(hist, "repair"):
+                lines = hist.read_text(encoding="utf-8").split("\n")[:-1]
+            keep = lines[:1] + [ln for ln in lines[1:] if _row_step(ln) <= step]
+            if len(keep) != len(lines):
+                _atomic_write(hist, "".join(ln + "\n" for ln in keep).encode("utf-8"))
+        snaps = self.path / SNAPSHOT_DIR
+        with _guard(snaps, "clean"):
+            for p in snaps.glob(".tmp_snap_*"):
+                p.unlink()
+            for p in snaps.glob("snap_*.vtu"):
+                if _snap_step(p.name) > step:
+                    p.unlink()
+        dropped = [rel for rel in self._pvd if _snap_step(rel) > step]
+        for rel in dropped:
+            del self._pvd[rel]
+        if dropped or (self.path / PVD_FILE).exists():
+            self._write_pvd()
+
     # -- writers -----------------------------------------------------------------------
 
     def write_case(self, toml_text: str) -> None:
@@ -359,6 +389,23 @@ class RunFolder:
         self.close()
 
 
+def _row_step(line: str) -> int:
+    """The step (first column) of a history row; a row that is not one counts as after any step."""
+    try:
+        return int(line.split(",", 1)[0])
+    except ValueError:
+        return sys.maxsize
+
+
+def _snap_step(name: str) -> int:
+    """The step of a snapshot file name ``.../snap_NNNNNN.vtu`` (-1 if the name is not one)."""
+    stem = name.rsplit("/", 1)[-1]
+    try:
+        return int(stem[len("snap_") : -len(".vtu")])
+    except ValueError:
+        return -1
+
+
 def read_history(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """Read history.csv (the file or its run folder) into column name -> array.
 
@@ -400,6 +447,24 @@ def _version(dist: str) -> str | None:
     try:
         return importlib.metadata.version(dist)
     except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def git_commit(directory: str | os.PathLike | None = None) -> str | None:
+    """``git rev-parse HEAD`` of the checkout holding ``directory`` (default: the vesph package),
+    or None when it is not in a git checkout or git is missing (with "+dirty" for local changes)."""
+    import subprocess
+
+    where = str(directory or Path(__file__).resolve().parent)
+    try:
+        head = subprocess.run(["git", "-C", where, "rev-parse", "HEAD"], capture_output=True,
+                              text=True, timeout=5)
+        if head.returncode != 0:
+            return None
+        dirty = subprocess.run(["git", "-C", where, "status", "--porcelain", "--untracked-files=no",
+                                "--", "."], capture_output=True, text=True, timeout=5)
+        return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
         return None
 
 

@@ -175,6 +175,36 @@ class Simulation:
             self.rho[:nf] = self._mass_sum / self._volume_sum
 
     # ----------------------------------------------------------------------------------------
+    def checkpoint_state(self) -> dict:
+        """Copies of everything a bitwise continuation needs (see :mod:`vesph.checkpoint`)."""
+        nf = self.n_fluid
+        return {"x": self.x[:nf].copy(), "v": self.v[:nf].copy(), "rho": self.rho[:nf].copy(),
+                "tau": self.tau[:nf].copy(), "dv": self.dv.copy(), "drho": self.drho.copy(),
+                "dtau": self.dtau.copy(), "x_ref": self.x_ref.copy(), "p": self.p.copy(),
+                "step": self.step_count, "t": self.t, "n_neighbour_builds": self.n_neighbour_builds}
+
+    def restore_state(self, state: dict) -> None:
+        """Continue from ``checkpoint_state()``'s dict: the stored rates are kept, not recomputed.
+
+        The neighbour list is rebuilt from the stored ``x_ref`` (the positions of its last build),
+        so it is the list the interrupted run had; then step() continues bit for bit.
+        """
+        nf = self.n_fluid
+        self.x[:nf] = state["x_ref"]
+        self.update_neighbours(force=True)          # the list of the interrupted run
+        self.x[:nf] = state["x"]
+        self.v[:nf] = state["v"]
+        self.rho[:nf] = state["rho"]
+        self.tau[:nf] = state["tau"]
+        self.p[:] = state["p"]
+        self.dv[:] = state["dv"]
+        self.drho[:] = state["drho"]
+        self.dtau[:] = state["dtau"]
+        self.step_count = int(state["step"])
+        self.t = float(state["t"])
+        self.n_neighbour_builds = int(state["n_neighbour_builds"])
+
+    # ----------------------------------------------------------------------------------------
     def diagnostics(self) -> dict:
         """The history quantities of SPEC section 7 at the current state (m, J, kg; wall_s excluded)."""
         c = self.case

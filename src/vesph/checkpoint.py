@@ -1,0 +1,221 @@
+"""Checkpoints: the complete state of a run in one HDF5 file, for a bitwise continuation.
+
+``RUN_DIR/checkpoint.h5`` holds (format version ``FORMAT_VERSION``):
+
+- attributes: ``vesph_checkpoint_format`` (int), ``vesph_version``, ``case_toml`` (the resolved
+  case text), ``step``, ``t`` (s), ``n_neighbour_builds``, ``loop_s`` (wall-clock seconds of the
+  time loop so far, for history's wall_s column), ``threads``, ``written`` (ISO time);
+- datasets (float64, fluid particles first as in :class:`vesph.simulation.Simulation`):
+  ``x``, ``v`` (n_fluid, 3), ``rho`` (n_fluid,), ``tau`` (n_fluid, 6), the rates ``dv`` (n_fluid, 3),
+  ``drho`` (n_rows,), ``dtau`` (n_fluid, 6), ``x_ref`` (n_fluid, 3) (the positions the Verlet list
+  was last built from) and ``p`` (N,) (for a snapshot or diagnostics right after a restore).
+
+Wall particles never move and their p, tau and L are re-derived from the fluid at every rate
+evaluation, so the fluid arrays above are the whole state. A file is written to
+``checkpoint.h5.tmp``, flushed, fsync'ed and moved over ``checkpoint.h5`` with :func:`os.replace`:
+``checkpoint.h5`` is always the last complete checkpoint, whatever moment a run is killed at.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .output import OutputError, _fsync_file, _guard
+
+FORMAT_VERSION = 1
+CHECKPOINT_FILE = "checkpoint.h5"
+TMP_SUFFIX = ".tmp"
+
+# dataset -> shape in terms of (n_fluid, n_rows, n_total)
+_SHAPES = {
+    "x": lambda nf, nr, n: (nf, 3),
+    "v": lambda nf, nr, n: (nf, 3),
+    "rho": lambda nf, nr, n: (nf,),
+    "tau": lambda nf, nr, n: (nf, 6),
+    "dv": lambda nf, nr, n: (nf, 3),
+    "drho": lambda nf, nr, n: (nr,),
+    "dtau": lambda nf, nr, n: (nf, 6),
+    "x_ref": lambda nf, nr, n: (nf, 3),
+    "p": lambda nf, nr, n: (n,),
+}
+DATASETS = tuple(_SHAPES)
+_ATTRS = ("vesph_checkpoint_format", "vesph_version", "case_toml", "step", "t",
+          "n_neighbour_builds", "loop_s")
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint that cannot be used; ``str(e)`` is one line naming the file and what is wrong."""
+
+
+@dataclass
+class Checkpoint:
+    """A checkpoint read back: its case text, counters and arrays."""
+
+    path: Path
+    case_toml: str
+    step: int
+    t: float
+    n_neighbour_builds: int
+    loop_s: float
+    vesph_version: str
+    threads: int | None
+    arrays: dict = field(default_factory=dict)
+
+    def state(self) -> dict:
+        """The dict :meth:`vesph.simulation.Simulation.restore_state` takes."""
+        return {**self.arrays, "step": self.step, "t": self.t,
+                "n_neighbour_builds": self.n_neighbour_builds}
+
+
+def _vesph_version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+def write_checkpoint(path: str | os.PathLike, state: dict, case_toml: str, *, loop_s: float = 0.0,
+                     threads: int | None = None) -> Path:
+    """Write ``state`` (from ``Simulation.checkpoint_state()``) to ``path`` atomically.
+
+    Raises :class:`vesph.output.OutputError` (one line) if the file cannot be written; the
+    previous checkpoint, if any, is then left as it was.
+    """
+    import h5py
+
+    path = Path(path)
+    tmp = path.with_name(path.name + TMP_SUFFIX)
+    try:
+        with _guard(path):
+            with h5py.File(tmp, "w") as f:
+                f.attrs["vesph_checkpoint_format"] = FORMAT_VERSION
+                f.attrs["vesph_version"] = _vesph_version()
+                f.attrs["case_toml"] = case_toml
+                f.attrs["step"] = int(state["step"])
+                f.attrs["t"] = float(state["t"])
+                f.attrs["n_neighbour_builds"] = int(state["n_neighbour_builds"])
+                f.attrs["loop_s"] = float(loop_s)
+                f.attrs["threads"] = -1 if threads is None else int(threads)
+                f.attrs["written"] = _dt.datetime.now().isoformat(timespec="seconds")
+                for name in DATASETS:
+                    f.create_dataset(name, data=np.ascontiguousarray(state[name], np.float64))
+            _fsync_file(tmp)
+            os.replace(tmp, path)
+    except OutputError:
+        _remove(tmp)
+        raise
+    except Exception as exc:   # h5py reports write failures as its own errors
+        _remove(tmp)
+        raise OutputError(f"cannot write '{path}': {exc}; choose another --out") from exc
+    return path
+
+
+def _remove(p: Path) -> None:
+    try:
+        p.unlink()
+    except OSError:
+        pass
+
+
+def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
+    """Read and check a checkpoint; raises :class:`CheckpointError` with a one-line message.
+
+    Checked: the file exists and is HDF5, it is a vesph checkpoint of format FORMAT_VERSION,
+    every attribute and dataset is present, and the datasets' shapes agree with each other.
+    :func:`check_against` then checks them against a Simulation of the case.
+    """
+    import h5py
+
+    path = Path(path)
+    where = f"checkpoint '{path}'"
+    if not path.exists():
+        raise CheckpointError(f"{where}: no such file; the run was stopped before its first "
+                              "checkpoint: start it again with vesph run ... --force")
+    try:
+        is_hdf5 = h5py.is_hdf5(path)
+    except OSError as exc:
+        raise CheckpointError(f"{where}: cannot read: {exc}") from None
+    if not is_hdf5:
+        raise CheckpointError(f"{where}: not an HDF5 file (corrupt or foreign); "
+                              "a vesph checkpoint is written by vesph run")
+    try:
+        with h5py.File(path, "r") as f:
+            attrs = dict(f.attrs)
+            if "vesph_checkpoint_format" not in attrs:
+                raise CheckpointError(f"{where}: an HDF5 file but not a vesph checkpoint "
+                                      "(no 'vesph_checkpoint_format' attribute)")
+            fmt = attrs["vesph_checkpoint_format"]
+            if not isinstance(fmt, (int, np.integer)) or int(fmt) != FORMAT_VERSION:
+                raise CheckpointError(
+                    f"{where}: checkpoint format {_text(fmt)} (written by vesph "
+                    f"{_text(attrs.get('vesph_version', '?'))}); this vesph {_vesph_version()} "
+                    f"reads format {FORMAT_VERSION} only: resume with that version or start again")
+            missing = [a for a in _ATTRS if a not in attrs]
+            if missing:
+                raise CheckpointError(f"{where}: missing attributes {', '.join(missing)} "
+                                      "(truncated or not written by vesph)")
+            missing = [d for d in DATASETS if d not in f]
+            if missing:
+                raise CheckpointError(f"{where}: missing datasets {', '.join(missing)}; "
+                                      f"a checkpoint holds {', '.join(DATASETS)}")
+            arrays = {}
+            for name in DATASETS:
+                ds = f[name]
+                if not isinstance(ds, h5py.Dataset) or ds.dtype != np.float64:
+                    raise CheckpointError(f"{where}: dataset '{name}' is not float64 "
+                                          f"(got {getattr(ds, 'dtype', type(ds).__name__)})")
+                arrays[name] = ds[()]
+    except CheckpointError:
+        raise
+    except Exception as exc:   # truncated or damaged HDF5: h5py raises OSError / KeyError / ...
+        raise CheckpointError(f"{where}: unreadable ({_one_line(exc)}); the file is truncated "
+                              "or damaged") from None
+    nf = arrays["x"].shape[0] if arrays["x"].ndim == 2 else -1
+    nr = arrays["drho"].shape[0] if arrays["drho"].ndim == 1 else -1
+    n = arrays["p"].shape[0] if arrays["p"].ndim == 1 else -1
+    _check_shapes(where, arrays, nf, nr, n)
+    step = int(attrs["step"])
+    if step < 0:
+        raise CheckpointError(f"{where}: step = {step} must be >= 0")
+    threads = int(attrs.get("threads", -1))
+    return Checkpoint(path=path, case_toml=_text(attrs["case_toml"]), step=step,
+                      t=float(attrs["t"]), n_neighbour_builds=int(attrs["n_neighbour_builds"]),
+                      loop_s=float(attrs["loop_s"]), vesph_version=_text(attrs["vesph_version"]),
+                      threads=None if threads < 0 else threads, arrays=arrays)
+
+
+def _check_shapes(where, arrays, nf, nr, n) -> None:
+    for name, shape in _SHAPES.items():
+        want = shape(nf, nr, n)
+        if arrays[name].shape != want or min(want) < 0:
+            raise CheckpointError(f"{where}: dataset '{name}' has shape {arrays[name].shape}, "
+                                  f"expected {want} (n_fluid = {nf}, n_rows = {nr}, N = {n})")
+
+
+def check_against(ckpt: Checkpoint, sim) -> None:
+    """Raise CheckpointError unless the checkpoint's shapes fit the Simulation ``sim`` of its case."""
+    where = f"checkpoint '{ckpt.path}'"
+    nf, nr, n = sim.n_fluid, sim.n_rows, sim.x.shape[0]
+    for name, shape in _SHAPES.items():
+        want = shape(nf, nr, n)
+        if ckpt.arrays[name].shape != want:
+            raise CheckpointError(
+                f"{where}: dataset '{name}' has shape {ckpt.arrays[name].shape} but its case has "
+                f"{want} (n_fluid = {nf}, n_rows = {nr}, N = {n}): not this run's checkpoint")
+    if abs(ckpt.t - ckpt.step * sim.dt) > 1e-9 * max(1.0, abs(ckpt.t)):
+        raise CheckpointError(f"{where}: t = {ckpt.t!r} s is not step * dt = {ckpt.step} * "
+                              f"{sim.dt!r} s")
+
+
+def _text(value) -> str:
+    if isinstance(value, bytes):
+        return value.decode("utf-8", "replace")
+    return str(value)
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
