@@ -257,6 +257,12 @@ class Run(_Model):
     t_end: float = Field(0.2, gt=0, description="end time, s")
     output_every: float = Field(1.0e-3, gt=0, description="history row interval, s")
     snapshot_every: float = Field(5.0e-3, gt=0, description="ParaView snapshot interval, s")
+    checkpoint_every: float = Field(
+        1.0e-2, gt=0, description="checkpoint.h5 interval in simulated time, s"
+    )
+    checkpoint_wall_s: float = Field(
+        600.0, gt=0, description="longest wall-clock time between checkpoints, s"
+    )
 
     @model_validator(mode="after")
     def _check_intervals(self) -> Run:
@@ -312,7 +318,29 @@ class Case(_Model):
         dt, t_end = self.numerics.dt, self.run.t_end
         if dt != "auto" and dt >= t_end:
             _fail("numerics", "dt", dt, f"a fixed dt must be < run.t_end = {t_end:g} s")
+        if dt != "auto":
+            from .stability import stability_bounds
+
+            worst = min(stability_bounds(self), key=lambda b: b.dt_max)
+            if dt > ABSURD_DT_FACTOR * worst.dt_max:
+                _fail(
+                    "numerics",
+                    "dt",
+                    dt,
+                    f"{dt / worst.dt_max:.3g}x the {worst.name} stability bound "
+                    f"{worst.dt_max:.3g} s ({worst.formula}); over {ABSURD_DT_FACTOR:g}x the "
+                    f"smallest bound a run blows up within a few steps: use dt <= "
+                    f"{worst.dt_max:.3g} s or dt = 'auto'",
+                )
         return self
+
+
+# A fixed dt over this multiple of the smallest stability bound is refused (an error, not the
+# warning of runner.warn_stability). Between 1x and 10x a run is allowed with a warning (it can
+# last a while: a short run, or one to study a blow-up, may be wanted); at 10x the acoustic CFL
+# number c dt / h is 4 and no run is useful (measured on the dx = 2 mm drop: 2x lasts 36 steps,
+# 10x 6 steps; docs/robustness.md).
+ABSURD_DT_FACTOR = 10.0
 
 
 _SECTIONS: dict[str, type[_Model]] = {
