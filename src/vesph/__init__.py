@@ -13,8 +13,9 @@ or step by step: ``sim = vesph.Simulation(case); sim.step(); sim.diagnostics()``
 from importlib.metadata import PackageNotFoundError, version
 
 from .case import Case, CaseError, case_to_toml, load_case, preset_names
+from .checkpoint import CheckpointError
 from .output import OutputError, read_history
-from .runner import RunResult, StabilityWarning, run
+from .runner import RunInterrupted, RunResult, StabilityWarning, resume, run
 from .simulation import BlowUpError, Simulation
 
 try:
@@ -24,4 +25,4 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree wi
 
 __all__ = ["Case", "CaseError", "case_to_toml", "load_case", "preset_names", "OutputError",
            "read_history", "RunResult", "StabilityWarning", "run", "BlowUpError", "Simulation",
-           "__version__"]
+           "__version__", "resume", "RunInterrupted", "CheckpointError"]

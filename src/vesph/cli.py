@@ -1,5 +1,6 @@
 """The `vesph` command line: run, info, presets, show."""
 
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -39,22 +40,58 @@ def run(case: str = typer.Argument(..., help="A preset name (see `vesph presets`
     from .simulation import BlowUpError
 
     c = _load(case, set_)
+    _execute(lambda: run_case(c, out, force=force, progress=not quiet, command=sys.argv))
+
+
+@app.command()
+def resume(run_dir: Path = typer.Argument(..., help="The folder of an interrupted run (its --out)."),
+           quiet: bool = typer.Option(False, "--quiet", help="No progress bar.")):
+    """Continue an interrupted run from its last checkpoint (checkpoint.h5) to run.t_end."""
+    from .runner import resume as resume_run
+
+    _execute(lambda: resume_run(run_dir, progress=not quiet, command=sys.argv), resumed=True)
+
+
+def _execute(start, resumed=False) -> None:
+    """Run ``start()`` (run or resume) and turn every way it can end into one line and an exit code:
+    0 done, 2 bad input (case, folder, checkpoint), 3 blow-up, 128 + signal number if interrupted."""
+    from .checkpoint import CheckpointError
+    from .output import OutputError
+    from .runner import RunInterrupted, StabilityWarning
+    from .simulation import BlowUpError
+
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", StabilityWarning)
         try:
-            result = run_case(c, out, force=force, progress=not quiet, command=sys.argv)
-        except OutputError as err:
+            result = start()
+        except (OutputError, CaseError, CheckpointError) as err:
             _fail(str(err))
         except BlowUpError as err:
-            _fail(f"{err}. The run folder keeps the history and the failing state as its last snapshot.", 3)
+            _fail(f"{err}. The run folder keeps the history, the last good checkpoint and the "
+                  "failing state as its last snapshot.", 3)
+        except RunInterrupted as err:
+            typer.echo(f"vesph: {err}", err=True)
+            raise typer.Exit(err.exit_code)
         except KeyboardInterrupt:
             _fail("interrupted; the run folder keeps everything written so far.", 130)
+        except Exception as err:     # a bug: one line, the traceback only with VESPH_DEBUG=1
+            if os.environ.get("VESPH_DEBUG"):
+                raise
+            _fail(f"internal error {type(err).__name__}: {err} (rerun with VESPH_DEBUG=1 for the "
+                  "traceback and please report it)", 1)
         finally:
             for w in caught:
                 typer.echo(f"vesph: warning: {w.message}", err=True)
     meta = result.meta
-    typer.echo(f"vesph: finished {meta['timings']['steps']} steps in {meta['timings']['loop_s']:.1f} s "
-               f"({meta['fluid_particle_steps_per_s']:.3g} fluid-particle-steps/s); "
+    if resumed and meta["resumes"][-1]["from_step"] >= meta["n_steps"]:
+        typer.echo(f"vesph: {result.path} is already complete ({meta['n_steps']} steps); "
+                   "nothing to resume")
+        return
+    rate = meta["fluid_particle_steps_per_s"]
+    done = "resumed and finished" if resumed else "finished"
+    typer.echo(f"vesph: {done} {meta['timings']['steps']} steps in {meta['timings']['loop_s']:.1f} s "
+               f"({rate:.3g} fluid-particle-steps/s); results in {result.path}"
+               if rate is not None else f"vesph: {done} at step {meta['timings']['steps']}; "
                f"results in {result.path}")
 
 

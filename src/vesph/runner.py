@@ -7,16 +7,22 @@ interruption at any moment leaves it valid (see :mod:`vesph.output`).
 """
 
 import datetime as _dt
+import json
 import math
+import signal
 import sys
+import threading
 import time
+import tomllib
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-from .case import case_to_toml
+from .case import CaseError, case_from_dict, case_to_dict, case_to_toml, load_case
+from .checkpoint import CHECKPOINT_FILE, CheckpointError, check_against, read_checkpoint, write_checkpoint
 from .geometry import count_particles
-from .output import HISTORY_COLUMNS, RunFolder, machine_info
+from .output import (CASE_FILE, HISTORY_COLUMNS, RUN_JSON_FILE, OutputError, RunFolder, git_commit,
+                     machine_info)
 from .simulation import BlowUpError, Simulation
 from .stability import choose_dt, violated_bounds
 
@@ -65,53 +71,147 @@ def run(case, out=None, *, force=False, progress=True, command=None) -> RunResul
     out = Path(out) if out is not None else default_out_dir(case)
     folder = RunFolder(out, force=force)
     stability_msgs = warn_stability(case)
-    folder.write_case(case_to_toml(case))
+    case_text = case_to_toml(case)
+    folder.write_case(case_text)
     meta = {"vesph_run_format": 1, "case": case.name, "status": "running",
-            "command": command if command is not None else sys.argv,
-            "started": _dt.datetime.now().isoformat(timespec="seconds"),
-            "machine": machine_info(), "particles": count_particles(case),
-            "stability_warnings": stability_msgs}
+            **_provenance(command, case_text),
+            "particles": count_particles(case), "stability_warnings": stability_msgs}
     folder.write_run_json(meta)
+    return _time_loop(folder, case, case_text, meta, progress, checkpoint=None)
 
-    t0 = time.perf_counter()
-    sim = Simulation(case)        # builds particles and the first rates (JIT compile on a first run)
-    setup_s = time.perf_counter() - t0
+
+def resume(run_dir, *, progress=True, command=None) -> RunResult:
+    """Continue the run in ``run_dir`` from its last checkpoint (checkpoint.h5) to run.t_end.
+
+    The continuation is bit for bit the uninterrupted run: history rows and snapshots after the
+    checkpoint's step are dropped first, so the folder ends with neither duplicates nor gaps.
+    Raises :class:`vesph.output.OutputError` (not a run folder), :class:`vesph.case.CaseError`
+    (a bad case.toml) or :class:`vesph.checkpoint.CheckpointError` (a missing, corrupt, foreign or
+    incompatible checkpoint) before anything in the folder is changed.
+    """
+    path = Path(run_dir)
+    if not (path / CASE_FILE).is_file():
+        what = "no such folder" if not path.exists() else f"no {CASE_FILE} in it"
+        raise OutputError(f"cannot resume '{path}': not a run folder ({what}); "
+                          "give the --out folder of a vesph run")
+    case = load_case(path / CASE_FILE)
+    ckpt = read_checkpoint(path / CHECKPOINT_FILE)
+    try:
+        stored = case_from_dict(tomllib.loads(ckpt.case_toml), origin=f"{ckpt.path} (case_toml)")
+    except (tomllib.TOMLDecodeError, CaseError) as exc:
+        raise CheckpointError(f"checkpoint '{ckpt.path}': its case is not valid: {exc}") from None
+    if stored != case:
+        a, b = case_to_dict(stored), case_to_dict(case)
+        diff = [f"[{s}] {k}" for s in a if isinstance(a[s], dict) for k in a[s]
+                if a[s][k] != b.get(s, {}).get(k)] + (["name"] if a["name"] != b["name"] else [])
+        raise CheckpointError(f"checkpoint '{ckpt.path}' was written for another case than "
+                              f"'{path / CASE_FILE}' (they differ in {', '.join(diff)}); "
+                              "restore case.toml or start a new run")
+    meta = _read_meta(path)
+    meta.update(status="running", **_provenance(command, case_to_toml(case)))
+    meta.setdefault("resumes", []).append({"from_step": ckpt.step, "from_t": ckpt.t,
+                                           "started": meta["started"], "command": meta["command"]})
+    return _time_loop(path, case, case_to_toml(case), meta, progress, checkpoint=ckpt)
+
+
+def _time_loop(out, case, case_text, meta, progress, *, checkpoint) -> RunResult:
+    """The time loop of run() (``checkpoint`` None: a fresh RunFolder ``out``) and resume()."""
+    resuming = checkpoint is not None
+    folder = out
+    sim = None
+    loop_s = 0.0
+    try:
+        t0 = time.perf_counter()
+        sim = Simulation(case)    # builds particles and the first rates (JIT compile on a first run)
+        if resuming:
+            check_against(checkpoint, sim)
+            sim.restore_state(checkpoint.state())
+            loop_s = checkpoint.loop_s
+            folder = RunFolder(out, resume=True)      # only now, when the checkpoint fits
+            folder.truncate_after(checkpoint.step)
+        setup_s = time.perf_counter() - t0
+    except BaseException as err:
+        if not resuming:
+            meta.update(status="interrupted" if isinstance(err, KeyboardInterrupt) else "failed",
+                        error=f"during setup: {type(err).__name__}: {err}")
+            folder.write_run_json(meta)
+            folder.close()
+        raise
     dt = sim.dt
     n_steps = int(math.ceil(case.run.t_end / dt - 1e-9))
     every_out = _steps_every(case.run.output_every, dt)
     every_snap = _steps_every(case.run.snapshot_every, dt)
+    every_ckpt = _steps_every(case.run.checkpoint_every, dt)
+    ckpt_path = folder.path / CHECKPOINT_FILE
     meta.update({"dt": dt, "n_steps": n_steps, "threads": _threads(),
-                 "timings": {"setup_s": setup_s}})
+                 "timings": {"setup_s": setup_s, "checkpoint_s": 0.0}, "checkpoints": 0})
+    last_ckpt = {"step": checkpoint.step if resuming else -1, "wall": time.perf_counter()}
 
-    loop_s = 0.0
+    def write_ckpt(loop_s):
+        c0 = time.perf_counter()
+        write_checkpoint(ckpt_path, sim.checkpoint_state(), case_text, loop_s=loop_s,
+                         threads=_threads())
+        last_ckpt.update(step=sim.step_count, wall=time.perf_counter())
+        meta["timings"]["checkpoint_s"] += last_ckpt["wall"] - c0
+        meta["checkpoints"] += 1
+        meta["last_checkpoint"] = {"step": sim.step_count, "t": sim.t}
+        folder.write_run_json(meta)
+
+    def healthy_or_snapshot(diag):
+        try:
+            sim.check_health(diag)
+        except BlowUpError:
+            folder.write_snapshot(sim.step_count, sim.t, sim.snapshot_fields())
+            raise    # the last good checkpoint stays: the failing state is never checkpointed
+
     bar = _Progress(progress, case.run.t_end, sim.n_fluid)
+    stop = _StopOnSignal()
+    loop_s0 = loop_s
     try:
-        with bar:
-            diag = sim.diagnostics()
-            _record(folder, sim, diag, 0.0, snapshot=True)
-            t_loop = time.perf_counter()
-            while sim.step_count < n_steps:
+        with stop, bar:
+            t_loop = time.perf_counter() - loop_s0    # loop_s continues a resumed run's wall_s
+            if not resuming:
+                diag = sim.diagnostics()
+                _record(folder, sim, diag, 0.0, snapshot=True)
+                write_ckpt(0.0)
+            while True:
+                if stop.signum is not None:
+                    if last_ckpt["step"] != sim.step_count:
+                        healthy_or_snapshot(sim.diagnostics())
+                        loop_s = time.perf_counter() - t_loop
+                        write_ckpt(loop_s)
+                    raise RunInterrupted(stop.signum, sim.step_count, sim.t, folder.path)
+                if sim.step_count >= n_steps:
+                    break
                 sim.step()
                 k = sim.step_count
                 last = k == n_steps
-                if k % every_out == 0 or k % every_snap == 0 or last or k % HEALTH_EVERY == 0:
+                ckpt_due = (k % every_ckpt == 0 or last
+                            or time.perf_counter() - last_ckpt["wall"] >= case.run.checkpoint_wall_s)
+                if (k % every_out == 0 or k % every_snap == 0 or last or k % HEALTH_EVERY == 0
+                        or ckpt_due):
                     diag = sim.diagnostics()
-                    try:
-                        sim.check_health(diag)
-                    except BlowUpError:
-                        loop_s = time.perf_counter() - t_loop
-                        folder.write_snapshot(k, sim.t, sim.snapshot_fields())
-                        raise
+                    loop_s = time.perf_counter() - t_loop
+                    healthy_or_snapshot(diag)
                     if k % every_out == 0 or last:
                         loop_s = time.perf_counter() - t_loop
                         _record(folder, sim, diag, loop_s, snapshot=(k % every_snap == 0 or last))
                         bar.update(sim.t, k, loop_s)
+                    if ckpt_due:
+                        write_ckpt(time.perf_counter() - t_loop)
             loop_s = time.perf_counter() - t_loop
     except BlowUpError as err:
         meta.update(status="failed", error=str(err))
         raise
+    except RunInterrupted as err:
+        meta.update(status="interrupted", interrupted={"signal": err.signal_name, "step": err.step,
+                                                       "t": err.t})
+        raise
     except KeyboardInterrupt:
         meta.update(status="interrupted")
+        raise
+    except Exception as err:
+        meta.update(status="failed", error=f"{type(err).__name__}: {err}")
         raise
     finally:
         steps = sim.step_count
@@ -121,9 +221,69 @@ def run(case, out=None, *, force=False, progress=True, command=None) -> RunResul
         meta["finished"] = _dt.datetime.now().isoformat(timespec="seconds")
         if meta["status"] == "running":
             meta["status"] = "completed"
-        folder.write_run_json(meta)
-        folder.close()
-    return RunResult(path=out, simulation=sim, meta=meta)
+        try:
+            folder.write_run_json(meta)
+        finally:
+            folder.close()
+    return RunResult(path=folder.path, simulation=sim, meta=meta)
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM stopped the time loop; a checkpoint of the current step was written."""
+
+    def __init__(self, signum, step, t, path):
+        self.signum, self.step, self.t, self.path = signum, step, t, Path(path)
+        self.signal_name = signal.Signals(signum).name
+        self.exit_code = 128 + signum
+        super().__init__(f"interrupted at step {step} (t = {t:.6g} s); resume with: "
+                         f"vesph resume {self.path}")
+
+
+class _StopOnSignal:
+    """Within the block, SIGINT and SIGTERM only set ``signum`` (the time loop then checkpoints
+    and stops); the previous handlers come back on exit. Outside the main thread (where Python
+    cannot install handlers) it does nothing."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.signum = None
+        self._old = {}
+
+    def _handler(self, signum, frame):
+        if self.signum is None:
+            self.signum = signum
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for s in self.SIGNALS:
+                self._old[s] = signal.signal(s, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        for s, handler in self._old.items():
+            signal.signal(s, handler)
+        self._old = {}
+
+
+def _provenance(command, case_text) -> dict:
+    """Who ran what where: versions, git commit, machine, command line and the resolved case."""
+    from . import __version__
+
+    mi = machine_info()
+    return {"vesph_version": __version__, "git_commit": git_commit(),
+            "versions": mi.get("versions"), "machine": mi,
+            "command": list(command) if command is not None else list(sys.argv),
+            "started": _dt.datetime.now().isoformat(timespec="seconds"), "case_toml": case_text}
+
+
+def _read_meta(path: Path) -> dict:
+    """run.json of a run folder, or a fresh dict if it is missing or unreadable (kill -9 safe)."""
+    try:
+        meta = json.loads((path / RUN_JSON_FILE).read_text(encoding="utf-8"))
+        return meta if isinstance(meta, dict) else {}
+    except (OSError, ValueError):
+        return {"vesph_run_format": 1}
 
 
 HEALTH_EVERY = 50   # steps between blow-up checks (NaN, density, escaped particles)
