@@ -1,0 +1,79 @@
+"""Helper of tests/test_cuda_sim.py, run in a subprocess with NUMBA_ENABLE_CUDASIM=1 (the variable
+must be set before numba.cuda is first imported, hence a process of its own).
+
+For each tiny case: one rate evaluation on a randomly perturbed state, then 3 steps, on the CPU
+backend and on the CUDA backend (numba's simulator), and the largest difference of each array
+relative to its largest magnitude. Prints one JSON object {case: {array: rel_diff}}.
+"""
+
+import json
+import os
+import sys
+
+import numpy as np
+
+assert os.environ.get("NUMBA_ENABLE_CUDASIM") == "1", "run with NUMBA_ENABLE_CUDASIM=1"
+
+import vesph  # noqa: E402
+from vesph.simulation import Simulation  # noqa: E402
+
+# ~120 fluid + 150 wall particles, the drop one dx above the wall-on layer (fluid-wall pairs at once)
+TINY = ["numerics.dx=2.5e-3", "drop.diameter=0.015", "drop.center=[0,0,0.01]",
+        "wall.half_width=0.0075", "wall.layers=2"]
+CASES = {
+    # every vesph remedy (wall gradient, correction, diffusion, compression, no wall tension, AV)
+    # and the density filter (at step 2)
+    "ptt-vesph-filter": ("drop-ptt", ["numerics.density_filter_every=2"]),
+    # the literal paper plus the other options: wall tension, summation density, clipped p, a
+    # numeric artificial stress exponent; Newtonian (no polymer stress)
+    "newtonian-paper-summation": ("drop-newtonian", [
+        "numerics.scheme=paper", "numerics.density=summation", "numerics.negative_pressure=clip",
+        "numerics.artificial_stress_n=4.0"]),
+}
+RATES = ("dv", "drho", "dtau", "L", "p", "tau", "s", "R")
+STATE = ("x", "v", "rho", "tau", "p", "dv", "drho", "dtau")
+
+
+def perturb(sim):
+    """Same random state on both backends: velocities, densities, stresses and positions."""
+    rng = np.random.default_rng(7)
+    nf = sim.n_fluid
+    sim.v[:nf] += 0.3 * rng.standard_normal((nf, 3))
+    sim.rho[:nf] *= 1.0 + 0.01 * rng.standard_normal(nf)
+    if sim.polymer:
+        sim.tau[:nf] = 50.0 * rng.standard_normal((nf, 6))
+    sim.x[:nf] += 1e-4 * rng.standard_normal((nf, 3))
+
+
+def rel(a, b):
+    scale = float(np.abs(a).max())
+    return float(np.abs(a - b).max()) / scale if scale > 0 else float(np.abs(b).max())
+
+
+def compare(preset, extra, n_steps=3):
+    cpu = Simulation(vesph.load_case(preset, TINY + extra))
+    gpu = Simulation(vesph.load_case(preset, TINY + extra + ["numerics.device=cuda"]))
+    for sim in (cpu, gpu):
+        perturb(sim)
+    cpu.update_neighbours(force=True)
+    cpu.compute_rates()
+    gpu._gpu.upload()
+    gpu.compute_rates()
+    gpu._gpu.download()
+    out = {f"rates.{k}": rel(getattr(cpu, k), getattr(gpu, k)) for k in RATES}
+    for _ in range(n_steps):
+        cpu.step()
+        gpu.step()
+    dc, dg = cpu.diagnostics(), gpu.diagnostics()
+    gpu._gpu.download()
+    out.update({f"step3.{k}": rel(getattr(cpu, k), getattr(gpu, k)) for k in STATE})
+    out.update({f"diag.{k}": abs(dc[k] - dg[k]) / max(abs(dc[k]), 1e-300)
+                for k in ("width_x", "height", "kinetic_energy", "max_density_error")})
+    out["n_fluid"] = cpu.n_fluid
+    out["n_total"] = int(cpu.x.shape[0])
+    return out
+
+
+if __name__ == "__main__":
+    names = sys.argv[1:] or list(CASES)
+    print(json.dumps({name: compare(*CASES[name]) for name in names}))
