@@ -244,6 +244,9 @@ class Numerics(_Model):
         0.1, ge=0, le=1, description="delta-SPH density diffusion coefficient delta, 0 = off"
     )
     threads: int = Field(0, ge=0, description="numba threads, 0 = all cores")
+    device: Literal["cpu", "cuda"] = Field(
+        "cpu", description="'cpu' (numba, all cores) or 'cuda' (one NVIDIA GPU, needs numba-cuda: pip install vesph[gpu])"
+    )
 
     @property
     def h(self) -> float:

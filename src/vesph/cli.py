@@ -33,13 +33,21 @@ def run(case: str = typer.Argument(..., help="A preset name (see `vesph presets`
         set_: Optional[List[str]] = typer.Option(None, "--set", help=SET_HELP),
         out: Optional[Path] = typer.Option(None, "--out", help="Run folder (default runs/<case>-<timestamp>)."),
         force: bool = typer.Option(False, "--force", help="Overwrite an existing run folder."),
-        quiet: bool = typer.Option(False, "--quiet", help="No progress bar.")):
+        quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+        device: Optional[str] = typer.Option(None, "--device", help="cpu or cuda: overrides numerics.device.")):
     """Run a case and write its run folder."""
     from .output import OutputError
     from .runner import StabilityWarning, run as run_case
     from .simulation import BlowUpError
 
-    c = _load(case, set_)
+    c = _load(case, list(set_ or ()) + ([f"numerics.device={device}"] if device is not None else []))
+    if c.numerics.device == "cuda":
+        from .cuda import DeviceError, check_device
+
+        try:
+            check_device()
+        except DeviceError as err:
+            _fail(str(err))
     _execute(lambda: run_case(c, out, force=force, progress=not quiet, command=sys.argv))
 
 

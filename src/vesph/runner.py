@@ -69,6 +69,10 @@ def run(case, out=None, *, force=False, progress=True, command=None) -> RunResul
     state as a snapshot and run.json with status "failed").
     """
     out = Path(out) if out is not None else default_out_dir(case)
+    if case.numerics.device == "cuda":
+        from .cuda import check_device
+
+        check_device()            # vesph.cuda.DeviceError before any run folder is written
     folder = RunFolder(out, force=force)
     stability_msgs = warn_stability(case)
     case_text = case_to_toml(case)
@@ -223,6 +227,10 @@ def _time_loop(out, case, case_text, meta, progress, *, checkpoint) -> RunResult
             meta["status"] = "completed"
         try:
             folder.write_run_json(meta)
+        except OutputError:
+            if meta["status"] == "completed":
+                raise
+            # a full disk also fails run.json: keep the error that stopped the run
         finally:
             folder.close()
     return RunResult(path=folder.path, simulation=sim, meta=meta)

@@ -95,6 +95,11 @@ class Simulation:
         self.x_ref = self.x[: self.n_fluid].copy()
         self.n_neighbour_builds = 0
         self.rho_wall_static = self._wall_static_density()
+        self._gpu = None
+        if n.device == "cuda":   # from here on the state lives on the GPU (vesph.cuda)
+            from .cuda import CudaBackend
+
+            self._gpu = CudaBackend(self)
         self.compute_rates()
 
     def _kernel_sums(self):
@@ -114,6 +119,8 @@ class Simulation:
     # ----------------------------------------------------------------------------------------
     def compute_rates(self):
         """Evaluate every rate at the current state (the passes of :mod:`vesph.cpu`)."""
+        if self._gpu is not None:
+            return self._gpu.compute_rates()
         c = self.case
         n = c.numerics
         self.update_neighbours()
@@ -157,6 +164,8 @@ class Simulation:
 
     def step(self):
         """Advance one time step dt (kick-drift-kick)."""
+        if self._gpu is not None:
+            return self._gpu_step()
         dt = self.dt
         nf = self.n_fluid
         continuity = self.case.numerics.density == "continuity"
@@ -177,6 +186,8 @@ class Simulation:
     # ----------------------------------------------------------------------------------------
     def checkpoint_state(self) -> dict:
         """Copies of everything a bitwise continuation needs (see :mod:`vesph.checkpoint`)."""
+        if self._gpu is not None:
+            self._gpu.download()                    # the state lives on the GPU
         nf = self.n_fluid
         return {"x": self.x[:nf].copy(), "v": self.v[:nf].copy(), "rho": self.rho[:nf].copy(),
                 "tau": self.tau[:nf].copy(), "dv": self.dv.copy(), "drho": self.drho.copy(),
@@ -203,10 +214,23 @@ class Simulation:
         self.step_count = int(state["step"])
         self.t = float(state["t"])
         self.n_neighbour_builds = int(state["n_neighbour_builds"])
+        if self._gpu is not None:
+            self._gpu.upload()                      # the state lives on the GPU
+
+    def _gpu_step(self):
+        """step() on the CUDA backend: the same kick-drift-kick and density filter, on the device."""
+        self._gpu.step()
+        self.step_count += 1
+        self.t = self.step_count * self.dt
+        every = self.case.numerics.density_filter_every
+        if every > 0 and self.step_count % every == 0 and self.case.numerics.density == "continuity":
+            self._gpu.density_filter()
 
     # ----------------------------------------------------------------------------------------
     def diagnostics(self) -> dict:
         """The history quantities of SPEC section 7 at the current state (m, J, kg; wall_s excluded)."""
+        if self._gpu is not None:
+            self._gpu.download(("x", "v", "rho"))   # check_health reads x too
         c = self.case
         (xmin, xmax, ymin, ymax, rmax, zmax, n_below, vmax, ke, derr, n_bad) = cpu.diagnostics(
             self.n_fluid, self.x, self.v, self.rho, c.fluid.rho0, self.mass,
@@ -220,6 +244,8 @@ class Simulation:
 
     def snapshot_fields(self) -> dict:
         """Per-particle arrays for a snapshot: position, velocity, density, pressure, tau, kind."""
+        if self._gpu is not None:
+            self._gpu.download(("x", "v", "rho", "p", "tau"))
         return {"x": self.x, "velocity": self.v, "density": self.rho, "pressure": self.p,
                 "tau": self.tau, "kind": self.kind.astype(np.int32)}
 
