@@ -1,0 +1,1 @@
+"""Validation of vesph against references it did not write (docs/validation.md)."""
