@@ -312,7 +312,7 @@ BAD = {
     "foreign": (lambda p: h5py.File(p, "w").close(), "not a vesph checkpoint"),
     "format": (lambda p: _edit_checkpoint(p, _set_format), f"reads format {FORMAT_VERSION} only"),
     "missing": (lambda p: _edit_checkpoint(p, _drop_dtau), "missing datasets dtau"),
-    "shape": (lambda p: _edit_checkpoint(p, _short_x), "dataset 'v' has shape"),
+    "shape": (lambda p: _edit_checkpoint(p, _short_x), "dataset 'x' has shape (514, 3), expected (515, 3)"),
     "other-case": (lambda p: _edit_checkpoint(p, _all_short), "not this run's checkpoint"),
     "absent": (lambda p: p.unlink(), "no such file"),
 }
@@ -375,3 +375,23 @@ def test_absurd_dt_is_an_error():
     assert "10.4x the acoustic stability bound 9.6e-05 s" in msg
     # 5x is only a warning (the run is allowed, see the blow-up test)
     load_case("drop-oldroyd-b", TINY + ["numerics.dt=4.8e-4"])
+
+
+def test_disk_full_is_one_line_and_keeps_last_checkpoint(tmp_path):
+    """A full disk during a checkpoint write: one line, exit 2, no crash (needs root for tmpfs)."""
+    full = tmp_path / "full"
+    full.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=700k", "tmpfs",
+                                            str(full)], capture_output=True).returncode != 0:
+        pytest.skip("needs root to mount a small tmpfs")
+    try:
+        # 700 kB: case.toml, history and the first snapshot (547 kB) fit, the checkpoint does not
+        p = subprocess.run(_cli_run_cmd(full / "run"), env=ENV, capture_output=True, text=True,
+                           timeout=120)
+        assert p.returncode == 2, p.stderr
+        lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+        assert lines == [f"vesph: error: cannot write '{full / 'run' / CHECKPOINT_FILE}': disk full; "
+                         "free some space or choose another --out"], p.stderr
+        assert not (full / "run" / (CHECKPOINT_FILE + ".tmp")).exists()
+    finally:
+        subprocess.run(["umount", str(full)])

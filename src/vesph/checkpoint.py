@@ -19,13 +19,14 @@ evaluation, so the fluid arrays above are the whole state. A file is written to
 from __future__ import annotations
 
 import datetime as _dt
+import io
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .output import OutputError, _fsync_file, _guard
+from .output import OutputError, _guard
 
 FORMAT_VERSION = 1
 CHECKPOINT_FILE = "checkpoint.h5"
@@ -89,28 +90,31 @@ def write_checkpoint(path: str | os.PathLike, state: dict, case_toml: str, *, lo
 
     path = Path(path)
     tmp = path.with_name(path.name + TMP_SUFFIX)
+    # The HDF5 image is built in memory and written with plain file calls: h5py's own writes do
+    # not fail cleanly on a full disk (measured: an error at deallocation, then a segfault).
+    image = io.BytesIO()
+    with h5py.File(image, "w") as f:
+        f.attrs["vesph_checkpoint_format"] = FORMAT_VERSION
+        f.attrs["vesph_version"] = _vesph_version()
+        f.attrs["case_toml"] = case_toml
+        f.attrs["step"] = int(state["step"])
+        f.attrs["t"] = float(state["t"])
+        f.attrs["n_neighbour_builds"] = int(state["n_neighbour_builds"])
+        f.attrs["loop_s"] = float(loop_s)
+        f.attrs["threads"] = -1 if threads is None else int(threads)
+        f.attrs["written"] = _dt.datetime.now().isoformat(timespec="seconds")
+        for name in DATASETS:
+            f.create_dataset(name, data=np.ascontiguousarray(state[name], np.float64))
     try:
         with _guard(path):
-            with h5py.File(tmp, "w") as f:
-                f.attrs["vesph_checkpoint_format"] = FORMAT_VERSION
-                f.attrs["vesph_version"] = _vesph_version()
-                f.attrs["case_toml"] = case_toml
-                f.attrs["step"] = int(state["step"])
-                f.attrs["t"] = float(state["t"])
-                f.attrs["n_neighbour_builds"] = int(state["n_neighbour_builds"])
-                f.attrs["loop_s"] = float(loop_s)
-                f.attrs["threads"] = -1 if threads is None else int(threads)
-                f.attrs["written"] = _dt.datetime.now().isoformat(timespec="seconds")
-                for name in DATASETS:
-                    f.create_dataset(name, data=np.ascontiguousarray(state[name], np.float64))
-            _fsync_file(tmp)
+            with open(tmp, "wb") as fh:
+                fh.write(image.getbuffer())
+                fh.flush()
+                os.fsync(fh.fileno())
             os.replace(tmp, path)
     except OutputError:
         _remove(tmp)
         raise
-    except Exception as exc:   # h5py reports write failures as its own errors
-        _remove(tmp)
-        raise OutputError(f"cannot write '{path}': {exc}; choose another --out") from exc
     return path
 
 
@@ -174,7 +178,10 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
     except Exception as exc:   # truncated or damaged HDF5: h5py raises OSError / KeyError / ...
         raise CheckpointError(f"{where}: unreadable ({_one_line(exc)}); the file is truncated "
                               "or damaged") from None
-    nf = arrays["x"].shape[0] if arrays["x"].ndim == 2 else -1
+    # n_fluid: the length most fluid datasets agree on, so that the odd one out is named
+    lengths = [arrays[d].shape[0] if arrays[d].ndim else -1
+               for d in ("x", "v", "rho", "tau", "dv", "dtau", "x_ref")]
+    nf = max(set(lengths), key=lengths.count)
     nr = arrays["drho"].shape[0] if arrays["drho"].ndim == 1 else -1
     n = arrays["p"].shape[0] if arrays["p"].ndim == 1 else -1
     _check_shapes(where, arrays, nf, nr, n)
