@@ -24,7 +24,7 @@ def test_oldroyd_b_extension_startup_matches_closed_form():
     assert cm.extension_startup_error(rate=10.0, dt=1e-5) < 2e-4
 
 
-@pytest.mark.parametrize("wi", [0.5, 2.0, 5.0])
+@pytest.mark.parametrize("wi", [0.5, 2.0, 10.0])
 @pytest.mark.parametrize("epsilon", [0.01, 0.25, 1.0])
 def test_ptt_steady_shear_matches_algebraic_solution(wi, epsilon):
     # at steady state the time integration has no truncation error left: round-off only

@@ -88,7 +88,7 @@ def oldroyd_b_extension_startup(t, rate, eta_p, lambda1):
     return txx - tyy
 
 
-def ptt_steady_state(L, eta_p, lambda1, epsilon):
+def ptt_steady_state(L, eta_p, lambda1, epsilon, guess=None):
     """Steady polymer stress of the linear PTT model for a constant L, by scipy root finding.
 
     Solves f(tr tau) tau = lambda1 (L tau + tau L^T) + eta_p (L + L^T) for the 3x3 symmetric tau,
@@ -112,10 +112,21 @@ def ptt_steady_state(L, eta_p, lambda1, epsilon):
         R = f * T - lambda1 * (L @ T + T @ L.T) - D2
         return np.array([R[i, j] for i, j in _PAIRS])
 
-    guess = np.array([D2[i, j] for i, j in _PAIRS])
+    if guess is None:
+        guess = np.array([D2[i, j] for i, j in _PAIRS])
     u, info, ier, msg = fsolve(residual, guess, full_output=True, xtol=1e-13)
-    if ier != 1:
-        raise RuntimeError(f"PTT steady state did not converge: {msg}")
+    # the physical root has a positive-definite conformation tensor c = I + (lambda1 / eta_p) tau
+    conformation = np.eye(3) + lambda1 / eta_p * unpack(u)
+    if ier != 1 or np.linalg.eigvalsh(conformation).min() <= 0.0:
+        raise RuntimeError(f"PTT steady state: no physical root found ({msg})")
+    return u
+
+
+def ptt_steady_shear_reference(wi, eta_p, lambda1, epsilon):
+    """Steady PTT shear stress at Wi by continuation in Wi from 0.05 (avoids spurious roots)."""
+    u = None
+    for w in np.geomspace(0.05, wi, 25) if wi > 0.05 else [wi]:
+        u = ptt_steady_state(shear_gradient(w / lambda1), eta_p, lambda1, epsilon, guess=u)
     return u
 
 
@@ -146,7 +157,7 @@ def ptt_steady_shear(wi, epsilon, eta_p=3.6, lambda1=0.02, dt=1e-5):
     L = shear_gradient(rate)
     _, tau = integrate_homogeneous(L, eta_p, lambda1, epsilon, dt, int(round(30 * lambda1 / dt)),
                                    every=int(round(30 * lambda1 / dt)))
-    return tau[-1], ptt_steady_state(L, eta_p, lambda1, epsilon)
+    return tau[-1], ptt_steady_shear_reference(wi, eta_p, lambda1, epsilon)
 
 
 def extensional_viscosity(wi_ext, epsilon, eta_p=3.6, lambda1=0.02, dt=1e-5, t_end=0.3):

@@ -1,0 +1,168 @@
+"""Write docs/validation.md and its plots for the fast validation cases.
+
+    python -m vesph.validation.report [--out docs]
+
+Cases 1 (constitutive model) and 2 (SPH operators) run here in about a minute; the long cases
+(Poiseuille, hydrostatic column, the drop against Figueiredo et al. 2016, convergence) are
+listed with their status.
+"""
+
+import argparse
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from . import constitutive as cm  # noqa: E402
+from . import operators as op  # noqa: E402
+
+ETA_P, LAMBDA1 = 3.6, 0.02
+COMMAND = "python -m vesph.validation.report"
+
+
+def _shear_plot(path):
+    rate, dt = 50.0, 1e-5
+    t, tau = cm.integrate_homogeneous(cm.shear_gradient(rate), ETA_P, LAMBDA1, 0.0, dt, 10000, 200)
+    txy, n1 = cm.oldroyd_b_shear_startup(t, rate, ETA_P, LAMBDA1)
+    t2, tau2 = cm.integrate_homogeneous(cm.extension_gradient(10.0), ETA_P, LAMBDA1, 0.0, dt,
+                                        10000, 200)
+    ext = cm.oldroyd_b_extension_startup(t2, 10.0, ETA_P, LAMBDA1)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    ax[0].plot(t / LAMBDA1, txy, "k-", label="tau_xy, closed form")
+    ax[0].plot(t / LAMBDA1, tau[:, 3], "o", ms=3, label="tau_xy, vesph")
+    ax[0].plot(t / LAMBDA1, n1, "k--", label="N1, closed form")
+    ax[0].plot(t / LAMBDA1, tau[:, 0] - tau[:, 1], "s", ms=3, label="N1, vesph")
+    ax[0].set(xlabel="t / lambda1", ylabel="Pa", title=f"Oldroyd-B start-up of shear, Wi = {rate * LAMBDA1:g}")
+    ax[0].legend()
+    ax[1].plot(t2 / LAMBDA1, ext, "k-", label="closed form")
+    ax[1].plot(t2 / LAMBDA1, tau2[:, 0] - tau2[:, 1], "o", ms=3, label="vesph")
+    ax[1].set(xlabel="t / lambda1", ylabel="tau_xx - tau_yy (Pa)",
+              title="Oldroyd-B start-up of uniaxial extension, Wi = 0.2")
+    ax[1].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _ptt_plots(path):
+    wis = [0.2, 0.5, 1, 2, 5, 10]
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    rows = []
+    for eps in (0.01, 0.25, 1.0):
+        ours, refs = [], []
+        for wi in wis:
+            a, b = cm.ptt_steady_shear(wi, eps)
+            ours.append(a[3] / (wi / LAMBDA1))
+            refs.append(b[3] / (wi / LAMBDA1))
+            rows.append((eps, wi, np.abs(a - b).max() / np.abs(b).max()))
+        line, = ax[0].semilogx(wis, refs, "-", label=f"scipy, epsilon = {eps:g}")
+        ax[0].semilogx(wis, ours, "o", color=line.get_color())
+    ax[0].set(xlabel="Wi = lambda1 gamma_dot", ylabel="polymer shear viscosity (Pa s)",
+              title="Linear PTT, steady simple shear (o: vesph)")
+    ax[0].legend()
+    wext = [0.1, 0.2, 0.3, 0.4, 0.45, 0.55, 0.7, 1.0]
+    for eps in (0.0, 0.01, 0.25, 1.0):
+        etas = [cm.extensional_viscosity(w, eps, t_end=0.3) for w in wext]
+        ax[1].semilogy(wext, etas, "o-", label=f"epsilon = {eps:g}" + (" (Oldroyd-B)" if eps == 0 else ""))
+    ax[1].axvline(0.5, color="k", lw=0.5)
+    ax[1].set(xlabel="Wi_ext = lambda1 rate", ylabel="polymer extensional viscosity at t = 15 lambda1 (Pa s)",
+              title="Uniaxial extension")
+    ax[1].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return rows
+
+
+def _operator_plot(path, rows, spacings):
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for kind in ("linear", "quadratic"):
+        for jitter in (0.0, 0.1):
+            for correct in (False, True):
+                e = [r[4] for r in rows if r[0] == kind and r[1] == correct and r[2] == jitter]
+                if max(e) < 1e-12:
+                    continue
+                ax.loglog(spacings, e, "o-", label=f"{kind}, {'corrected' if correct else 'eq. 11'}, jitter {jitter:g} dx")
+    ax.set(xlabel="dx (m)", ylabel="relative L2 error of grad v", title="SPH velocity gradient, interior")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_report(out: Path):
+    img = out / "validation"
+    img.mkdir(parents=True, exist_ok=True)
+    _shear_plot(img / "constitutive_startup.png")
+    ptt_rows = _ptt_plots(img / "constitutive_ptt.png")
+    e_xy, e_n1 = cm.shear_startup_error()
+    e_ext = cm.extension_startup_error()
+    orders = [(dt, cm.shear_startup_error(dt=dt)[0]) for dt in (4e-5, 2e-5, 1e-5)]
+    spacings = (1e-3, 5e-4, 2.5e-4)
+    op_rows = op.convergence_table(spacings)
+    _operator_plot(img / "operators.png", op_rows, spacings)
+
+    lines = ["# Validation", "",
+             "Each case checks one layer of vesph against a reference that vesph did not write, through the",
+             "solver's own functions. Regenerate cases 1-2 (plots and tables) with",
+             f"`{COMMAND}`; their fast versions run in the default `pytest` (tests/test_validation_fast.py).", "",
+             "| case | status |", "|---|---|",
+             "| 1. constitutive model in homogeneous flow | done, below |",
+             "| 2. SPH operators on a particle block | done, below |",
+             "| 3. start-up Poiseuille (Newtonian series, Waters & King 1970) | not yet: needs periodic boundaries and a channel geometry |",
+             "| 4. hydrostatic column | not yet: needs a column geometry |",
+             "| 5. Oldroyd-B drop against Figueiredo et al. (2016) | dx = 1e-3 only so far, see below |",
+             "| 6. convergence study of the drop | not yet (runs of 30 min to hours on 2 cores) |", "",
+             "## 1. Constitutive model in homogeneous flow", "",
+             "`vesph.physics.ptt_stress_rate` driven by a constant velocity gradient, integrated with the",
+             "solver's kick (`vesph.cpu.kick`) in the order of `Simulation.step` (eta_p = 3.6 Pa s, lambda1 = 0.02 s,",
+             "dt = 1e-5 s). References: closed-form Oldroyd-B start-up (Bird, Armstrong & Hassager 1987), and",
+             "the steady linear PTT equations solved with scipy's `fsolve` in matrix form (vesph.validation.constitutive).", "",
+             "![start-up](validation/constitutive_startup.png)", "",
+             f"- Start-up of shear (Wi = 1): max error of tau_xy {e_xy:.2e}, of N1 {e_n1:.2e} (relative to the final value).",
+             f"- Start-up of uniaxial extension (Wi_ext = 0.2): max error of tau_xx - tau_yy {e_ext:.2e}.",
+             "- The stress integration is **first order** in dt: the KDK scheme of SPEC section 6 kicks tau with the",
+             "  rate stored at the previous, half-kicked state. Error against dt: " +
+             ", ".join(f"{e:.2e} at {dt:g} s" for dt, e in orders) + ".",
+             "  At the paper's dt (lambda1 / dt = 2000) this is far below the other errors of the method.", "",
+             "![PTT](validation/constitutive_ptt.png)", "",
+             f"- Steady PTT shear at Wi = 0.2 ... 10 and epsilon = 0.01, 0.25, 1: largest relative difference "
+             f"from the scipy solution {max(r[2] for r in ptt_rows):.1e} (round-off).",
+             "- Extension: the Oldroyd-B extensional viscosity grows without bound past Wi_ext = 1/2; PTT's stays bounded.", "",
+             "## 2. SPH operators", "",
+             "Velocity gradient (eq. 11, raw and with the kernel gradient correction of `numerics.gradient_correction`)",
+             "and the divergence of eq. 9, on a 1 cm cube of particles, at the particles farther than 2h from its faces;",
+             "relative L2 error normalised by the RMS of the exact gradient (vesph.validation.operators).", "",
+             "![operators](validation/operators.png)", "",
+             "| field | operator | jitter | " + " | ".join(f"err L, dx={d:g}" for d in spacings) + " | " +
+             " | ".join(f"err div, dx={d:g}" for d in spacings) + " |",
+             "|---|---|---|" + "---|" * (2 * len(spacings))]
+    for kind in ("linear", "quadratic"):
+        for jitter in (0.0, 0.1):
+            for correct in (False, True):
+                sel = [r for r in op_rows if r[0] == kind and r[1] == correct and r[2] == jitter]
+                lines.append(f"| {kind} | {'corrected' if correct else 'eq. 11'} | {jitter:g} dx | " +
+                             " | ".join(f"{r[4]:.2e}" for r in sel) + " | " +
+                             " | ".join(f"{r[5]:.2e}" for r in sel) + " |")
+    lines += ["",
+              "- Eq. 11 misses by about 1% on a perfect lattice at h = 1.5 dx, at every dx: the cubic spline's",
+              "  lattice sum sum_j V_j x_ji grad W is not exactly the identity. At fixed h/dx it does not converge;",
+              "  on jittered particles its error is about 2.5%, also independent of dx.",
+              "- The corrected gradient is exact (round-off) for linear fields on any particle set, exact for",
+              "  quadratic fields on the symmetric lattice, and converges at about first order on jittered particles.",
+              "- The divergence of eq. 9 (`-drho/rho`) is the trace of the raw eq. 11 when rho is uniform, and has",
+              "  the same non-converging lattice error.", ""]
+    (out / "validation.md").write_text("\n".join(lines))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="docs", type=Path)
+    write_report(ap.parse_args().out)
+
+
+if __name__ == "__main__":
+    main()
