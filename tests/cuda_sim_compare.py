@@ -17,16 +17,19 @@ assert os.environ.get("NUMBA_ENABLE_CUDASIM") == "1", "run with NUMBA_ENABLE_CUD
 import vesph  # noqa: E402
 from vesph.simulation import Simulation  # noqa: E402
 
-# ~120 fluid + 150 wall particles, the drop one dx above the wall-on layer (fluid-wall pairs at once)
+# 123 fluid + 147 wall particles, the drop one dx above the wall-on layer (fluid-wall pairs at once)
 TINY = ["numerics.dx=2.5e-3", "drop.diameter=0.015", "drop.center=[0,0,0.01]",
         "wall.half_width=0.0075", "wall.layers=2"]
+# 81 fluid + 75 wall particles
+TINIER = ["numerics.dx=2.5e-3", "drop.diameter=0.0125", "drop.center=[0,0,0.00875]",
+          "wall.half_width=0.00625", "wall.layers=2"]
 CASES = {
     # every vesph remedy (wall gradient, correction, diffusion, compression, no wall tension, AV)
     # and the density filter (at step 2)
-    "ptt-vesph-filter": ("drop-ptt", ["numerics.density_filter_every=2"]),
+    "ptt-vesph-filter": ("drop-ptt", TINY + ["numerics.density_filter_every=2"]),
     # the literal paper plus the other options: wall tension, summation density, clipped p, a
     # numeric artificial stress exponent; Newtonian (no polymer stress)
-    "newtonian-paper-summation": ("drop-newtonian", [
+    "newtonian-paper-summation": ("drop-newtonian", TINIER + [
         "numerics.scheme=paper", "numerics.density=summation", "numerics.negative_pressure=clip",
         "numerics.artificial_stress_n=4.0"]),
 }
@@ -51,8 +54,8 @@ def rel(a, b):
 
 
 def compare(preset, extra, n_steps=3):
-    cpu = Simulation(vesph.load_case(preset, TINY + extra))
-    gpu = Simulation(vesph.load_case(preset, TINY + extra + ["numerics.device=cuda"]))
+    cpu = Simulation(vesph.load_case(preset, extra))
+    gpu = Simulation(vesph.load_case(preset, extra + ["numerics.device=cuda"]))
     for sim in (cpu, gpu):
         perturb(sim)
     cpu.update_neighbours(force=True)

@@ -2,7 +2,7 @@
 
 No GPU is needed: tests/cuda_sim_compare.py runs in a subprocess with NUMBA_ENABLE_CUDASIM=1
 (it must be set before numba.cuda is imported). The simulator is slow (pure Python threads), so
-the cases are tiny (123 fluid + 147 wall particles) and short (one rate evaluation, 3 steps).
+the cases are tiny (123 fluid + 147 wall, 81 + 75 particles) and short (one rate evaluation, 3 steps).
 
 Tolerance: every array agrees with the CPU's to RTOL = 1e-10 of the array's largest magnitude.
 The two backends run the same physics functions in float64 but add the neighbour terms in another
@@ -38,7 +38,7 @@ def sim_results():
 @pytest.mark.parametrize("case", ["ptt-vesph-filter", "newtonian-paper-summation"])
 def test_cuda_rates_and_three_steps_match_cpu(sim_results, case):
     res = sim_results[case]
-    assert res["n_fluid"] > 100
+    assert res["n_fluid"] >= 80
     bad = {k: v for k, v in res.items() if not k.startswith("n_") and not v <= RTOL}
     assert not bad, f"CUDA (simulator) vs CPU beyond rtol {RTOL}: {bad}"
 
@@ -90,3 +90,14 @@ def test_device_key_is_validated():
     assert all("device" not in d for d in SCHEME_DEFAULTS.values())
     with pytest.raises(CaseError, match="device"):
         load_case("drop-ptt", ["numerics.device=gpu"])
+
+
+def test_cuda_kernels_compile_to_ptx():
+    """The real CUDA path (not the simulator): every kernel, with the physics functions as device
+    functions, compiles to PTX for sm_90. Skipped where NVVM is not installed."""
+    proc = subprocess.run([sys.executable, str(HERE / "cuda_ptx_check.py")], env=_no_sim_env(),
+                          capture_output=True, text=True, timeout=300)
+    if proc.returncode == 3:
+        pytest.skip(proc.stdout.strip())
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.count("chars of PTX") == 14

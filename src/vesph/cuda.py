@@ -120,6 +120,12 @@ if cuda is not None:
                 out[i] += scanned_sums[b - 1]
 
     @cuda.jit
+    def _zero(a, n):
+        i = cuda.grid(1)
+        if i < n:
+            a[i] = 0
+
+    @cuda.jit
     def _scatter(n, cell_of, cell_start, cursor, order):
         """order[cell_start[c] + k] = the k-th particle (in atomic order) of cell c."""
         i = cuda.grid(1)
@@ -440,9 +446,9 @@ class CudaBackend:
         self.cell_of = cuda.device_array(N, dtype=np.int32)
         self.cell_count = cuda.device_array(self.n_cells, dtype=np.int32)
         self.cursor = cuda.device_array(self.n_cells, dtype=np.int32)
-        self.cell_start = cuda.device_array(self.n_cells + 1, dtype=np.int32)
+        # cell_start[0] = 0 once; the prefix sum writes cell_start[1:]
+        self.cell_start = cuda.to_device(np.zeros(self.n_cells + 1, dtype=np.int32))
         self.order = cuda.device_array(N, dtype=np.int32)
-        self._zero_first = cuda.to_device(np.zeros(1, np.int32))
         # scratch of the prefix sum, one level per SCAN_BLOCK-fold reduction
         self._scan_levels = []
         m = self.n_cells
@@ -476,12 +482,12 @@ class CudaBackend:
     def build_cells(self):
         """Cell list of all particles on the device: cell_start (n_cells + 1), order (N)."""
         N = self.N
-        self.cell_count[:] = 0
-        self.cursor[:] = 0
+        nc = self.n_cells
+        _zero[_blocks(nc), THREADS](self.cell_count, nc)
+        _zero[_blocks(nc), THREADS](self.cursor, nc)
         _bin_particles[_blocks(N), THREADS](N, self.d["x"], self.lo[0], self.lo[1], self.lo[2],
                                             self.inv_cell, self.dims[0], self.dims[1],
                                             self.dims[2], self.cell_of, self.cell_count)
-        self.cell_start[0:1].copy_to_device(self._zero_first)
         self._scan(self.cell_count, self.n_cells, self.cell_start[1:])
         _scatter[_blocks(N), THREADS](N, self.cell_of, self.cell_start, self.cursor, self.order)
         self.sim.n_neighbour_builds += 1

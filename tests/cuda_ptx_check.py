@@ -1,0 +1,44 @@
+"""Helper of tests/test_cuda_sim.py: compile every vesph.cuda kernel to PTX for sm_90 (H100)
+without a GPU, i.e. the real CUDA path (typing and lowering of the physics functions as device
+functions), not the simulator. Needs NVVM (pip install "numba-cuda[cu12]"); exits 3 without it.
+
+numba-cuda asks the current device for its compute capability when it compiles a device function
+that a kernel calls; with no GPU a fake device answers (9, 0). Run in a process of its own.
+"""
+import sys
+
+import numba.cuda.dispatcher as dispm
+class _Dev:
+    compute_capability = (9, 0)
+dispm.get_current_device = lambda: _Dev()
+import numpy as np
+from numba import cuda, types as t
+import vesph.cuda as vc
+f8, i4, i8, b1 = t.float64, t.int32, t.int64, t.boolean
+A1 = t.float64[::1]; A2 = t.float64[:, ::1]; I1 = t.int32[::1]; K1 = t.int8[::1]; L1 = t.int64[::1]; B1 = t.boolean[::1]
+sigs = {
+ "_bin_particles": (i8, A2, f8, f8, f8, f8, i8, i8, i8, I1, I1),
+ "_block_scan": (I1, i8, I1, I1),
+ "_add_block_offsets": (I1, i8, I1),
+ "_zero": (I1, i8),
+ "_scatter": (i8, I1, I1, I1, I1),
+ "fluid_pressure": (i8, A1, f8, f8, b1, A1),
+ "gradient_pass": (i8, i8, I1, I1, I1, i8, i8, i8, K1, A2, A2, A1, A1, A2, f8, f8, f8, f8, b1, b1, f8, A1, b1, A2, A1),
+ "copy_wall_out": (i8, i8, L1, A1, A2, A2),
+ "stress_pass": (i8, A1, A2, A2, A1, f8, f8, A2, A2, B1),
+ "momentum_pass": (i8, I1, I1, I1, i8, i8, i8, A2, A2, A1, A1, A2, A2, A2, A2, B1, f8, f8, f8, f8, b1, b1, f8, f8, f8, f8, f8, b1, f8, f8, f8, A2, A2),
+ "kernel_sums": (i8, I1, I1, I1, i8, i8, i8, A2, A1, f8, f8, A1, A1),
+ "set_density": (i8, A1, A1, A1, f8, b1),
+ "kick": (i8, f8, A2, A2, A1, A1, b1, A2, A2, b1),
+ "drift": (i8, f8, A2, A2),
+}
+try:
+    from numba.cuda.cudadrv.nvvm import NVVM
+    NVVM()
+except Exception as err:  # noqa: BLE001
+    print(f"no NVVM: {err}")
+    sys.exit(3)
+for name, sig in sigs.items():
+    k = getattr(vc, name)
+    ptx, _ = cuda.compile_ptx(k.py_func, sig, cc=(9, 0))
+    print(f"{name}: {len(ptx)} chars of PTX, local/stack frames: {ptx.count('.local')}")
