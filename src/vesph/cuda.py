@@ -25,6 +25,7 @@ import os
 
 import numpy as np
 
+from .case import CaseError
 from .physics import (artificial_stress, artificial_stress_factor, artificial_viscosity_pair,
                       continuity_pair, corrected_gradient, density_diffusion_pair, eos_pressure,
                       kernel_dwdr, kernel_gradient, kernel_w, momentum_pair, pair_stress,
@@ -41,8 +42,11 @@ THREADS = 128                   # threads per block of the particle kernels
 SCAN_BLOCK = 256                # threads per block of the prefix sum
 
 
-class DeviceError(RuntimeError):
-    """numerics.device = "cuda" cannot run here; ``str(e)`` is a one-line, user-facing message."""
+class DeviceError(CaseError):
+    """numerics.device = "cuda" cannot run here; ``str(e)`` is a one-line, user-facing message.
+
+    A :class:`vesph.case.CaseError`, so that every caller that reports a bad case (``vesph run``,
+    ``vesph resume``) reports this one the same way: one line, exit code 2, no traceback."""
 
 
 def check_device() -> None:
