@@ -130,6 +130,58 @@ def show(preset: str = typer.Argument(..., help="A preset name.")):
         _fail(str(err))
 
 
+@app.command()
+def study(file: Path = typer.Argument(..., help="A study TOML file (name, base, set, [sweep] or [[case]])."),
+          workers: int = typer.Option(1, "--workers", min=1, help="Cases run at once on local processes; each gets cores // workers numba threads."),
+          out: Optional[Path] = typer.Option(None, "--out", help="Study folder (default runs/<study name>)."),
+          dask: Optional[str] = typer.Option(None, "--dask", help="Run the cases on the Dask scheduler at this address (pip install 'vesph[study]'); the --out folder must be shared with the workers."),
+          quiet: bool = typer.Option(False, "--quiet", help="No progress output.")):
+    """Run every case of a study (skipping completed ones) and write summary.csv / summary.json."""
+    from .study import load_study, run_study
+
+    try:
+        s = load_study(file)
+        result = run_study(s, out, workers=workers, dask_address=dask, progress=not quiet)
+    except CaseError as err:             # StudyError is a CaseError
+        _fail(str(err))
+    except KeyboardInterrupt:
+        _fail("interrupted; rerun the same command to finish the remaining cases.", 130)
+    typer.echo(f"vesph: study {s.name}: {len(result.ran)} ran, {len(result.skipped)} skipped, "
+               f"{len(result.failed)} not completed; summary in {result.summary_csv}")
+    if result.failed:
+        typer.echo(f"vesph: not completed: {', '.join(result.failed)} (see {result.summary_csv})",
+                   err=True)
+        raise typer.Exit(3)
+
+
+def _parse_Ts(text: str) -> List[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        _fail(f"--top-view-T {text!r}: must be comma-separated numbers, e.g. 2.5,3,5,10")
+    if any(not (v >= 0) for v in values):
+        _fail(f"--top-view-T {text!r}: the T values must be >= 0")
+    return values
+
+
+@app.command()
+def plot(folder: Path = typer.Argument(..., help="A run folder (vesph run --out) or a study folder (vesph study --out)."),
+         reference: Optional[Path] = typer.Option(None, "--reference", help="A two-column T, width/D text file drawn as a black line."),
+         top_view_t: str = typer.Option("2.5,3,5,10", "--top-view-T", help="T values of the top views (comma-separated; empty: none)."),
+         ):
+    """Write PNGs into the folder: width/D and height/D against T, S against the swept key, top views."""
+    from .output import OutputError
+    from .plot import plot as plot_folder
+
+    Ts = _parse_Ts(top_view_t)
+    try:
+        paths = plot_folder(folder, reference=reference, top_view_T=Ts)
+    except (OutputError, CaseError) as err:
+        _fail(str(err))
+    for p in paths:
+        typer.echo(str(p))
+
+
 def main() -> None:
     app()
 
