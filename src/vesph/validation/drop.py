@@ -1,0 +1,62 @@
+"""Validation case 5: the Oldroyd-B drop's width against Figueiredo et al. (2016).
+
+The reference (digitised, shipped in ``data/``) is the continuum width of the drop. vesph's history
+holds particle-centre extents; a particle stands for a cube of side dx, so the comparable continuum
+width is ``width_x + dx`` (half a cube beyond the outermost centre on each side). Both are reported.
+"""
+
+from importlib import resources
+
+import numpy as np
+
+from ..output import read_history
+
+
+def reference_width():
+    """(T, width/D) of Figueiredo, Oishi, Afonso, Tasso & Cuminato (2016), Int. J. Multiphase Flow 84."""
+    text = resources.files(__package__).joinpath("data/figueiredo2016_oldroyd_b_width.txt").read_text()
+    data = np.loadtxt(text.splitlines(), comments="#")
+    return data[:, 0], data[:, 1]
+
+
+def extrema(T, w, t_impact=1.3):
+    """(T_max, w_max, T_min, w_min): the first maximum after impact and the following minimum.
+
+    None for the minimum when the curve has not turned back up by its end (no contraction minimum).
+    """
+    after = T > t_impact
+    Ta, wa = T[after], w[after]
+    if wa.size < 3:
+        return None
+    imax = next((k for k in range(1, wa.size - 1) if wa[k] >= wa[k - 1] and wa[k] > wa[k + 1]),
+                int(np.argmax(wa)))
+    tail = wa[imax:]
+    imin = next((k for k in range(1, tail.size - 1) if tail[k] <= tail[k - 1] and tail[k] < tail[k + 1]),
+                None)
+    if imin is None:
+        return Ta[imax], wa[imax], None, None
+    return Ta[imax], wa[imax], Ta[imax + imin], tail[imin]
+
+
+def compare(run_dir, diameter=0.02, dx=None, window=(1.5, 5.0)):
+    """Metrics of a run against the reference: dict with extrema and the error over ``window``.
+
+    dx: particle spacing (m), read from the run's case.toml when None.
+    """
+    if dx is None:
+        from ..case import load_case
+        from pathlib import Path
+
+        dx = load_case(Path(run_dir) / "case.toml").numerics.dx
+    h = read_history(run_dir)
+    T = h["T"]
+    out = {"dx": dx, "T_end": float(T[-1])}
+    Tr, wr = reference_width()
+    for label, w in (("centre", h["width_x"] / diameter), ("continuum", (h["width_x"] + dx) / diameter)):
+        ex = extrema(T, w)
+        sel = (T >= window[0]) & (T <= min(window[1], T[-1], Tr[-1]))
+        err = w[sel] - np.interp(T[sel], Tr, wr)
+        out[label] = {"extrema": ex, "max_abs_error": float(np.abs(err).max()),
+                      "rms_error": float(np.sqrt((err ** 2).mean())), "window": (window[0], float(T[sel][-1]))}
+    out["reference"] = {"extrema": extrema(Tr, wr)}
+    return out
