@@ -40,5 +40,12 @@ except Exception as err:  # noqa: BLE001
     sys.exit(3)
 for name, sig in sigs.items():
     k = getattr(vc, name)
-    ptx, _ = cuda.compile_ptx(k.py_func, sig, cc=(9, 0))
+    try:
+        ptx, _ = cuda.compile_ptx(k.py_func, sig, cc=(9, 0))
+    except Exception as err:  # noqa: BLE001
+        # an incomplete CUDA toolkit (NVVM found, NVRTC or libdevice missing) is not a vesph error
+        if type(err).__name__ in ("DynamicLibNotFoundError", "NvrtcSupportError") or "libnvrtc" in str(err):
+            print(f"incomplete CUDA toolkit: {type(err).__name__}: {str(err).splitlines()[0]}")
+            sys.exit(3)
+        raise
     print(f"{name}: {len(ptx)} chars of PTX, local/stack frames: {ptx.count('.local')}")

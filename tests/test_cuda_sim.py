@@ -94,7 +94,8 @@ def test_device_key_is_validated():
 
 def test_cuda_kernels_compile_to_ptx():
     """The real CUDA path (not the simulator): every kernel, with the physics functions as device
-    functions, compiles to PTX for sm_90. Skipped where NVVM is not installed."""
+    functions, compiles to PTX for sm_90. Skipped where the CUDA toolkit libraries (NVVM, NVRTC)
+    are not installed; `pip install -e ".[test,gpu]"` brings them (numba-cuda[cu12])."""
     proc = subprocess.run([sys.executable, str(HERE / "cuda_ptx_check.py")], env=_no_sim_env(),
                           capture_output=True, text=True, timeout=300)
     if proc.returncode == 3:
