@@ -17,7 +17,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from . import constitutive as cm  # noqa: E402
+from . import drop as dp  # noqa: E402
 from . import operators as op  # noqa: E402
+from ..output import read_history  # noqa: E402
 
 ETA_P, LAMBDA1 = 3.6, 0.02
 COMMAND = "python -m vesph.validation.report"
@@ -93,7 +95,57 @@ def _operator_plot(path, rows, spacings):
     plt.close(fig)
 
 
-def write_report(out: Path):
+def _drop_section(img, run_dirs):
+    """Case 5: width/D of Oldroyd-B drop runs against Figueiredo et al. (2016); markdown lines."""
+    Tr, wr = dp.reference_width()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.plot(Tr, wr, "k-", lw=2, label="Figueiredo et al. (2016)")
+    rows = []
+    for d in run_dirs:
+        r = dp.compare(d)
+        h = read_history(d)
+        ax.plot(h["T"], (h["width_x"] + r["dx"]) / 0.02, label=f"vesph dx = {r['dx']:g} m (width + dx)")
+        rows.append(r)
+    ax.set(xlabel="T = t V / D", ylabel="width / D", title="Oldroyd-B drop: Re = 5, Wi = 1, beta = 0.1")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(img / "drop_width.png", dpi=110)
+    plt.close(fig)
+    ref = dp.extrema(Tr, wr)
+
+    def fmt(ex):
+        if ex is None:
+            return "- | - | - | -"
+        tmax, wmax, tmin, wmin = ex
+        return (f"{wmax:.3f} | {tmax:.2f} | " + (f"{wmin:.3f} | {tmin:.2f}" if wmin is not None else "none | -"))
+
+    lines = ["## 5. The Oldroyd-B drop against Figueiredo et al. (2016)", "",
+             "`vesph run drop-oldroyd-b --set numerics.dx=DX --set run.t_end=0.1 --set run.snapshot_every=0.01`,",
+             f"then `{COMMAND} --drop-runs RUN_DIR ...`. vesph's history holds particle-centre extents; a particle",
+             "stands for a cube of side dx, so the continuum width compared is `width_x + dx` (the centre width is",
+             "given too). At T = 0 the centre width is exactly D (the lattice points at +-D/2 lie on the sphere),",
+             "so the centre measure matches the continuum before impact and width + dx bounds it from above in a",
+             "thin lamella. History rows every 1e-3 s, i.e. every 0.05 in T.", "",
+             "![drop](validation/drop_width.png)", "",
+             "| run | width measure | max width/D | T of max | min width/D | T of min | max error 1.5 <= T <= 5 | RMS error |",
+             "|---|---|---|---|---|---|---|---|",
+             f"| reference | continuum | {fmt(ref)} | - | - |"]
+    for r in rows:
+        for label in ("continuum", "centre"):
+            m = r[label]
+            lines.append(f"| dx = {r['dx']:g} m (to T = {r['T_end']:.1f}) | {label} | {fmt(m['extrema'])} | "
+                         f"{m['max_abs_error']:.3f} | {m['rms_error']:.3f} |")
+    lines += ["", "The drop spreads, contracts and spreads again as in the reference, at about the right times",
+              "(maximum 0.15-0.2 T late), but it spreads 7-11% too far and contracts to a minimum 12-17% too wide.",
+              "From dx = 1e-3 to 7e-4 both extrema move towards the reference by only about 0.02 D: vesph misses",
+              "the reference by more than a reviewer would accept at these resolutions. Suspects: the artificial",
+              "viscosity of the default scheme (about 0.38 Pa s at dx = 1e-3, shrinking with dx, docs/numerics.md),",
+              "the no-slip of the improved wall, and the resolution of the lamella (2-4 particles thick).",
+              "Runs at 5e-4 and 4e-4 (hours on 2 cores) are still to be made.", ""]
+    return lines
+
+
+def write_report(out: Path, drop_runs=()):
     img = out / "validation"
     img.mkdir(parents=True, exist_ok=True)
     _shear_plot(img / "constitutive_startup.png")
@@ -114,7 +166,7 @@ def write_report(out: Path):
              "| 2. SPH operators on a particle block | done, below |",
              "| 3. start-up Poiseuille (Newtonian series, Waters & King 1970) | not yet: needs periodic boundaries and a channel geometry |",
              "| 4. hydrostatic column | not yet: needs a column geometry |",
-             "| 5. Oldroyd-B drop against Figueiredo et al. (2016) | dx = 1e-3 only so far, see below |",
+             "| 5. Oldroyd-B drop against Figueiredo et al. (2016) | dx = 1e-3 and 7e-4, below (5e-4, 4e-4 not yet) |",
              "| 6. convergence study of the drop | not yet (runs of 30 min to hours on 2 cores) |", "",
              "## 1. Constitutive model in homogeneous flow", "",
              "`vesph.physics.ptt_stress_rate` driven by a constant velocity gradient, integrated with the",
@@ -155,13 +207,18 @@ def write_report(out: Path):
               "  quadratic fields on the symmetric lattice, and converges at about first order on jittered particles.",
               "- The divergence of eq. 9 (`-drho/rho`) is the trace of the raw eq. 11 when rho is uniform, and has",
               "  the same non-converging lattice error.", ""]
+    if drop_runs:
+        lines += _drop_section(img, drop_runs)
     (out / "validation.md").write_text("\n".join(lines))
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="docs", type=Path)
-    write_report(ap.parse_args().out)
+    ap.add_argument("--drop-runs", nargs="*", default=(), type=Path,
+                    help="run folders of drop-oldroyd-b to compare with Figueiredo et al. (2016)")
+    a = ap.parse_args()
+    write_report(a.out, a.drop_runs)
 
 
 if __name__ == "__main__":
