@@ -155,10 +155,8 @@ class Simulation:
                 and cpu.max_displacement(nf, self.x, self.x_ref) < 0.5 * self.skin):
             return
         self.x_ref[:] = self.x[:nf]
-        x_build = self.x.copy()
-        x_build[:nf] = self.x_ref
         radius = 2.0 * self.h + self.skin
-        self._start, self._nbr = build_neighbour_list(x_build, self.kind, nf, self.n_rows, radius,
+        self._start, self._nbr = build_neighbour_list(self.x, self.kind, nf, self.n_rows, radius,
                                                       radius)
         self.n_neighbour_builds += 1
 
