@@ -34,6 +34,92 @@ def fluid_pressure(n_fluid, rho, rho0, c, clip_negative, p):
             p[i] = 0.0
 
 
+@nb.njit(cache=True)
+def _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, wall_gradient,
+                  wall_compression, rho0, rho_wall_static, correct, L, drho):
+    """One row of :func:`gradient_pass`."""
+    l0 = l1 = l2 = l3 = l4 = l5 = l6 = l7 = l8 = 0.0
+    m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = m8 = 0.0
+    if i < n_fluid:
+        d = 0.0
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            dx = x[i, 0] - x[j, 0]
+            dy = x[i, 1] - x[j, 1]
+            dz = x[i, 2] - x[j, 2]
+            r = np.sqrt(dx * dx + dy * dy + dz * dz)
+            if r >= 2.0 * h:   # a pair of the Verlet skin, outside the support
+                continue
+            gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+            vx = v[i, 0] - v[j, 0]
+            vy = v[i, 1] - v[j, 1]
+            vz = v[i, 2] - v[j, 2]
+            d += continuity_pair(mass, vx, vy, vz, gx, gy, gz)
+            if delta > 0.0 and j < n_fluid:
+                d += density_diffusion_pair(delta, h, c, rho[i], rho[j], mass / rho[j], r,
+                                            kernel_dwdr(r, h))
+            t = velocity_gradient_pair(mass / rho[j], -vx, -vy, -vz, gx, gy, gz)
+            l0 += t[0]; l1 += t[1]; l2 += t[2]
+            l3 += t[3]; l4 += t[4]; l5 += t[5]
+            l6 += t[6]; l7 += t[7]; l8 += t[8]
+            if correct:
+                t = velocity_gradient_pair(mass / rho[j], -dx, -dy, -dz, gx, gy, gz)
+                m0 += t[0]; m1 += t[1]; m2 += t[2]
+                m3 += t[3]; m4 += t[4]; m5 += t[5]
+                m6 += t[6]; m7 += t[7]; m8 += t[8]
+        drho[i] = d
+    else:
+        # wall-on row: neighbours are fluid only (see neighbours.py)
+        wsum = 0.0
+        ps = 0.0
+        rho_sum = rho_wall_static[i]
+        t0 = t1 = t2 = t3 = t4 = t5 = 0.0
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            dx = x[i, 0] - x[j, 0]
+            dy = x[i, 1] - x[j, 1]
+            dz = x[i, 2] - x[j, 2]
+            r = np.sqrt(dx * dx + dy * dy + dz * dz)
+            if r >= 2.0 * h:
+                continue
+            wk = kernel_w(r, h)
+            w = shepard_weight(mass, rho[j], wk)
+            rho_sum += mass * wk
+            wsum += w
+            ps += w * p[j]
+            t0 += w * tau[j, 0]; t1 += w * tau[j, 1]; t2 += w * tau[j, 2]
+            t3 += w * tau[j, 3]; t4 += w * tau[j, 4]; t5 += w * tau[j, 5]
+            if wall_gradient:
+                gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+                t = velocity_gradient_pair(mass / rho[j], v[j, 0], v[j, 1], v[j, 2], gx, gy, gz)
+                l0 += t[0]; l1 += t[1]; l2 += t[2]
+                l3 += t[3]; l4 += t[4]; l5 += t[5]
+                l6 += t[6]; l7 += t[7]; l8 += t[8]
+                if correct:
+                    t = velocity_gradient_pair(mass / rho[j], -dx, -dy, -dz, gx, gy, gz)
+                    m0 += t[0]; m1 += t[1]; m2 += t[2]
+                    m3 += t[3]; m4 += t[4]; m5 += t[5]
+                    m6 += t[6]; m7 += t[7]; m8 += t[8]
+        if wsum > 0.0:
+            inv = 1.0 / wsum
+            p[i] = ps * inv
+            if wall_compression:
+                p[i] = max(p[i], eos_pressure(rho_sum, rho0, c))
+            tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
+            tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
+        else:
+            p[i] = 0.0
+            for a in range(6):
+                tau[i, a] = 0.0
+    if correct:
+        l0, l1, l2, l3, l4, l5, l6, l7, l8 = corrected_gradient(
+            l0, l1, l2, l3, l4, l5, l6, l7, l8, m0, m1, m2, m3, m4, m5, m6, m7, m8,
+            CORRECTION_DET_MIN)
+    L[i, 0] = l0; L[i, 1] = l1; L[i, 2] = l2
+    L[i, 3] = l3; L[i, 4] = l4; L[i, 5] = l5
+    L[i, 6] = l6; L[i, 7] = l7; L[i, 8] = l8
+
+
 @nb.njit(parallel=True, cache=True)
 def gradient_pass(n_fluid, n_rows, start, nbr, x, v, rho, p, tau, mass, h, c, delta,
                   wall_gradient, wall_compression, rho0, rho_wall_static, correct, L, drho):
@@ -44,87 +130,14 @@ def gradient_pass(n_fluid, n_rows, start, nbr, x, v, rho, p, tau, mass, h, c, de
     density (rho_wall_static, the wall's own part, plus the fluid's), see numerics.wall_pressure.
     correct: apply the kernel gradient correction to L (numerics.gradient_correction).
     """
-    for i in nb.prange(n_rows):
-        l0 = l1 = l2 = l3 = l4 = l5 = l6 = l7 = l8 = 0.0
-        m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = m8 = 0.0
-        if i < n_fluid:
-            d = 0.0
-            for k in range(start[i], start[i + 1]):
-                j = nbr[k]
-                dx = x[i, 0] - x[j, 0]
-                dy = x[i, 1] - x[j, 1]
-                dz = x[i, 2] - x[j, 2]
-                r = np.sqrt(dx * dx + dy * dy + dz * dz)
-                if r >= 2.0 * h:   # a pair of the Verlet skin, outside the support
-                    continue
-                gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
-                vx = v[i, 0] - v[j, 0]
-                vy = v[i, 1] - v[j, 1]
-                vz = v[i, 2] - v[j, 2]
-                d += continuity_pair(mass, vx, vy, vz, gx, gy, gz)
-                if delta > 0.0 and j < n_fluid:
-                    d += density_diffusion_pair(delta, h, c, rho[i], rho[j], mass / rho[j], r,
-                                                kernel_dwdr(r, h))
-                t = velocity_gradient_pair(mass / rho[j], -vx, -vy, -vz, gx, gy, gz)
-                l0 += t[0]; l1 += t[1]; l2 += t[2]
-                l3 += t[3]; l4 += t[4]; l5 += t[5]
-                l6 += t[6]; l7 += t[7]; l8 += t[8]
-                if correct:
-                    t = velocity_gradient_pair(mass / rho[j], -dx, -dy, -dz, gx, gy, gz)
-                    m0 += t[0]; m1 += t[1]; m2 += t[2]
-                    m3 += t[3]; m4 += t[4]; m5 += t[5]
-                    m6 += t[6]; m7 += t[7]; m8 += t[8]
-            drho[i] = d
-        else:
-            # wall-on row: neighbours are fluid only (see neighbours.py)
-            wsum = 0.0
-            ps = 0.0
-            rho_sum = rho_wall_static[i]
-            t0 = t1 = t2 = t3 = t4 = t5 = 0.0
-            for k in range(start[i], start[i + 1]):
-                j = nbr[k]
-                dx = x[i, 0] - x[j, 0]
-                dy = x[i, 1] - x[j, 1]
-                dz = x[i, 2] - x[j, 2]
-                r = np.sqrt(dx * dx + dy * dy + dz * dz)
-                if r >= 2.0 * h:
-                    continue
-                wk = kernel_w(r, h)
-                w = shepard_weight(mass, rho[j], wk)
-                rho_sum += mass * wk
-                wsum += w
-                ps += w * p[j]
-                t0 += w * tau[j, 0]; t1 += w * tau[j, 1]; t2 += w * tau[j, 2]
-                t3 += w * tau[j, 3]; t4 += w * tau[j, 4]; t5 += w * tau[j, 5]
-                if wall_gradient:
-                    gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
-                    t = velocity_gradient_pair(mass / rho[j], v[j, 0], v[j, 1], v[j, 2], gx, gy, gz)
-                    l0 += t[0]; l1 += t[1]; l2 += t[2]
-                    l3 += t[3]; l4 += t[4]; l5 += t[5]
-                    l6 += t[6]; l7 += t[7]; l8 += t[8]
-                    if correct:
-                        t = velocity_gradient_pair(mass / rho[j], -dx, -dy, -dz, gx, gy, gz)
-                        m0 += t[0]; m1 += t[1]; m2 += t[2]
-                        m3 += t[3]; m4 += t[4]; m5 += t[5]
-                        m6 += t[6]; m7 += t[7]; m8 += t[8]
-            if wsum > 0.0:
-                inv = 1.0 / wsum
-                p[i] = ps * inv
-                if wall_compression:
-                    p[i] = max(p[i], eos_pressure(rho_sum, rho0, c))
-                tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
-                tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
-            else:
-                p[i] = 0.0
-                for a in range(6):
-                    tau[i, a] = 0.0
-        if correct:
-            l0, l1, l2, l3, l4, l5, l6, l7, l8 = corrected_gradient(
-                l0, l1, l2, l3, l4, l5, l6, l7, l8, m0, m1, m2, m3, m4, m5, m6, m7, m8,
-                CORRECTION_DET_MIN)
-        L[i, 0] = l0; L[i, 1] = l1; L[i, 2] = l2
-        L[i, 3] = l3; L[i, 4] = l4; L[i, 5] = l5
-        L[i, 6] = l6; L[i, 7] = l7; L[i, 8] = l8
+    # fluid rows and wall-on rows in separate loops: each is split evenly between the threads
+    # (one loop over both gave one thread all the fluid and the other the mostly idle wall)
+    for i in nb.prange(n_fluid):
+        _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, wall_gradient,
+                      wall_compression, rho0, rho_wall_static, correct, L, drho)
+    for i in nb.prange(n_fluid, n_rows):
+        _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, wall_gradient,
+                      wall_compression, rho0, rho_wall_static, correct, L, drho)
 
 
 @nb.njit(parallel=True, cache=True)

@@ -128,17 +128,20 @@ def build_neighbour_list(x, kind, n_fluid, n_rows, radius, cell_size):
     radius2 = radius * radius
     empty = np.empty(0, np.int32)
     counts = np.empty(n_rows, np.int64)
-    for i in nb.prange(n_rows):
-        counts[i] = _scan_row(i, x, kind, kind[i] != FLUID, radius2, dims, cell_start, order,
-                              cell_of, empty, 0)
+    # fluid rows and wall rows in separate loops, so that each is split evenly between threads
+    for i in nb.prange(n_fluid):
+        counts[i] = _scan_row(i, x, kind, False, radius2, dims, cell_start, order, cell_of, empty, 0)
+    for i in nb.prange(n_fluid, n_rows):
+        counts[i] = _scan_row(i, x, kind, True, radius2, dims, cell_start, order, cell_of, empty, 0)
     start = np.empty(n_rows + 1, np.int64)
     start[0] = 0
     for i in range(n_rows):
         start[i + 1] = start[i] + counts[i]
     nbr = np.empty(start[n_rows], np.int32)
-    for i in nb.prange(n_rows):
-        _scan_row(i, x, kind, kind[i] != FLUID, radius2, dims, cell_start, order, cell_of, nbr,
-                  start[i])
+    for i in nb.prange(n_fluid):
+        _scan_row(i, x, kind, False, radius2, dims, cell_start, order, cell_of, nbr, start[i])
+    for i in nb.prange(n_fluid, n_rows):
+        _scan_row(i, x, kind, True, radius2, dims, cell_start, order, cell_of, nbr, start[i])
     return start, nbr
 
 
