@@ -14,7 +14,7 @@ between them), see :meth:`vesph.simulation.Simulation.compute_rates`:
 import numba as nb
 import numpy as np
 
-from .physics import (artificial_stress, artificial_stress_factor, artificial_viscosity_pair,
+from .physics import (add9, artificial_stress, artificial_stress_factor, artificial_viscosity_pair,
                       continuity_pair, corrected_gradient,
                       density_diffusion_pair, eos_pressure, kernel_dwdr, kernel_gradient,
                       kernel_w, momentum_pair, pair_stress, ptt_stress_rate, shepard_weight,
@@ -38,8 +38,8 @@ def fluid_pressure(n_fluid, rho, rho0, c, clip_negative, p):
 def _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, wall_gradient,
                   wall_compression, rho0, rho_wall_static, correct, L, drho):
     """One row of :func:`gradient_pass`."""
-    l0 = l1 = l2 = l3 = l4 = l5 = l6 = l7 = l8 = 0.0
-    m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = m8 = 0.0
+    lsum = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)   # sum of eq. 11 terms
+    msum = lsum                                            # correction matrix M
     if i < n_fluid:
         d = 0.0
         for k in range(start[i], start[i + 1]):
@@ -58,15 +58,10 @@ def _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, 
             if delta > 0.0 and j < n_fluid:
                 d += density_diffusion_pair(delta, h, c, rho[i], rho[j], mass / rho[j], r,
                                             kernel_dwdr(r, h))
-            t = velocity_gradient_pair(mass / rho[j], -vx, -vy, -vz, gx, gy, gz)
-            l0 += t[0]; l1 += t[1]; l2 += t[2]
-            l3 += t[3]; l4 += t[4]; l5 += t[5]
-            l6 += t[6]; l7 += t[7]; l8 += t[8]
+            vol = mass / rho[j]
+            lsum = add9(lsum, velocity_gradient_pair(vol, -vx, -vy, -vz, gx, gy, gz))
             if correct:
-                t = velocity_gradient_pair(mass / rho[j], -dx, -dy, -dz, gx, gy, gz)
-                m0 += t[0]; m1 += t[1]; m2 += t[2]
-                m3 += t[3]; m4 += t[4]; m5 += t[5]
-                m6 += t[6]; m7 += t[7]; m8 += t[8]
+                msum = add9(msum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
         drho[i] = d
     else:
         # wall-on row: neighbours are fluid only (see neighbours.py)
@@ -91,15 +86,10 @@ def _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, 
             t3 += w * tau[j, 3]; t4 += w * tau[j, 4]; t5 += w * tau[j, 5]
             if wall_gradient:
                 gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
-                t = velocity_gradient_pair(mass / rho[j], v[j, 0], v[j, 1], v[j, 2], gx, gy, gz)
-                l0 += t[0]; l1 += t[1]; l2 += t[2]
-                l3 += t[3]; l4 += t[4]; l5 += t[5]
-                l6 += t[6]; l7 += t[7]; l8 += t[8]
+                vol = mass / rho[j]
+                lsum = add9(lsum, velocity_gradient_pair(vol, v[j, 0], v[j, 1], v[j, 2], gx, gy, gz))
                 if correct:
-                    t = velocity_gradient_pair(mass / rho[j], -dx, -dy, -dz, gx, gy, gz)
-                    m0 += t[0]; m1 += t[1]; m2 += t[2]
-                    m3 += t[3]; m4 += t[4]; m5 += t[5]
-                    m6 += t[6]; m7 += t[7]; m8 += t[8]
+                    msum = add9(msum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
         if wsum > 0.0:
             inv = 1.0 / wsum
             p[i] = ps * inv
@@ -112,12 +102,11 @@ def _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, 
             for a in range(6):
                 tau[i, a] = 0.0
     if correct:
-        l0, l1, l2, l3, l4, l5, l6, l7, l8 = corrected_gradient(
-            l0, l1, l2, l3, l4, l5, l6, l7, l8, m0, m1, m2, m3, m4, m5, m6, m7, m8,
-            CORRECTION_DET_MIN)
-    L[i, 0] = l0; L[i, 1] = l1; L[i, 2] = l2
-    L[i, 3] = l3; L[i, 4] = l4; L[i, 5] = l5
-    L[i, 6] = l6; L[i, 7] = l7; L[i, 8] = l8
+        lsum = corrected_gradient(lsum[0], lsum[1], lsum[2], lsum[3], lsum[4], lsum[5], lsum[6],
+                                  lsum[7], lsum[8], msum[0], msum[1], msum[2], msum[3], msum[4],
+                                  msum[5], msum[6], msum[7], msum[8], CORRECTION_DET_MIN)
+    for a in range(9):
+        L[i, a] = lsum[a]
 
 
 @nb.njit(parallel=True, cache=True)

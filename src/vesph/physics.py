@@ -235,3 +235,10 @@ def corrected_gradient(lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
             lyx * ixz + lyy * iyz + lyz * izz,
             lzx * ixx + lzy * iyx + lzz * izx, lzx * ixy + lzy * iyy + lzz * izy,
             lzx * ixz + lzy * iyz + lzz * izz)
+
+
+@register_jitable
+def add9(a, b):
+    """Component-wise sum of two 9-tuples: accumulates a velocity gradient over neighbours."""
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5],
+            a[6] + b[6], a[7] + b[7], a[8] + b[8])
