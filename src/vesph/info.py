@@ -9,8 +9,9 @@ from .stability import choose_dt, stability_bounds
 BYTES_PER_PARTICLE = 8 * (3 + 3 + 1 + 1 + 6 + 9 + 6 + 6) + 2
 # Bytes per neighbour-list entry (int32), and entries per fluid row: a sphere of radius 2h + skin.
 BYTES_PER_PAIR = 4
-# Fluid-particle-steps per second of the CPU engine on a 2-core laptop-class machine (measured for
-# drop-oldroyd-b at dx = 1e-3 with `vesph bench`-like runs; see docs/performance.md).
+# Fluid-particle-steps per second of the CPU engine on a 2-core machine: the README's main job
+# (drop-oldroyd-b, dx = 1e-3, to T = 4) measured 2.88e5 in run.json on an idle machine; a little
+# below that, since the rate falls at finer dx (docs/performance.md).
 NOMINAL_RATE = 2.5e5
 
 
