@@ -11,7 +11,7 @@ BYTES_PER_PARTICLE = 8 * (3 + 3 + 1 + 1 + 6 + 9 + 6 + 6) + 2
 BYTES_PER_PAIR = 4
 # Fluid-particle-steps per second of the CPU engine on a 2-core machine: the README's main job
 # (drop-oldroyd-b, dx = 1e-3, to T = 4) measured 2.88e5 in run.json on an idle machine; a little
-# below that, since the rate falls at finer dx (docs/performance.md).
+# below that, to leave room for a loaded machine (docs/performance.md).
 NOMINAL_RATE = 2.5e5
 
 
