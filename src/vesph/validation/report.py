@@ -136,12 +136,14 @@ def _drop_section(img, run_dirs):
             lines.append(f"| dx = {r['dx']:g} m (to T = {r['T_end']:.1f}) | {label} | {fmt(m['extrema'])} | "
                          f"{m['max_abs_error']:.3f} | {m['rms_error']:.3f} |")
     lines += ["", "The drop spreads, contracts and spreads again as in the reference, at about the right times",
-              "(maximum 0.15-0.2 T late), but it spreads 7-11% too far and contracts to a minimum 12-17% too wide.",
-              "From dx = 1e-3 to 7e-4 both extrema move towards the reference by only about 0.02 D: vesph misses",
-              "the reference by more than a reviewer would accept at these resolutions. Suspects: the artificial",
-              "viscosity of the default scheme (about 0.38 Pa s at dx = 1e-3, shrinking with dx, docs/numerics.md),",
-              "the no-slip of the improved wall, and the resolution of the lamella (2-4 particles thick).",
-              "Runs at 5e-4 and 4e-4 (hours on 2 cores) are still to be made.", ""]
+              "(maximum 0.16-0.21 T late), but it spreads 7-11% too far and contracts to a minimum 12-17% too wide.",
+              "From dx = 7e-4 to 5e-4 the extrema no longer move (centre widths 1.841 -> 1.836 and 1.630 -> 1.633):",
+              "the remaining gap is not resolution, and not the artificial viscosity of the default scheme either",
+              "(it halves between those two runs, docs/numerics.md). vesph misses the reference by more than a",
+              "reviewer would accept. Suspects left: the no-slip of the improved wall (wall-on/wall-out velocity 0",
+              "instead of a mirrored velocity), the weak compressibility (c = 12.5 m/s, Mach about 0.1, a density",
+              "spike at first contact) and the other remedies of the scheme; each can be switched in the case file.",
+              "A run at 4e-4 (about an hour on 2 cores) is still to be made.", ""]
     return lines
 
 
@@ -166,7 +168,7 @@ def write_report(out: Path, drop_runs=()):
              "| 2. SPH operators on a particle block | done, below |",
              "| 3. start-up Poiseuille (Newtonian series, Waters & King 1970) | not yet: needs periodic boundaries and a channel geometry |",
              "| 4. hydrostatic column | not yet: needs a column geometry |",
-             "| 5. Oldroyd-B drop against Figueiredo et al. (2016) | dx = 1e-3 and 7e-4, below (5e-4, 4e-4 not yet) |",
+             "| 5. Oldroyd-B drop against Figueiredo et al. (2016) | dx = 1e-3, 7e-4 and 5e-4, below (4e-4 not yet) |",
              "| 6. convergence study of the drop | not yet (runs of 30 min to hours on 2 cores) |", "",
              "## 1. Constitutive model in homogeneous flow", "",
              "`vesph.physics.ptt_stress_rate` driven by a constant velocity gradient, integrated with the",
