@@ -139,7 +139,7 @@ def _drop_section(img, run_dirs):
               "(maximum 0.16-0.21 T late), but it spreads 7-11% too far and contracts to a minimum 12-17% too wide.",
               "From dx = 7e-4 to 5e-4 the extrema no longer move (centre widths 1.841 -> 1.836 and 1.630 -> 1.633):",
               "the remaining gap is not resolution, and not the artificial viscosity of the default scheme either",
-              "(it halves between those two runs, docs/numerics.md). vesph misses the reference by more than a",
+              "(it shrinks by 30% between those two runs, docs/numerics.md). vesph misses the reference by more than a",
               "reviewer would accept. Suspects left: the no-slip of the improved wall (wall-on/wall-out velocity 0",
               "instead of a mirrored velocity), the weak compressibility (c = 12.5 m/s, Mach about 0.1, a density",
               "spike at first contact) and the other remedies of the scheme; each can be switched in the case file.",
