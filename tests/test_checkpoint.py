@@ -25,7 +25,7 @@ from vesph.case import case_to_toml, load_case
 from vesph.checkpoint import (CHECKPOINT_FILE, DATASETS, FORMAT_VERSION, CheckpointError,
                               read_checkpoint, write_checkpoint)
 from vesph.cli import app
-from vesph.output import RunFolder
+from vesph.output import RunFolder, _tmp_name
 
 TINY = ["numerics.dx=2e-3", "drop.center=[0,0,0.0125]", "numerics.threads=1"]
 RUN = TINY + ["run.t_end=0.003", "run.output_every=1e-4", "run.snapshot_every=1e-3",
@@ -392,6 +392,6 @@ def test_disk_full_is_one_line_and_keeps_last_checkpoint(tmp_path):
         lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
         assert lines == [f"vesph: error: cannot write '{full / 'run' / CHECKPOINT_FILE}': disk full; "
                          "free some space or choose another --out"], p.stderr
-        assert not (full / "run" / (CHECKPOINT_FILE + ".tmp")).exists()
+        assert not _tmp_name(full / "run" / CHECKPOINT_FILE).exists()
     finally:
         subprocess.run(["umount", str(full)])

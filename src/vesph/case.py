@@ -482,11 +482,36 @@ def preset_text(name: str) -> str:
     return (_presets_dir() / f"{name}.toml").read_text(encoding="utf-8")
 
 
-def _parse_toml(text: str, origin: str) -> dict[str, Any]:
+def _parse_toml(text: str, origin: str, error: type[CaseError] = CaseError) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise CaseError(f"{origin}: invalid TOML: {exc}") from None
+        raise error(f"{origin}: invalid TOML: {exc}") from None
+
+
+def _exists(path: Path) -> tuple[bool, bool]:
+    try:
+        return path.exists(), path.is_dir()
+    except (OSError, ValueError):
+        return False, False
+
+
+def read_toml_file(path: Path, origin: str, what: str,
+                   error: type[CaseError] = CaseError) -> dict[str, Any]:
+    """The raw TOML dict of the file ``path`` (a ``what``, e.g. "case file"); a missing file, a
+    folder, an unreadable or non-UTF-8 file or bad TOML raises ``error`` with one line naming ``origin``."""
+    exists, is_dir = _exists(path)
+    if not exists:
+        raise error(f"{origin}: no such file")
+    if is_dir:
+        raise error(f"{origin}: is a directory, not a {what}")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise error(f"{origin}: not a UTF-8 text file") from None
+    except OSError as exc:
+        raise error(f"{origin}: cannot read: {exc.strerror or exc}") from None
+    return _parse_toml(text, origin, error)
 
 
 def _read_source(source: str | os.PathLike) -> tuple[dict[str, Any], str]:
@@ -496,27 +521,13 @@ def _read_source(source: str | os.PathLike) -> tuple[dict[str, Any], str]:
         return _parse_toml(preset_text(source), source), source
     origin = _shown(os.fspath(source))
     path = Path(source)
-    try:
-        exists, is_dir = path.exists(), path.is_dir()
-    except (OSError, ValueError):
-        exists = is_dir = False
-    if not exists:
-        bare = isinstance(source, str) and not path.suffix and len(path.parts) == 1
-        if bare:
-            raise CaseError(
-                f"unknown case {source!r}: not a preset ({', '.join(names)}) nor a file"
-                + _suggest(source, names)
-            )
-        raise CaseError(f"{origin}: no such file")
-    if is_dir:
-        raise CaseError(f"{origin}: is a directory, not a case file")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise CaseError(f"{origin}: not a UTF-8 text file") from None
-    except OSError as exc:
-        raise CaseError(f"{origin}: cannot read: {exc.strerror or exc}") from None
-    return _parse_toml(text, origin), origin
+    bare = isinstance(source, str) and not path.suffix and len(path.parts) == 1
+    if bare and not _exists(path)[0]:
+        raise CaseError(
+            f"unknown case {source!r}: not a preset ({', '.join(names)}) nor a file"
+            + _suggest(source, names)
+        )
+    return read_toml_file(path, origin, "case file"), origin
 
 
 # --- overrides ---------------------------------------------------------------

@@ -12,7 +12,7 @@
 
 Wall particles never move and their p, tau and L are re-derived from the fluid at every rate
 evaluation, so the fluid arrays above are the whole state. A file is written to
-``checkpoint.h5.tmp``, flushed, fsync'ed and moved over ``checkpoint.h5`` with :func:`os.replace`:
+``.checkpoint.h5.tmp``, flushed, fsync'ed and moved over ``checkpoint.h5`` with :func:`os.replace`:
 ``checkpoint.h5`` is always the last complete checkpoint, whatever moment a run is killed at.
 """
 
@@ -26,11 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .output import OutputError, _guard
+from .output import _atomic_write
 
 FORMAT_VERSION = 1
 CHECKPOINT_FILE = "checkpoint.h5"
-TMP_SUFFIX = ".tmp"
 
 # dataset -> shape in terms of (n_fluid, n_rows, n_total)
 _SHAPES = {
@@ -89,7 +88,6 @@ def write_checkpoint(path: str | os.PathLike, state: dict, case_toml: str, *, lo
     import h5py
 
     path = Path(path)
-    tmp = path.with_name(path.name + TMP_SUFFIX)
     # The HDF5 image is built in memory and written with plain file calls: h5py's own writes do
     # not fail cleanly on a full disk (measured: an error at deallocation, then a segfault).
     image = io.BytesIO()
@@ -105,24 +103,8 @@ def write_checkpoint(path: str | os.PathLike, state: dict, case_toml: str, *, lo
         f.attrs["written"] = _dt.datetime.now().isoformat(timespec="seconds")
         for name in DATASETS:
             f.create_dataset(name, data=np.ascontiguousarray(state[name], np.float64))
-    try:
-        with _guard(path):
-            with open(tmp, "wb") as fh:
-                fh.write(image.getbuffer())
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-    except OutputError:
-        _remove(tmp)
-        raise
+    _atomic_write(path, image.getvalue())
     return path
-
-
-def _remove(p: Path) -> None:
-    try:
-        p.unlink()
-    except OSError:
-        pass
 
 
 def read_checkpoint(path: str | os.PathLike) -> Checkpoint:

@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from .case import Case, CaseError, _fmt, _toml_value, case_from_dict, case_to_dict, case_to_toml
-from .case import load_case, preset_names
+from .case import load_case, preset_names, read_toml_file
 from .output import CASE_FILE, HISTORY_FILE, RUN_JSON_FILE, _atomic_write, read_history
 
 __all__ = ["Study", "StudyError", "StudyResult", "load_study", "run_study", "summary_rows",
@@ -145,24 +145,7 @@ def _safe_name(text: str) -> str:
 
 
 def _read_study(path: Path, origin: str) -> dict[str, Any]:
-    try:
-        exists, is_dir = path.exists(), path.is_dir()
-    except (OSError, ValueError):
-        exists = is_dir = False
-    if not exists:
-        raise StudyError(f"{origin}: no such file")
-    if is_dir:
-        raise StudyError(f"{origin}: is a directory, not a study file")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise StudyError(f"{origin}: not a UTF-8 text file") from None
-    except OSError as exc:
-        raise StudyError(f"{origin}: cannot read: {exc.strerror or exc}") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise StudyError(f"{origin}: invalid TOML: {exc}") from None
+    return read_toml_file(path, origin, "study file", StudyError)
 
 
 def _base_source(base: Any, path: Path, origin: str) -> str | Path:
