@@ -15,10 +15,10 @@ import numba as nb
 import numpy as np
 
 from .physics import (add9, artificial_stress, artificial_stress_factor, artificial_viscosity_pair,
-                      continuity_pair, corrected_gradient,
-                      density_diffusion_pair, eos_pressure, kernel_dwdr, kernel_gradient,
-                      kernel_w, momentum_pair, pair_stress, ptt_stress_rate, shepard_weight,
-                      total_stress, velocity_gradient_pair)
+                      continuity_pair, corrected_gradient, density_diffusion_pair, eos_pressure,
+                      kernel_dwdr, kernel_gradient, kernel_w, momentum_pair, pair_stress,
+                      ptt_stress_rate, separation, shepard_weight, total_stress,
+                      velocity_gradient_pair)
 
 
 # Below this det M a particle has too few neighbours for the gradient correction (M = I in a full kernel).
@@ -44,10 +44,7 @@ def _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, 
         d = 0.0
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
-            dx = x[i, 0] - x[j, 0]
-            dy = x[i, 1] - x[j, 1]
-            dz = x[i, 2] - x[j, 2]
-            r = np.sqrt(dx * dx + dy * dy + dz * dz)
+            dx, dy, dz, r = separation(x, i, j)
             if r >= 2.0 * h:   # a pair of the Verlet skin, outside the support
                 continue
             gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
@@ -71,10 +68,7 @@ def _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, 
         t0 = t1 = t2 = t3 = t4 = t5 = 0.0
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
-            dx = x[i, 0] - x[j, 0]
-            dy = x[i, 1] - x[j, 1]
-            dz = x[i, 2] - x[j, 2]
-            r = np.sqrt(dx * dx + dy * dy + dz * dz)
+            dx, dy, dz, r = separation(x, i, j)
             if r >= 2.0 * h:
                 continue
             wk = kernel_w(r, h)
@@ -177,10 +171,7 @@ def momentum_pass(n_fluid, start, nbr, x, v, rho, p, tau, L, s, R, has_tension, 
         az = gravity[2]
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
-            dx = x[i, 0] - x[j, 0]
-            dy = x[i, 1] - x[j, 1]
-            dz = x[i, 2] - x[j, 2]
-            r = np.sqrt(dx * dx + dy * dy + dz * dz)
+            dx, dy, dz, r = separation(x, i, j)
             if r >= 2.0 * h:
                 continue
             gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
@@ -228,10 +219,7 @@ def kernel_sums(n_fluid, start, nbr, x, rho, mass, h, mass_sum, volume_sum):
         den = shepard_weight(mass, rho[i], w0)
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
-            dx = x[i, 0] - x[j, 0]
-            dy = x[i, 1] - x[j, 1]
-            dz = x[i, 2] - x[j, 2]
-            w = kernel_w(np.sqrt(dx * dx + dy * dy + dz * dz), h)
+            w = kernel_w(separation(x, i, j)[3], h)
             num += mass * w
             den += shepard_weight(mass, rho[j], w)
         mass_sum[i] = num
@@ -311,8 +299,5 @@ def static_self_density(rows, start, nbr, x, mass, h, out):
         acc = mass * w0
         for q in range(start[k], start[k + 1]):
             j = nbr[q]
-            dx = x[i, 0] - x[j, 0]
-            dy = x[i, 1] - x[j, 1]
-            dz = x[i, 2] - x[j, 2]
-            acc += mass * kernel_w(np.sqrt(dx * dx + dy * dy + dz * dz), h)
+            acc += mass * kernel_w(separation(x, i, j)[3], h)
         out[i] = acc

@@ -242,3 +242,12 @@ def add9(a, b):
     """Component-wise sum of two 9-tuples: accumulates a velocity gradient over neighbours."""
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5],
             a[6] + b[6], a[7] + b[7], a[8] + b[8])
+
+
+@register_jitable
+def separation(x, i, j):
+    """x_ij = x_i - x_j (m, three components) and its length r, for rows i and j of x (N, 3)."""
+    dx = x[i, 0] - x[j, 0]
+    dy = x[i, 1] - x[j, 1]
+    dz = x[i, 2] - x[j, 2]
+    return dx, dy, dz, math.sqrt(dx * dx + dy * dy + dz * dz)
