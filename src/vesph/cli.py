@@ -1,4 +1,4 @@
-"""The `vesph` command line: run, info, presets, show."""
+"""The `vesph` command line: run, resume, info, presets, show, study, plot, bench."""
 
 import os
 import sys
@@ -152,6 +152,30 @@ def study(file: Path = typer.Argument(..., help="A study TOML file (name, base, 
         typer.echo(f"vesph: not completed: {', '.join(result.failed)} (see {result.summary_csv})",
                    err=True)
         raise typer.Exit(3)
+
+
+@app.command()
+def bench(cases: Optional[List[str]] = typer.Argument(None, help="Preset names or case TOML files (default drop-ptt)."),
+          dx: Optional[List[float]] = typer.Option(None, "--dx", help="Particle spacing, m (repeatable; default 1e-3)."),
+          steps: int = typer.Option(100, "--steps", min=1, help="Steps per timed block."),
+          repeat: int = typer.Option(3, "--repeat", min=1, help="Timed blocks; the median block is reported."),
+          warmup: int = typer.Option(10, "--warmup", min=1, help="Untimed steps first (JIT compilation, first neighbour list)."),
+          set_: Optional[List[str]] = typer.Option(None, "--set", help=SET_HELP),
+          out: Optional[Path] = typer.Option(None, "--out", help="Also write the rows to this .json or .csv file.")):
+    """Time full CPU steps of a drop just above the wall: fluid-particle-steps/s, ms per phase, memory."""
+    from .bench import format_table, run_bench, write_results
+
+    results = []
+    for name in cases or ["drop-ptt"]:
+        for d in dx or [1e-3]:
+            try:
+                results.append(run_bench(name, d, steps=steps, repeat=repeat, warmup=warmup,
+                                         overrides=list(set_ or ())))
+            except CaseError as err:
+                _fail(str(err))
+    typer.echo(format_table(results))
+    if out is not None:
+        typer.echo(f"vesph: wrote {write_results(results, out)}")
 
 
 def _parse_Ts(text: str) -> List[float]:

@@ -1,0 +1,178 @@
+"""`vesph bench`: CPU throughput of full time steps, the time per phase and the memory per particle.
+
+A benchmark case is a preset with the drop started just above the wall (centre at D/2 + 2 dx) with
+the preset's velocity, so that the wall takes part from the first step. After ``warmup`` steps
+(JIT compilation, first neighbour list) ``repeat`` blocks of ``steps`` full steps are timed: every
+pass, the neighbour-list rebuilds and integration, with the history diagnostics and the health
+check at the runner's rate (every ``runner.HEALTH_EVERY`` steps). The figure reported is the
+median block's fluid-particle-steps/s. The time per phase comes from timing each pass of the steps
+themselves (by wrapping the functions that :class:`vesph.simulation.Simulation` calls), so the
+phases add up to the step and "other" is what is left (kicks, drift, Python overhead).
+"""
+
+import contextlib
+import csv
+import json
+import resource
+import statistics
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import cpu, simulation
+from .case import load_case
+
+# (label, module, attribute) of the functions timed as phases of a step
+PHASES = (("neighbour list", simulation, "build_neighbour_list"),
+          ("gradient pass", cpu, "gradient_pass"),
+          ("stress pass", cpu, "stress_pass"),
+          ("momentum pass", cpu, "momentum_pass"),
+          ("pressure", cpu, "fluid_pressure"),
+          ("wall-out copy", cpu, "copy_wall_out"),
+          ("kernel sums", cpu, "kernel_sums"),
+          ("diagnostics", cpu, "diagnostics"))
+
+
+@dataclass
+class BenchResult:
+    """One benchmark row. Times in ms per step (phases averaged over all timed steps)."""
+
+    case: str
+    dx: float
+    n_fluid: int
+    n_total: int
+    steps: int
+    repeat: int
+    threads: int
+    fluid_particle_steps_per_s: float      # over the median block time
+    block_rates: list
+    step_ms: float                          # median block, ms per step
+    phase_ms: dict                          # label -> ms per step (mean over all timed steps)
+    neighbour_builds: int                   # during the timed steps
+    neighbours_per_fluid: float             # listed (radius 2h + skin), at the end
+    state_bytes_per_particle: float         # every array the Simulation holds / n_total
+    peak_rss_mib: float                     # the process's peak resident memory so far
+    extra: dict = field(default_factory=dict)
+
+
+def bench_case(name, dx, overrides=()):
+    """The case ``name`` at spacing dx with the drop just above the wall (see the module docstring)."""
+    base = load_case(name, [f"numerics.dx={dx}", *overrides])
+    D = base.drop.diameter
+    cx, cy = base.drop.center[0], base.drop.center[1]
+    return load_case(name, [f"numerics.dx={dx}", f"drop.center=[{cx},{cy},{D / 2 + 2 * dx}]",
+                            *overrides])
+
+
+@contextlib.contextmanager
+def _timed_phases(totals):
+    """Wrap the PHASES functions so that each call adds its wall time (s) to totals[label]."""
+    saved = []
+    for label, mod, attr in PHASES:
+        fn = getattr(mod, attr)
+        saved.append((mod, attr, fn))
+        totals.setdefault(label, 0.0)
+
+        def wrapper(*args, _fn=fn, _label=label):
+            t0 = time.perf_counter()
+            out = _fn(*args)
+            totals[_label] += time.perf_counter() - t0
+            return out
+
+        setattr(mod, attr, wrapper)
+    try:
+        yield totals
+    finally:
+        for mod, attr, fn in saved:
+            setattr(mod, attr, fn)
+
+
+def state_bytes(sim) -> int:
+    """Bytes of every numpy array a Simulation holds (state, rates, neighbour list, layout)."""
+    seen = {}
+    for obj in (sim, sim.layout):
+        for v in vars(obj).values():
+            if isinstance(v, np.ndarray):
+                seen[id(v)] = v.nbytes
+    return sum(seen.values())
+
+
+def _steps(sim, n, health_every):
+    for _ in range(n):
+        sim.step()
+        if sim.step_count % health_every == 0:
+            sim.check_health(sim.diagnostics())
+
+
+def run_bench(name="drop-ptt", dx=1e-3, steps=100, repeat=3, warmup=10, overrides=()) -> BenchResult:
+    """Benchmark one case on the CPU; see the module docstring."""
+    import numba as nb
+
+    from .runner import HEALTH_EVERY
+
+    case = bench_case(name, dx, overrides)
+    sim = simulation.Simulation(case)
+    _steps(sim, warmup, HEALTH_EVERY)
+    totals = {}
+    rates, block_s = [], []
+    builds0 = sim.n_neighbour_builds
+    with _timed_phases(totals):
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            _steps(sim, steps, HEALTH_EVERY)
+            dt = time.perf_counter() - t0
+            block_s.append(dt)
+            rates.append(sim.n_fluid * steps / dt)
+    n_timed = steps * repeat
+    phase_ms = {k: v / n_timed * 1e3 for k, v in totals.items() if v > 0.0}
+    phase_ms["other"] = sum(block_s) / n_timed * 1e3 - sum(phase_ms.values())
+    nf = sim.n_fluid
+    return BenchResult(
+        case=name, dx=dx, n_fluid=nf, n_total=int(sim.x.shape[0]), steps=steps, repeat=repeat,
+        threads=nb.get_num_threads(),
+        fluid_particle_steps_per_s=nf * steps / statistics.median(block_s),
+        block_rates=rates, step_ms=statistics.median(block_s) / steps * 1e3, phase_ms=phase_ms,
+        neighbour_builds=sim.n_neighbour_builds - builds0,
+        neighbours_per_fluid=float(sim._start[nf] - sim._start[0]) / nf,
+        state_bytes_per_particle=state_bytes(sim) / sim.x.shape[0],
+        peak_rss_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+
+
+TABLE_PHASES = ("neighbour list", "gradient pass", "stress pass", "momentum pass", "other")
+
+
+def format_table(results) -> str:
+    """A plain-text table of BenchResults: one row per case and dx."""
+    head = (f"{'case':<15} {'dx':>8} {'fluid':>7} {'total':>7} {'fp-steps/s':>10} {'ms/step':>8} "
+            + " ".join(f"{p.split()[0][:9]:>9}" for p in TABLE_PHASES)
+            + f" {'nbrs':>5} {'B/part':>7} {'peak MiB':>8}")
+    lines = [head]
+    for r in results:
+        lines.append(f"{r.case:<15} {r.dx:>8.3g} {r.n_fluid:>7} {r.n_total:>7} "
+                     f"{r.fluid_particle_steps_per_s:>10.3g} {r.step_ms:>8.2f} "
+                     + " ".join(f"{r.phase_ms.get(p, 0.0):>9.2f}" for p in TABLE_PHASES)
+                     + f" {r.neighbours_per_fluid:>5.0f} {r.state_bytes_per_particle:>7.0f}"
+                     f" {r.peak_rss_mib:>8.0f}")
+    lines.append("phases in ms per step (neighbour list: amortised over its rebuilds); "
+                 "nbrs: listed neighbours per fluid particle; B/part: array bytes per particle")
+    return "\n".join(lines)
+
+
+def write_results(results, path) -> Path:
+    """Write BenchResults as JSON (path ending .json) or CSV (anything else, phases as columns)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rows = [asdict(r) for r in results]
+    if path.suffix == ".json":
+        path.write_text(json.dumps(rows, indent=2) + "\n")
+        return path
+    labels = sorted({k for r in rows for k in r["phase_ms"]})
+    keys = [k for k in rows[0] if k not in ("phase_ms", "block_rates", "extra")]
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(keys + [f"{p} ms" for p in labels])
+        for r in rows:
+            w.writerow([r[k] for k in keys] + [r["phase_ms"].get(p, 0.0) for p in labels])
+    return path

@@ -1,0 +1,62 @@
+"""`vesph bench` at a tiny size: the table, the JSON/CSV rows and the phase bookkeeping."""
+
+import csv
+import json
+
+from typer.testing import CliRunner
+
+from vesph import cpu, simulation
+from vesph.bench import PHASES
+from vesph.cli import app
+from vesph.geometry import count_particles
+
+DX = 2.5e-3      # about 270 fluid particles: a second or two
+
+
+def test_bench_cli_table_and_json(tmp_path):
+    out = tmp_path / "bench.json"
+    res = CliRunner().invoke(app, ["bench", "drop-newtonian", "--dx", str(DX), "--steps", "3",
+                                   "--repeat", "2", "--warmup", "2", "--set", "numerics.threads=1",
+                                   "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    head = res.output.splitlines()[0].split()
+    for col in ("case", "fluid", "fp-steps/s", "ms/step", "neighbour", "momentum", "peak"):
+        assert col in head
+    (row,) = json.loads(out.read_text())
+    from vesph.bench import bench_case
+
+    n = count_particles(bench_case("drop-newtonian", DX))
+    assert (row["n_fluid"], row["n_total"]) == (n["fluid"], n["total"])
+    assert row["case"] == "drop-newtonian" and row["steps"] == 3 and row["repeat"] == 2
+    assert len(row["block_rates"]) == 2 and row["threads"] == 1
+    assert row["fluid_particle_steps_per_s"] > 0
+    # the rate is fluid particles times steps over the median block's time
+    assert abs(row["fluid_particle_steps_per_s"] - n["fluid"] / (row["step_ms"] / 1e3)) \
+        < 1e-6 * row["fluid_particle_steps_per_s"]
+    # the phases are parts of the step: all positive but "other", which is the rest
+    ph = row["phase_ms"]
+    assert ph["gradient pass"] > 0 and ph["momentum pass"] > 0 and ph["stress pass"] > 0
+    # at least x, v, tau, L, s, R (3+3+6+9+6+6 doubles) for every particle
+    assert row["state_bytes_per_particle"] >= 33 * 8
+    assert row["peak_rss_mib"] > 0 and row["neighbours_per_fluid"] > 10
+
+
+def test_bench_csv_and_phase_functions_restored(tmp_path):
+    before = [getattr(m, a) for _, m, a in PHASES]
+    out = tmp_path / "bench.csv"
+    res = CliRunner().invoke(app, ["bench", "--dx", str(DX), "--steps", "2", "--repeat", "1",
+                                   "--warmup", "1", "--set", "numerics.threads=1", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == 1 and rows[0]["case"] == "drop-ptt"
+    assert float(rows[0]["momentum pass ms"]) > 0
+    # the timing wrappers are gone after the benchmark
+    assert [getattr(m, a) for _, m, a in PHASES] == before
+    assert simulation.build_neighbour_list.__module__ == "vesph.neighbours"
+    assert hasattr(cpu.momentum_pass, "py_func")
+
+
+def test_bench_bad_case_is_one_line():
+    res = CliRunner().invoke(app, ["bench", "no-such-case", "--dx", str(DX), "--steps", "1"])
+    assert res.exit_code == 2
+    assert "vesph: error:" in res.output and "Traceback" not in res.output
