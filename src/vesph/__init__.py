@@ -10,7 +10,14 @@ Python API::
 or step by step: ``sim = vesph.Simulation(case); sim.step(); sim.diagnostics()``.
 """
 
+import os
 from importlib.metadata import PackageNotFoundError, version
+
+# numba's OpenMP threads sleep when idle instead of spinning (GNU OpenMP's default spins for a
+# while after every parallel loop): on a machine whose cores are shared with other work, spinning
+# threads take the cores from the threads that have work, and a step took 2-3x longer
+# (docs/performance.md). Set before numba starts OpenMP; an OMP_WAIT_POLICY of the user's wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from .case import Case, CaseError, case_to_toml, load_case, preset_names
 from .checkpoint import CheckpointError
