@@ -32,14 +32,18 @@ def main():
                            check=True, stdout=subprocess.DEVNULL)
             rows += json.loads(out.read_text())
     r0 = rows[0]["fluid_particle_steps_per_s"]
+    c0 = rows[0]["fluid_particle_steps_per_cpu_s"]
     print(f"{a.case}: {a.steps} steps x {a.repeat} blocks per dx, {rows[0]['threads']} threads")
-    print(f"{'dx':>8} {'fluid':>7} {'total':>7} {'fp-steps/s':>10} {'ratio':>6} {'ms/step':>8} "
+    print(f"{'dx':>8} {'fluid':>7} {'total':>7} {'fp-steps/s':>10} {'ratio':>6} {'per CPU-s':>9} "
+          f"{'ratio':>6} {'ms/step':>8} "
           f"{'nbr list':>8} {'gradient':>8} {'momentum':>8} {'other':>7} {'nbrs':>5} "
           f"{'B/part':>7} {'peak MiB':>8}")
     for r in rows:
         ph = r["phase_ms"]
         print(f"{r['dx']:>8.3g} {r['n_fluid']:>7} {r['n_total']:>7} "
               f"{r['fluid_particle_steps_per_s']:>10.3g} {r['fluid_particle_steps_per_s'] / r0:>6.2f} "
+              f"{r['fluid_particle_steps_per_cpu_s']:>9.3g} "
+              f"{r['fluid_particle_steps_per_cpu_s'] / c0:>6.2f} "
               f"{r['step_ms']:>8.1f} {ph.get('neighbour list', 0):>8.2f} "
               f"{ph.get('gradient pass', 0):>8.2f} {ph.get('momentum pass', 0):>8.2f} "
               f"{ph.get('other', 0):>7.2f} {r['neighbours_per_fluid']:>5.0f} "

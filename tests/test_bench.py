@@ -20,7 +20,7 @@ def test_bench_cli_table_and_json(tmp_path):
                                    "--out", str(out)])
     assert res.exit_code == 0, res.output
     head = res.output.splitlines()[0].split()
-    for col in ("case", "fluid", "fp-steps/s", "ms/step", "neighbour", "momentum", "peak"):
+    for col in ("case", "fluid", "fp-steps/s", "CPU-s", "ms/step", "neighbour", "momentum", "peak"):
         assert col in head
     (row,) = json.loads(out.read_text())
     from vesph.bench import bench_case
@@ -29,7 +29,7 @@ def test_bench_cli_table_and_json(tmp_path):
     assert (row["n_fluid"], row["n_total"]) == (n["fluid"], n["total"])
     assert row["case"] == "drop-newtonian" and row["steps"] == 3 and row["repeat"] == 2
     assert len(row["block_rates"]) == 2 and row["threads"] == 1
-    assert row["fluid_particle_steps_per_s"] > 0
+    assert row["fluid_particle_steps_per_s"] > 0 and row["fluid_particle_steps_per_cpu_s"] > 0
     # the rate is fluid particles times steps over the median block's time
     assert abs(row["fluid_particle_steps_per_s"] - n["fluid"] / (row["step_ms"] / 1e3)) \
         < 1e-6 * row["fluid_particle_steps_per_s"]

@@ -49,6 +49,9 @@ class BenchResult:
     fluid_particle_steps_per_s: float      # over the median block time
     block_rates: list
     step_ms: float                          # median block, ms per step
+    # per second of CPU time of all threads (time.process_time): what a step costs whatever the
+    # other load on the machine; on n otherwise idle cores the wall rate is at most n times this
+    fluid_particle_steps_per_cpu_s: float
     phase_ms: dict                          # label -> ms per step (mean over all timed steps)
     neighbour_builds: int                   # during the timed steps
     neighbours_per_fluid: float             # listed (radius 2h + skin), at the end
@@ -116,14 +119,15 @@ def run_bench(name="drop-ptt", dx=1e-3, steps=100, repeat=3, warmup=10, override
     sim = simulation.Simulation(case)
     _steps(sim, warmup, HEALTH_EVERY)
     totals = {}
-    rates, block_s = [], []
+    rates, block_s, block_cpu = [], [], []
     builds0 = sim.n_neighbour_builds
     with _timed_phases(totals):
         for _ in range(repeat):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             _steps(sim, steps, HEALTH_EVERY)
             dt = time.perf_counter() - t0
             block_s.append(dt)
+            block_cpu.append(time.process_time() - c0)
             rates.append(sim.n_fluid * steps / dt)
     n_timed = steps * repeat
     phase_ms = {k: v / n_timed * 1e3 for k, v in totals.items() if v > 0.0}
@@ -133,6 +137,7 @@ def run_bench(name="drop-ptt", dx=1e-3, steps=100, repeat=3, warmup=10, override
         case=name, dx=dx, n_fluid=nf, n_total=int(sim.x.shape[0]), steps=steps, repeat=repeat,
         threads=nb.get_num_threads(),
         fluid_particle_steps_per_s=nf * steps / statistics.median(block_s),
+        fluid_particle_steps_per_cpu_s=nf * steps / statistics.median(block_cpu),
         block_rates=rates, step_ms=statistics.median(block_s) / steps * 1e3, phase_ms=phase_ms,
         neighbour_builds=sim.n_neighbour_builds - builds0,
         neighbours_per_fluid=float(sim._start[nf] - sim._start[0]) / nf,
@@ -145,18 +150,22 @@ TABLE_PHASES = ("neighbour list", "gradient pass", "stress pass", "momentum pass
 
 def format_table(results) -> str:
     """A plain-text table of BenchResults: one row per case and dx."""
-    head = (f"{'case':<15} {'dx':>8} {'fluid':>7} {'total':>7} {'fp-steps/s':>10} {'ms/step':>8} "
+    head = (f"{'case':<15} {'dx':>8} {'fluid':>7} {'total':>7} {'fp-steps/s':>10} {'per CPU-s':>9} "
+            f"{'ms/step':>8} "
             + " ".join(f"{p.split()[0][:9]:>9}" for p in TABLE_PHASES)
             + f" {'nbrs':>5} {'B/part':>7} {'peak MiB':>8}")
     lines = [head]
     for r in results:
         lines.append(f"{r.case:<15} {r.dx:>8.3g} {r.n_fluid:>7} {r.n_total:>7} "
-                     f"{r.fluid_particle_steps_per_s:>10.3g} {r.step_ms:>8.2f} "
+                     f"{r.fluid_particle_steps_per_s:>10.3g} {r.fluid_particle_steps_per_cpu_s:>9.3g} "
+                     f"{r.step_ms:>8.2f} "
                      + " ".join(f"{r.phase_ms.get(p, 0.0):>9.2f}" for p in TABLE_PHASES)
                      + f" {r.neighbours_per_fluid:>5.0f} {r.state_bytes_per_particle:>7.0f}"
                      f" {r.peak_rss_mib:>8.0f}")
-    lines.append("phases in ms per step (neighbour list: amortised over its rebuilds); "
-                 "nbrs: listed neighbours per fluid particle; B/part: array bytes per particle")
+    lines.append("fp-steps/s: fluid-particle-steps per wall-clock second; per CPU-s: per second of "
+                 "CPU time of all threads; phases in ms per step (wall clock; neighbour list: "
+                 "amortised over its rebuilds); nbrs: listed neighbours per fluid particle; "
+                 "B/part: array bytes per particle")
     return "\n".join(lines)
 
 
