@@ -22,14 +22,23 @@ def main():
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--out", default=None, help="write all rows as JSON")
+    ap.add_argument("--before", default=None, help="shell command run before each dx (e.g. one "
+                    "that pauses other work on the machine)")
+    ap.add_argument("--after", default=None, help="shell command run after each dx")
     a = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for dx in a.dx:
             out = Path(tmp) / f"{dx:g}.json"
-            subprocess.run([sys.executable, "-m", "vesph.cli", "bench", a.case, "--dx", str(dx),
-                            "--steps", str(a.steps), "--repeat", str(a.repeat), "--out", str(out)],
-                           check=True, stdout=subprocess.DEVNULL)
+            if a.before:
+                subprocess.run(a.before, shell=True, check=True)
+            try:
+                subprocess.run([sys.executable, "-m", "vesph.cli", "bench", a.case, "--dx", str(dx),
+                                "--steps", str(a.steps), "--repeat", str(a.repeat), "--out",
+                                str(out)], check=True, stdout=subprocess.DEVNULL)
+            finally:
+                if a.after:
+                    subprocess.run(a.after, shell=True, check=True)
             rows += json.loads(out.read_text())
     r0 = rows[0]["fluid_particle_steps_per_s"]
     c0 = rows[0]["fluid_particle_steps_per_cpu_s"]

@@ -38,6 +38,9 @@ def test_bench_cli_table_and_json(tmp_path):
     assert ph["gradient pass"] > 0 and ph["momentum pass"] > 0 and ph["stress pass"] > 0
     # at least x, v, tau, L, s, R (3+3+6+9+6+6 doubles) for every particle
     assert row["state_bytes_per_particle"] >= 33 * 8
+    # and bounded: the state, rates and layout (~300 B) plus 4 B per listed pair; about 450-600 B
+    # per particle from dx = 1e-3 to 4e-4 (docs/performance.md)
+    assert row["state_bytes_per_particle"] < 1000
     assert row["peak_rss_mib"] > 0 and row["neighbours_per_fluid"] > 10
 
 
