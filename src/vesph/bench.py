@@ -61,12 +61,14 @@ class BenchResult:
 
 
 def bench_case(name, dx, overrides=()):
-    """The case ``name`` at spacing dx with the drop just above the wall (see the module docstring)."""
-    base = load_case(name, [f"numerics.dx={dx}", *overrides])
+    """The case ``name`` at spacing dx with the drop just above the wall (see the module docstring),
+    on the CPU (benchmarks/gpu_bench.py times the CUDA backend)."""
+    over = [*overrides, "numerics.device=cpu"]
+    base = load_case(name, [f"numerics.dx={dx}", *over])
     D = base.drop.diameter
     cx, cy = base.drop.center[0], base.drop.center[1]
     return load_case(name, [f"numerics.dx={dx}", f"drop.center=[{cx},{cy},{D / 2 + 2 * dx}]",
-                            *overrides])
+                            *over])
 
 
 @contextlib.contextmanager
