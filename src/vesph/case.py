@@ -18,6 +18,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal, NoReturn, get_args
 
+import numpy as np
 import tomli_w
 from pydantic import (
     BaseModel,
@@ -247,11 +248,22 @@ class Numerics(_Model):
     device: Literal["cpu", "cuda"] = Field(
         "cpu", description="'cpu' (numba, all cores) or 'cuda' (one NVIDIA GPU, needs numba-cuda: pip install vesph[gpu])"
     )
+    precision: Literal["auto", "float32", "float64"] = Field(
+        "auto", description="float type of the particle arrays and of the arithmetic: 'auto' = float32 on cuda, float64 on cpu"
+    )
 
     @property
     def h(self) -> float:
         """Smoothing length h = h_factor * dx, m."""
         return self.h_factor * self.dx
+
+    @property
+    def dtype(self) -> type:
+        """numpy float type of the state (np.float32 or np.float64): ``precision``, with 'auto'
+        resolved by ``device`` (float32 on cuda, float64 on cpu)."""
+        if self.precision == "auto":
+            return np.float32 if self.device == "cuda" else np.float64
+        return np.float32 if self.precision == "float32" else np.float64
 
 
 class Run(_Model):

@@ -4,8 +4,11 @@
 
 - attributes: ``vesph_checkpoint_format`` (int), ``vesph_version``, ``case_toml`` (the resolved
   case text), ``step``, ``t`` (s), ``n_neighbour_builds``, ``loop_s`` (wall-clock seconds of the
-  time loop so far, for history's wall_s column), ``threads``, ``written`` (ISO time);
-- datasets (float64, fluid particles first as in :class:`vesph.simulation.Simulation`):
+  time loop so far, for history's wall_s column), ``threads``, ``written`` (ISO time),
+  ``precision`` ("float64" or "float32": the float type of the run, numerics.precision resolved;
+  files without it are float64);
+- datasets (all of that float type, stored as they are in memory so that a float32 run resumes
+  bit for bit; fluid particles first as in :class:`vesph.simulation.Simulation`):
   ``x``, ``v`` (n_fluid, 3), ``rho`` (n_fluid,), ``tau`` (n_fluid, 6), the rates ``dv`` (n_fluid, 3),
   ``drho`` (n_rows,), ``dtau`` (n_fluid, 6), ``x_ref`` (n_fluid, 3) (the positions the Verlet list
   was last built from) and ``p`` (N,) (for a snapshot or diagnostics right after a restore).
@@ -44,6 +47,7 @@ _SHAPES = {
     "p": lambda nf, nr, n: (n,),
 }
 DATASETS = tuple(_SHAPES)
+PRECISIONS = {"float64": np.dtype(np.float64), "float32": np.dtype(np.float32)}
 _ATTRS = ("vesph_checkpoint_format", "vesph_version", "case_toml", "step", "t",
           "n_neighbour_builds", "loop_s")
 
@@ -64,6 +68,7 @@ class Checkpoint:
     loop_s: float
     vesph_version: str
     threads: int | None
+    precision: str = "float64"
     arrays: dict = field(default_factory=dict)
 
     def state(self) -> dict:
@@ -90,6 +95,9 @@ def write_checkpoint(path: str | os.PathLike, state: dict, case_toml: str, *, lo
     path = Path(path)
     # The HDF5 image is built in memory and written with plain file calls: h5py's own writes do
     # not fail cleanly on a full disk (measured: an error at deallocation, then a segfault).
+    dtype = np.dtype(state["x"].dtype)
+    if dtype not in PRECISIONS.values():
+        raise ValueError(f"write_checkpoint: state arrays of {dtype}, not float32 or float64")
     image = io.BytesIO()
     with h5py.File(image, "w") as f:
         f.attrs["vesph_checkpoint_format"] = FORMAT_VERSION
@@ -101,8 +109,9 @@ def write_checkpoint(path: str | os.PathLike, state: dict, case_toml: str, *, lo
         f.attrs["loop_s"] = float(loop_s)
         f.attrs["threads"] = -1 if threads is None else int(threads)
         f.attrs["written"] = _dt.datetime.now().isoformat(timespec="seconds")
+        f.attrs["precision"] = dtype.name
         for name in DATASETS:
-            f.create_dataset(name, data=np.ascontiguousarray(state[name], np.float64))
+            f.create_dataset(name, data=np.ascontiguousarray(state[name], dtype))
     _atomic_write(path, image.getvalue())
     return path
 
@@ -148,11 +157,15 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
             if missing:
                 raise CheckpointError(f"{where}: missing datasets {', '.join(missing)}; "
                                       f"a checkpoint holds {', '.join(DATASETS)}")
+            precision = _text(attrs.get("precision", "float64"))
+            if precision not in PRECISIONS:
+                raise CheckpointError(f"{where}: precision attribute {precision!r} is not one of "
+                                      f"{', '.join(PRECISIONS)}")
             arrays = {}
             for name in DATASETS:
                 ds = f[name]
-                if not isinstance(ds, h5py.Dataset) or ds.dtype != np.float64:
-                    raise CheckpointError(f"{where}: dataset '{name}' is not float64 "
+                if not isinstance(ds, h5py.Dataset) or ds.dtype != PRECISIONS[precision]:
+                    raise CheckpointError(f"{where}: dataset '{name}' is not {precision} "
                                           f"(got {getattr(ds, 'dtype', type(ds).__name__)})")
                 arrays[name] = ds[()]
     except CheckpointError:
@@ -174,7 +187,8 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
     return Checkpoint(path=path, case_toml=_text(attrs["case_toml"]), step=step,
                       t=float(attrs["t"]), n_neighbour_builds=int(attrs["n_neighbour_builds"]),
                       loop_s=float(attrs["loop_s"]), vesph_version=_text(attrs["vesph_version"]),
-                      threads=None if threads < 0 else threads, arrays=arrays)
+                      threads=None if threads < 0 else threads, precision=precision,
+                      arrays=arrays)
 
 
 def _check_shapes(where, arrays, nf, nr, n) -> None:
@@ -188,6 +202,11 @@ def _check_shapes(where, arrays, nf, nr, n) -> None:
 def check_against(ckpt: Checkpoint, sim) -> None:
     """Raise CheckpointError unless the checkpoint's shapes fit the Simulation ``sim`` of its case."""
     where = f"checkpoint '{ckpt.path}'"
+    want = np.dtype(sim.dtype).name
+    if ckpt.precision != want:
+        raise CheckpointError(f"{where}: written by a {ckpt.precision} run but its case runs in "
+                              f"{want} (numerics.precision = {sim.case.numerics.precision!r}, "
+                              f"device {sim.case.numerics.device!r}): not this run's checkpoint")
     nf, nr, n = sim.n_fluid, sim.n_rows, sim.x.shape[0]
     for name, shape in _SHAPES.items():
         want = shape(nf, nr, n)

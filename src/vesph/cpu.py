@@ -9,6 +9,10 @@ between them), see :meth:`vesph.simulation.Simulation.compute_rates`:
 3. ``copy_wall_out``       wall-out particles take p, tau (and L) of their linked wall-on particle.
 4. ``stress_pass``         every particle: s = sigma / rho^2 (eq. 3) and R (eq. 14).
 5. ``momentum_pass``       fluid rows: dv/dt (eq. 15) and d tau/dt (eq. 12).
+
+Precision: the passes take arrays and float scalars of one type (numerics.precision); their
+constants and accumulators are ``like(h, ...)`` of that type, so float32 runs add in float32 as
+the GPU does, and float64 runs are unchanged bit for bit. The diagnostics add in float64.
 """
 
 import numba as nb
@@ -16,7 +20,7 @@ import numpy as np
 
 from .physics import (add9, artificial_stress, artificial_stress_factor, artificial_viscosity_pair,
                       continuity_pair, corrected_gradient, density_diffusion_pair, eos_pressure,
-                      kernel_dwdr, kernel_gradient, kernel_w, momentum_pair, pair_stress,
+                      kernel_dwdr, kernel_gradient, kernel_w, like, momentum_pair, pair_stress,
                       ptt_stress_rate, separation, shepard_weight, total_stress,
                       velocity_gradient_pair)
 
@@ -38,14 +42,16 @@ def fluid_pressure(n_fluid, rho, rho0, c, clip_negative, p):
 def _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, wall_gradient,
                   wall_compression, rho0, rho_wall_static, correct, L, drho):
     """One row of :func:`gradient_pass`."""
-    lsum = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)   # sum of eq. 11 terms
-    msum = lsum                                            # correction matrix M
+    z = like(h, 0.0)
+    support = like(h, 2.0) * h
+    lsum = (z, z, z, z, z, z, z, z, z)   # sum of eq. 11 terms
+    msum = lsum                          # correction matrix M
     if i < n_fluid:
-        d = 0.0
+        d = z
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
             dx, dy, dz, r = separation(x, i, j)
-            if r >= 2.0 * h:   # a pair of the Verlet skin, outside the support
+            if r >= support:   # a pair of the Verlet skin, outside the support
                 continue
             gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
             vx = v[i, 0] - v[j, 0]
@@ -62,14 +68,14 @@ def _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, 
         drho[i] = d
     else:
         # wall-on row: neighbours are fluid only (see neighbours.py)
-        wsum = 0.0
-        ps = 0.0
+        wsum = z
+        ps = z
         rho_sum = rho_wall_static[i]
-        t0 = t1 = t2 = t3 = t4 = t5 = 0.0
+        t0 = t1 = t2 = t3 = t4 = t5 = z
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
             dx, dy, dz, r = separation(x, i, j)
-            if r >= 2.0 * h:
+            if r >= support:
                 continue
             wk = kernel_w(r, h)
             w = shepard_weight(mass, rho[j], wk)
@@ -85,7 +91,7 @@ def _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, 
                 if correct:
                     msum = add9(msum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
         if wsum > 0.0:
-            inv = 1.0 / wsum
+            inv = like(h, 1.0) / wsum
             p[i] = ps * inv
             if wall_compression:
                 p[i] = max(p[i], eos_pressure(rho_sum, rho0, c))
@@ -147,7 +153,7 @@ def stress_pass(n, p, tau, L, rho, eta_s, b, s, R, has_tension):
                           eta_s, L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
                           L[i, 7], L[i, 8])
         ra = artificial_stress(sg[0], sg[1], sg[2], sg[3], sg[4], sg[5], rho[i], b)
-        inv_rho2 = 1.0 / (rho[i] * rho[i])
+        inv_rho2 = like(eta_s, 1.0) / (rho[i] * rho[i])
         any_r = False
         for a in range(6):
             s[i, a] = sg[a] * inv_rho2
@@ -165,6 +171,8 @@ def momentum_pass(n_fluid, start, nbr, x, v, rho, p, tau, L, s, R, has_tension, 
     wall_tension False: in fluid-wall pairs the pressures enter as max(p, 0), so that a wall
     pushes but never pulls on the fluid (numerics.wall_tension).
     """
+    z = like(h, 0.0)
+    support = like(h, 2.0) * h
     for i in nb.prange(n_fluid):
         ax = gravity[0]
         ay = gravity[1]
@@ -172,16 +180,16 @@ def momentum_pass(n_fluid, start, nbr, x, v, rho, p, tau, L, s, R, has_tension, 
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
             dx, dy, dz, r = separation(x, i, j)
-            if r >= 2.0 * h:
+            if r >= support:
                 continue
             gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
-            fn = 0.0
+            fn = z
             if use_art and (has_tension[i] or has_tension[j]):
                 fn = artificial_stress_factor(kernel_w(r, h), w_dx, n_exp)
             # s holds -p/rho^2 on its diagonal; replacing p by max(p, 0) adds min(p, 0)/rho^2
-            dp = 0.0
+            dp = z
             if not wall_tension and j >= n_fluid:
-                dp = min(p[i], 0.0) / (rho[i] * rho[i]) + min(p[j], 0.0) / (rho[j] * rho[j])
+                dp = min(p[i], z) / (rho[i] * rho[i]) + min(p[j], z) / (rho[j] * rho[j])
             if alpha > 0.0:
                 # -m Pi grad W is the pressure-like term of an isotropic A = -Pi I
                 dp -= artificial_viscosity_pair(alpha, h, c, rho[i], rho[j], v[i, 0] - v[j, 0],
@@ -213,7 +221,7 @@ def kernel_sums(n_fluid, start, nbr, x, rho, mass, h, mass_sum, volume_sum):
     """Over i itself and its neighbours (fluid and wall): mass_sum_i = sum_j m_j W_ij (kg/m^3, the
     summation density) and volume_sum_i = sum_j (m_j / rho_j) W_ij (dimensionless, the Shepard
     normaliser). Both (n_fluid,). Used by numerics.density = "summation" and the density filter."""
-    w0 = kernel_w(0.0, h)
+    w0 = kernel_w(like(h, 0.0), h)
     for i in nb.prange(n_fluid):
         num = mass * w0
         den = shepard_weight(mass, rho[i], w0)

@@ -31,14 +31,16 @@ def build_cells(x, cand, cell_size):
             lo = min(lo, x[i, a])
             hi = max(hi, x[i, a])
         origin[a] = lo
-        dims[a] = int((hi - lo) / cell_size) + 1
+        # hi - origin[a] in float64, as in the cell index below: with float32 x, hi - lo rounded
+        # in float32 could give one cell too few, and the last particle an index past the end
+        dims[a] = int((hi - origin[a]) / cell_size) + 1
     ncells = dims[0] * dims[1] * dims[2]
     cell_of = np.full(x.shape[0], -1, np.int64)
     counts = np.zeros(ncells + 1, np.int64)
     for i in cand:
-        cx = int((x[i, 0] - origin[0]) / cell_size)
-        cy = int((x[i, 1] - origin[1]) / cell_size)
-        cz = int((x[i, 2] - origin[2]) / cell_size)
+        cx = min(int((x[i, 0] - origin[0]) / cell_size), dims[0] - 1)
+        cy = min(int((x[i, 1] - origin[1]) / cell_size), dims[1] - 1)
+        cz = min(int((x[i, 2] - origin[2]) / cell_size), dims[2] - 1)
         c = (cx * dims[1] + cy) * dims[2] + cz
         cell_of[i] = c
         counts[c + 1] += 1

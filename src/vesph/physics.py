@@ -9,11 +9,32 @@ Conventions: ``i`` is the particle being updated, ``j`` its neighbour; ``x_ij = 
 ``grad_i W_ij = x_ij / r * dW/dr`` (components ``gx, gy, gz``, 1/m^4). Symmetric tensors are passed
 as six scalars in the order xx, yy, zz, xy, xz, yz; the velocity gradient ``L_ab = dv_a/dx_b`` as
 nine scalars row by row (L_xx, L_xy, L_xz, L_yx, ..., L_zz). SI units throughout.
+
+Precision: every constant is written ``like(x, value)``, the value in the float type of an
+argument ``x``, so that a function called with float32 arguments computes in float32 (numba types
+a bare literal such as ``1.5`` as float64 and would promote the whole expression to float64, as
+``.f64`` instructions on the GPU), and one called with float64 arguments computes bit for bit as
+with bare literals (see numerics.precision).
 """
 
 import math
 
-from numba.extending import register_jitable
+import numpy as np
+from numba import types
+from numba.extending import overload, register_jitable
+
+
+def like(x, value):
+    """``value`` as a float of ``x``'s precision: float32 if x is a float32, else float64."""
+    return np.float32(value) if isinstance(x, np.float32) else float(value)
+
+
+@overload(like)
+def _like_typed(x, value):
+    # resolved at compile time from numba's type of x; a cast of a constant, so free at run time
+    if isinstance(x, types.Float) and x.bitwidth == 32:
+        return lambda x, value: np.float32(value)
+    return lambda x, value: np.float64(value)
 
 # --------------------------------------------------------------------------------------------
 # Kernel: 3D cubic spline (Monaghan & Lattanzio 1985), support radius 2h.
@@ -27,26 +48,30 @@ from numba.extending import register_jitable
 def kernel_w(r, h):
     """Cubic spline W(r, h) in 1/m^3."""
     q = r / h
-    sigma = 1.0 / (math.pi * h * h * h)
-    if q < 1.0:
-        return sigma * (1.0 - 1.5 * q * q + 0.75 * q * q * q)
-    if q < 2.0:
-        t = 2.0 - q
-        return sigma * 0.25 * t * t * t
-    return 0.0
+    one = like(q, 1.0)
+    two = like(q, 2.0)
+    sigma = one / (like(q, math.pi) * h * h * h)
+    if q < one:
+        return sigma * (one - like(q, 1.5) * q * q + like(q, 0.75) * q * q * q)
+    if q < two:
+        t = two - q
+        return sigma * like(q, 0.25) * t * t * t
+    return like(q, 0.0)
 
 
 @register_jitable
 def kernel_dwdr(r, h):
     """Radial derivative dW/dr of the cubic spline in 1/m^4 (<= 0)."""
     q = r / h
-    sigma = 1.0 / (math.pi * h * h * h * h)
-    if q < 1.0:
-        return sigma * (-3.0 * q + 2.25 * q * q)
-    if q < 2.0:
-        t = 2.0 - q
-        return -sigma * 0.75 * t * t
-    return 0.0
+    one = like(q, 1.0)
+    two = like(q, 2.0)
+    sigma = one / (like(q, math.pi) * h * h * h * h)
+    if q < one:
+        return sigma * (like(q, -3.0) * q + like(q, 2.25) * q * q)
+    if q < two:
+        t = two - q
+        return -sigma * like(q, 0.75) * t * t
+    return like(q, 0.0)
 
 
 @register_jitable
@@ -71,9 +96,10 @@ def eos_pressure(rho, rho0, c):
 def total_stress(p, txx, tyy, tzz, txy, txz, tyz, eta_s,
                  lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz):
     """Total stress (eq. 3): sigma = -p I + 2 eta_s d + tau, d = (L + L^T)/2. Six components, Pa."""
-    return (-p + 2.0 * eta_s * lxx + txx,
-            -p + 2.0 * eta_s * lyy + tyy,
-            -p + 2.0 * eta_s * lzz + tzz,
+    two = like(p, 2.0)
+    return (-p + two * eta_s * lxx + txx,
+            -p + two * eta_s * lyy + tyy,
+            -p + two * eta_s * lzz + tzz,
             eta_s * (lxy + lyx) + txy,
             eta_s * (lxz + lzx) + txz,
             eta_s * (lyz + lzy) + tyz)
@@ -82,15 +108,15 @@ def total_stress(p, txx, tyy, tzz, txy, txz, tyz, eta_s,
 @register_jitable
 def _tensile_part(s, b, inv_rho2):
     # eq. 14, one component: R = -b sigma / rho^2 where sigma > 0, else 0
-    if s > 0.0:
+    if s > like(s, 0.0):
         return -b * s * inv_rho2
-    return 0.0
+    return like(s, 0.0)
 
 
 @register_jitable
 def artificial_stress(sxx, syy, szz, sxy, sxz, syz, rho, b):
     """Simplified artificial stress tensor R (eq. 14), component by component, in m^2/s^2 * kg/m^3 / (kg/m^3)^2."""
-    inv_rho2 = 1.0 / (rho * rho)
+    inv_rho2 = like(rho, 1.0) / (rho * rho)
     return (_tensile_part(sxx, b, inv_rho2), _tensile_part(syy, b, inv_rho2),
             _tensile_part(szz, b, inv_rho2), _tensile_part(sxy, b, inv_rho2),
             _tensile_part(sxz, b, inv_rho2), _tensile_part(syz, b, inv_rho2))
@@ -105,7 +131,7 @@ def ptt_stress_rate(txx, tyy, tzz, txy, txz, tyz,
     d tau/dt = L tau + tau L^T - f(tr tau)/lambda1 tau + (eta_p/lambda1)(L + L^T),
     f = 1 + (lambda1 epsilon / eta_p) tr tau.
     """
-    f = 1.0 + (lambda1 * epsilon / eta_p) * (txx + tyy + tzz)
+    f = like(txx, 1.0) + (lambda1 * epsilon / eta_p) * (txx + tyy + tzz)
     k = f / lambda1
     g = eta_p / lambda1
     # (L tau)_ab = L_ac tau_cb ; the rate is (L tau) + (L tau)^T
@@ -118,9 +144,10 @@ def ptt_stress_rate(txx, tyy, tzz, txy, txz, tyz,
     a_zx = lzx * txx + lzy * txy + lzz * txz
     a_yz = lyx * txz + lyy * tyz + lyz * tzz
     a_zy = lzx * txy + lzy * tyy + lzz * tyz
-    return (2.0 * a_xx - k * txx + 2.0 * g * lxx,
-            2.0 * a_yy - k * tyy + 2.0 * g * lyy,
-            2.0 * a_zz - k * tzz + 2.0 * g * lzz,
+    two = like(txx, 2.0)
+    return (two * a_xx - k * txx + two * g * lxx,
+            two * a_yy - k * tyy + two * g * lyy,
+            two * a_zz - k * tzz + two * g * lzz,
             a_xy + a_yx - k * txy + g * (lxy + lyx),
             a_xz + a_zx - k * txz + g * (lxz + lzx),
             a_yz + a_zy - k * tyz + g * (lyz + lzy))
@@ -144,7 +171,7 @@ def density_diffusion_pair(delta, h, c, rho_i, rho_j, vol_j, r, dwdr):
     D_i = 2 delta h c sum_j (rho_j - rho_i) (x_ji . grad_i W_ij) / r^2 V_j, with x_ji . grad_i W = -r dW/dr.
     Not in the paper: a named option of vesph (numerics.density_diffusion).
     """
-    return 2.0 * delta * h * c * (rho_j - rho_i) * (-dwdr / r) * vol_j
+    return like(r, 2.0) * delta * h * c * (rho_j - rho_i) * (-dwdr / r) * vol_j
 
 
 @register_jitable
@@ -166,10 +193,11 @@ def artificial_viscosity_pair(alpha, h, c, rho_i, rho_j, vx_ij, vy_ij, vz_ij, dx
     else 0; rho_ij = (rho_i + rho_j) / 2. Not in the paper: numerics.artificial_viscosity = alpha.
     """
     vr = vx_ij * dx + vy_ij * dy + vz_ij * dz
-    if vr >= 0.0:
-        return 0.0
+    zero = like(vr, 0.0)
+    if vr >= zero:
+        return zero
     r2 = dx * dx + dy * dy + dz * dz
-    return -alpha * c * h * vr / (0.5 * (rho_i + rho_j) * (r2 + 0.01 * h * h))
+    return -alpha * c * h * vr / (like(vr, 0.5) * (rho_i + rho_j) * (r2 + like(vr, 0.01) * h * h))
 
 
 @register_jitable
@@ -219,7 +247,7 @@ def corrected_gradient(lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
            + mxz * (myx * mzy - myy * mzx))
     if not det > det_min:
         return lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz
-    inv = 1.0 / det
+    inv = like(det, 1.0) / det
     ixx = (myy * mzz - myz * mzy) * inv
     ixy = (mxz * mzy - mxy * mzz) * inv
     ixz = (mxy * myz - mxz * myy) * inv

@@ -45,7 +45,9 @@ class Simulation:
 
     Arrays (N particles, fluid first, then wall-on, then wall-out): ``x`` (N, 3) m, ``v`` (N, 3) m/s,
     ``rho`` (N,) kg/m^3, ``p`` (N,) Pa, ``tau`` (N, 6) Pa (xx, yy, zz, xy, xz, yz), ``L`` (N, 9) 1/s.
-    Rates of the fluid: ``dv`` (nf, 3), ``drho`` (n_rows,), ``dtau`` (nf, 6).
+    Rates of the fluid: ``dv`` (nf, 3), ``drho`` (n_rows,), ``dtau`` (nf, 6). Every float array
+    is of ``dtype`` (numerics.precision: np.float32 or np.float64), and so is every float scalar
+    the passes get (``typed``), so that a float32 run computes in float32 throughout.
     """
 
     def __init__(self, case):
@@ -59,22 +61,23 @@ class Simulation:
         self.n_fluid = lay.n_fluid
         self.n_rows = lay.n_fluid + lay.n_wall_on          # particles that own a neighbour row
         N = lay.n_total
-        self.x = lay.x.copy()
+        self.dtype = ft = n.dtype
+        self.x = lay.x.astype(ft)
         self.kind = lay.kind
-        self.v = np.zeros((N, 3))
+        self.v = np.zeros((N, 3), ft)
         self.v[: self.n_fluid] = np.asarray(case.drop.velocity, dtype=np.float64)
-        self.rho = np.full(N, f.rho0)
-        self.p = np.zeros(N)
-        self.tau = np.zeros((N, 6))
-        self.L = np.zeros((N, 9))
-        self.s = np.zeros((N, 6))
-        self.R = np.zeros((N, 6))
+        self.rho = np.full(N, f.rho0, ft)
+        self.p = np.zeros(N, ft)
+        self.tau = np.zeros((N, 6), ft)
+        self.L = np.zeros((N, 9), ft)
+        self.s = np.zeros((N, 6), ft)
+        self.R = np.zeros((N, 6), ft)
         self.has_tension = np.zeros(N, np.bool_)
-        self.dv = np.zeros((self.n_fluid, 3))
-        self.drho = np.zeros(self.n_rows)
-        self.dtau = np.zeros((self.n_fluid, 6))
-        self._mass_sum = np.zeros(self.n_fluid)
-        self._volume_sum = np.zeros(self.n_fluid)
+        self.dv = np.zeros((self.n_fluid, 3), ft)
+        self.drho = np.zeros(self.n_rows, ft)
+        self.dtau = np.zeros((self.n_fluid, 6), ft)
+        self._mass_sum = np.zeros(self.n_fluid, ft)
+        self._volume_sum = np.zeros(self.n_fluid, ft)
 
         self.h = n.h
         self.mass = f.rho0 * n.dx ** 3
@@ -86,7 +89,7 @@ class Simulation:
         self.summation_scale = f.rho0 / lattice_density(f.rho0, n.dx, self.h)
         self.n_exp = (kernel_w(0.0, self.h) / self.w_dx if n.artificial_stress_n == "paper"
                       else float(n.artificial_stress_n))
-        self.gravity = np.asarray(n.gravity, dtype=np.float64)
+        self.gravity = np.asarray(n.gravity, dtype=ft)
         self.step_count = 0
         self.t = 0.0
         self._start = None
@@ -102,19 +105,27 @@ class Simulation:
             self._gpu = CudaBackend(self)
         self.compute_rates()
 
+    def typed(self, value):
+        """A float scalar argument of the passes, in the state's float type ``dtype``."""
+        return self.dtype(value)
+
     def _kernel_sums(self):
-        cpu.kernel_sums(self.n_fluid, self._start, self._nbr, self.x, self.rho, self.mass, self.h,
-                        self._mass_sum, self._volume_sum)
+        t = self.typed
+        cpu.kernel_sums(self.n_fluid, self._start, self._nbr, self.x, self.rho, t(self.mass),
+                        t(self.h), self._mass_sum, self._volume_sum)
 
     def _wall_static_density(self) -> np.ndarray:
-        """(N,) the wall's own part of each wall-on particle's summation density, kg/m^3 (0 elsewhere)."""
-        out = np.zeros(self.x.shape[0])
+        """(N,) the wall's own part of each wall-on particle's summation density, kg/m^3 (0 elsewhere).
+
+        Computed in float64 from the layout (the wall never moves), stored in ``dtype``."""
+        x = self.layout.x
+        out = np.zeros(x.shape[0])
         rows = np.arange(self.n_fluid, self.n_rows, dtype=np.int64)
-        cand = np.arange(self.n_fluid, self.x.shape[0], dtype=np.int64)
+        cand = np.arange(self.n_fluid, x.shape[0], dtype=np.int64)
         if rows.size:
-            start, nbr = build_pair_list(self.x, self.kind, rows, cand, 2.0 * self.h)
-            cpu.static_self_density(rows, start, nbr, self.x, self.mass, self.h, out)
-        return out
+            start, nbr = build_pair_list(x, self.kind, rows, cand, 2.0 * self.h)
+            cpu.static_self_density(rows, start, nbr, x, self.mass, self.h, out)
+        return out.astype(self.dtype)
 
     # ----------------------------------------------------------------------------------------
     def compute_rates(self):
@@ -123,26 +134,28 @@ class Simulation:
             return self._gpu.compute_rates()
         c = self.case
         n = c.numerics
+        t = self.typed
         self.update_neighbours()
         if n.density == "summation":
             # rho_i = (rho0 / rho_lattice) sum_j m_j W_ij: a perfect lattice is exactly at rho0
             self._kernel_sums()
-            self.rho[: self.n_fluid] = self._mass_sum * self.summation_scale
-        cpu.fluid_pressure(self.n_fluid, self.rho, c.fluid.rho0, n.sound_speed,
+            self.rho[: self.n_fluid] = self._mass_sum * t(self.summation_scale)
+        cpu.fluid_pressure(self.n_fluid, self.rho, t(c.fluid.rho0), t(n.sound_speed),
                            n.negative_pressure == "clip", self.p)
         cpu.gradient_pass(self.n_fluid, self.n_rows, self._start, self._nbr, self.x, self.v,
-                          self.rho, self.p, self.tau, self.mass, self.h, n.sound_speed,
-                          n.density_diffusion, n.wall_viscous == "wall-gradient",
-                          n.wall_pressure == "shepard-compression", c.fluid.rho0,
+                          self.rho, self.p, self.tau, t(self.mass), t(self.h), t(n.sound_speed),
+                          t(n.density_diffusion), n.wall_viscous == "wall-gradient",
+                          n.wall_pressure == "shepard-compression", t(c.fluid.rho0),
                           self.rho_wall_static, n.gradient_correction, self.L, self.drho)
         cpu.copy_wall_out(self.n_rows, self.layout.link, self.p, self.tau, self.L)
-        cpu.stress_pass(self.x.shape[0], self.p, self.tau, self.L, self.rho, self.eta_solvent,
-                        n.artificial_stress_b, self.s, self.R, self.has_tension)
+        cpu.stress_pass(self.x.shape[0], self.p, self.tau, self.L, self.rho, t(self.eta_solvent),
+                        t(n.artificial_stress_b), self.s, self.R, self.has_tension)
         cpu.momentum_pass(self.n_fluid, self._start, self._nbr, self.x, self.v, self.rho, self.p,
-                          self.tau, self.L, self.s, self.R, self.has_tension, self.mass, self.h,
-                          self.w_dx, self.n_exp, n.artificial_stress_b > 0.0, n.wall_tension,
-                          n.artificial_viscosity, n.sound_speed, self.gravity, self.polymer, c.fluid.eta_p,
-                          c.fluid.lambda1, c.fluid.epsilon, self.dv, self.dtau)
+                          self.tau, self.L, self.s, self.R, self.has_tension, t(self.mass),
+                          t(self.h), t(self.w_dx), t(self.n_exp), n.artificial_stress_b > 0.0,
+                          n.wall_tension, t(n.artificial_viscosity), t(n.sound_speed),
+                          self.gravity, self.polymer, t(c.fluid.eta_p), t(c.fluid.lambda1),
+                          t(c.fluid.epsilon), self.dv, self.dtau)
 
     def update_neighbours(self, force=False):
         """Rebuild the Verlet neighbour list (radius 2h + skin) once a fluid particle has moved skin/2.
@@ -164,17 +177,18 @@ class Simulation:
         """Advance one time step dt (kick-drift-kick)."""
         if self._gpu is not None:
             return self._gpu_step()
-        dt = self.dt
+        dt = self.typed(self.dt)
+        half_dt = self.typed(0.5 * self.dt)
         nf = self.n_fluid
         continuity = self.case.numerics.density == "continuity"
-        cpu.kick(nf, 0.5 * dt, self.v, self.dv, self.rho, self.drho, continuity, self.tau,
+        cpu.kick(nf, half_dt, self.v, self.dv, self.rho, self.drho, continuity, self.tau,
                  self.dtau, self.polymer)
         cpu.drift(nf, dt, self.x, self.v)
         self.compute_rates()
-        cpu.kick(nf, 0.5 * dt, self.v, self.dv, self.rho, self.drho, continuity, self.tau,
+        cpu.kick(nf, half_dt, self.v, self.dv, self.rho, self.drho, continuity, self.tau,
                  self.dtau, self.polymer)
         self.step_count += 1
-        self.t = self.step_count * dt
+        self.t = self.step_count * self.dt
         every = self.case.numerics.density_filter_every
         if every > 0 and self.step_count % every == 0 and self.case.numerics.density == "continuity":
             # Shepard filter: rho_i = sum_j m_j W_ij / sum_j (m_j / rho_j) W_ij
