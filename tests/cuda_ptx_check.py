@@ -1,6 +1,12 @@
 """Helper of tests/test_cuda_sim.py: compile every vesph.cuda kernel to PTX for sm_90 (H100)
 without a GPU, i.e. the real CUDA path (typing and lowering of the physics functions as device
-functions), not the simulator. Needs NVVM (pip install "numba-cuda[cu12]"); exits 3 without it.
+functions), not the simulator. Needs NVVM and NVRTC (pip install "numba-cuda[cu12]"); exits 3
+without them.
+
+``python tests/cuda_ptx_check.py [float64|float32]`` (default float64) compiles with arrays and
+float scalars of that type and prints, per kernel, the number of float64 instructions of the PTX
+(lines with a ``.f64`` operand type); with float32 it must be 0 (numerics.precision = "float32"
+computes in float32 throughout).
 
 numba-cuda asks the current device for its compute capability when it compiles a device function
 that a kernel calls; with no GPU a fake device answers (9, 0). Run in a process of its own.
@@ -14,8 +20,10 @@ dispm.get_current_device = lambda: _Dev()
 import numpy as np
 from numba import cuda, types as t
 import vesph.cuda as vc
-f8, i4, i8, b1 = t.float64, t.int32, t.int64, t.boolean
-A1 = t.float64[::1]; A2 = t.float64[:, ::1]; I1 = t.int32[::1]; K1 = t.int8[::1]; L1 = t.int64[::1]; B1 = t.boolean[::1]
+precision = sys.argv[1] if len(sys.argv) > 1 else "float64"
+f8 = {"float64": t.float64, "float32": t.float32}[precision]   # the float type of the run
+i4, i8, b1 = t.int32, t.int64, t.boolean
+A1 = f8[::1]; A2 = f8[:, ::1]; I1 = t.int32[::1]; K1 = t.int8[::1]; L1 = t.int64[::1]; B1 = t.boolean[::1]
 sigs = {
  "_bin_particles": (i8, A2, f8, f8, f8, f8, i8, i8, i8, I1, I1),
  "_block_scan": (I1, i8, I1, I1),
@@ -48,4 +56,6 @@ for name, sig in sigs.items():
             print(f"incomplete CUDA toolkit: {type(err).__name__}: {str(err).splitlines()[0]}")
             sys.exit(3)
         raise
-    print(f"{name}: {len(ptx)} chars of PTX, local/stack frames: {ptx.count('.local')}")
+    n_f64 = sum(1 for line in ptx.splitlines() if ".f64" in line and not line.lstrip().startswith("//"))
+    print(f"{name}: {len(ptx)} chars of PTX, local/stack frames: {ptx.count('.local')}, "
+          f"f64 instructions: {n_f64}")

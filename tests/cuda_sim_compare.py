@@ -1,9 +1,12 @@
 """Helper of tests/test_cuda_sim.py, run in a subprocess with NUMBA_ENABLE_CUDASIM=1 (the variable
 must be set before numba.cuda is first imported, hence a process of its own).
 
-For each tiny case: one rate evaluation on a randomly perturbed state, then 3 steps, on the CPU
-backend and on the CUDA backend (numba's simulator), and the largest difference of each array
-relative to its largest magnitude. Prints one JSON object {case: {array: rel_diff}}.
+For each tiny case and precision: one rate evaluation on a randomly perturbed state, then 3
+steps, on the CPU backend and on the CUDA backend (numba's simulator), both in that precision
+(numerics.precision), and the largest difference of each array relative to its largest
+magnitude. Prints one JSON object {"case@precision": {array: rel_diff}}.
+
+``python tests/cuda_sim_compare.py [case@precision ...]`` (default: every entry of RUNS).
 """
 
 import json
@@ -33,6 +36,8 @@ CASES = {
         "numerics.scheme=paper", "numerics.density=summation", "numerics.negative_pressure=clip",
         "numerics.artificial_stress_n=4.0"]),
 }
+# (case, precision) pairs: every option in float64; the full vesph scheme also in float32
+RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64", "ptt-vesph-filter@float32")
 RATES = ("dv", "drho", "dtau", "L", "p", "tau", "s", "R")
 STATE = ("x", "v", "rho", "tau", "p", "dv", "drho", "dtau")
 
@@ -53,9 +58,11 @@ def rel(a, b):
     return float(np.abs(a - b).max()) / scale if scale > 0 else float(np.abs(b).max())
 
 
-def compare(preset, extra, n_steps=3):
+def compare(preset, extra, precision, n_steps=3):
+    extra = extra + [f"numerics.precision={precision}"]
     cpu = Simulation(vesph.load_case(preset, extra))
     gpu = Simulation(vesph.load_case(preset, extra + ["numerics.device=cuda"]))
+    assert cpu.x.dtype == gpu._gpu.d["x"].dtype == gpu.x.dtype == np.dtype(precision)
     for sim in (cpu, gpu):
         perturb(sim)
     cpu.update_neighbours(force=True)
@@ -78,5 +85,9 @@ def compare(preset, extra, n_steps=3):
 
 
 if __name__ == "__main__":
-    names = sys.argv[1:] or list(CASES)
-    print(json.dumps({name: compare(*CASES[name]) for name in names}))
+    runs = sys.argv[1:] or list(RUNS)
+    out = {}
+    for run in runs:
+        case, precision = run.split("@")
+        out[run] = compare(*CASES[case], precision)
+    print(json.dumps(out))

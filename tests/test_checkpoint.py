@@ -103,9 +103,11 @@ def _wait_for(pred, timeout=60.0, proc=None):
 # 1. bitwise continuation
 # --------------------------------------------------------------------------------------------
 
-def test_checkpoint_restore_is_bitwise(tmp_path):
-    """N steps, checkpoint to HDF5, restore in a new Simulation, N more == 2N steps straight."""
-    case = load_case("drop-oldroyd-b", RUN)
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_checkpoint_restore_is_bitwise(tmp_path, precision):
+    """N steps, checkpoint to HDF5, restore in a new Simulation, N more == 2N steps straight;
+    a float32 run's checkpoint holds float32 arrays (as in memory) and says so."""
+    case = load_case("drop-oldroyd-b", RUN + [f"numerics.precision={precision}"])
     n = 100
     a = vesph.Simulation(case)
     for _ in range(n):
@@ -113,6 +115,8 @@ def test_checkpoint_restore_is_bitwise(tmp_path):
     write_checkpoint(tmp_path / CHECKPOINT_FILE, a.checkpoint_state(), case_to_toml(case))
     ck = read_checkpoint(tmp_path / CHECKPOINT_FILE)
     assert ck.step == n and ck.case_toml == case_to_toml(case)
+    assert ck.precision == precision
+    assert all(ck.arrays[d].dtype == np.dtype(precision) for d in DATASETS)
     b = vesph.Simulation(case)
     b.restore_state(ck.state())
     assert b.step_count == n and b.t == a.t and b.n_neighbour_builds == a.n_neighbour_builds
@@ -306,6 +310,18 @@ def _all_short(f):      # self-consistent shapes of another case (one fluid part
     f["drho"] = d[:-1]
 
 
+def _as_float32_run(f):   # a float32 run's checkpoint, for this float64 case
+    for name in DATASETS:
+        a = f[name][()]
+        del f[name]
+        f[name] = a.astype(np.float32)
+    f.attrs["precision"] = "float32"
+
+
+def _bad_precision(f):
+    f.attrs["precision"] = "float16"
+
+
 BAD = {
     "garbage": (lambda p: p.write_bytes(os.urandom(4096)), "not an HDF5 file"),
     "truncated": (lambda p: p.write_bytes(p.read_bytes()[: p.stat().st_size // 2]), "truncated"),
@@ -315,6 +331,10 @@ BAD = {
     "shape": (lambda p: _edit_checkpoint(p, _short_x), "dataset 'x' has shape (514, 3), expected (515, 3)"),
     "other-case": (lambda p: _edit_checkpoint(p, _all_short), "not this run's checkpoint"),
     "absent": (lambda p: p.unlink(), "no such file"),
+    "other-precision": (lambda p: _edit_checkpoint(p, _as_float32_run),
+                        "written by a float32 run but its case runs in float64"),
+    "precision": (lambda p: _edit_checkpoint(p, _bad_precision),
+                  "precision attribute 'float16' is not one of float64, float32"),
 }
 
 
@@ -395,3 +415,23 @@ def test_disk_full_is_one_line_and_keeps_last_checkpoint(tmp_path):
         assert not _tmp_name(full / "run" / CHECKPOINT_FILE).exists()
     finally:
         subprocess.run(["umount", str(full)])
+
+
+def test_float32_run_resumes_as_float32(tmp_path):
+    """A float32 run folder: its checkpoint is float32, and `vesph resume` from a step-100
+    checkpoint continues in float32 to the same final state and history as the straight run."""
+    extra = ["numerics.precision=float32"]
+    case = load_case("drop-oldroyd-b", RUN + extra)
+    ref = vesph.run(case, tmp_path / "ref", progress=False)
+    ck = read_checkpoint(ref.path / CHECKPOINT_FILE)
+    assert ck.precision == "float32" and ck.step == N_STEPS
+    sim = vesph.Simulation(case)
+    for _ in range(100):
+        sim.step()
+    out = tmp_path / "run"
+    shutil.copytree(ref.path, out)
+    write_checkpoint(out / CHECKPOINT_FILE, sim.checkpoint_state(), case_to_toml(case))
+    r = CliRunner().invoke(app, ["resume", str(out), "--quiet"])
+    assert r.exit_code == 0, r.output
+    _assert_same_run(out, ref)
+    assert read_checkpoint(out / CHECKPOINT_FILE).arrays["x"].dtype == np.float32

@@ -4,11 +4,20 @@ No GPU is needed: tests/cuda_sim_compare.py runs in a subprocess with NUMBA_ENAB
 (it must be set before numba.cuda is imported). The simulator is slow (pure Python threads), so
 the cases are tiny (123 fluid + 147 wall, 81 + 75 particles) and short (one rate evaluation, 3 steps).
 
-Tolerance: every array agrees with the CPU's to RTOL = 1e-10 of the array's largest magnitude.
-The two backends run the same physics functions in float64 but add the neighbour terms in another
-order (27 cells in atomic order vs the Verlet list), so they differ by round-off: a sum of ~100
-terms, with cancellation of terms up to ~1e3 times the result, gives a few 1e-13 at most
-(measured: <= 2e-13); 1e-10 leaves room for that and still catches any wrong term or option.
+Tolerance, float64 (both backends in numerics.precision = "float64"): every array agrees with the
+CPU's to RTOL[float64] = 1e-10 of the array's largest magnitude. The two backends run the same
+physics functions but add the neighbour terms in another order (27 cells in atomic order vs the
+Verlet list), so they differ by round-off: a sum of ~100 terms, with cancellation of terms up to
+~1e3 times the result, gives a few 1e-13 at most (measured: <= 2e-13, the largest in p and dv
+after 3 steps, where p = c^2 (rho - rho0) loses the digits rho has in common with rho0);
+1e-10 leaves room for that and still catches any wrong term or option.
+
+Tolerance, float32 (both backends in float32): the same sums in float32 differ by the same
+number of ulps, i.e. by the float64 differences times eps32 / eps64 = 2^29 = 5.4e8: a few 1e-7
+(a few eps32 = 1.2e-7) for the rates, and up to ~2e-13 * 5.4e8 = 1e-4 for p and dv after 3 steps
+(measured: <= 4e-7 and 7e-5). RTOL[float32] = 1e-3 is ten times that: it still catches a wrong
+term or option (differences of order 1e-2 to 1), and tests/cuda_ptx_check.py float32 checks that
+the GPU code really is float32 (no .f64 instruction).
 """
 
 import json
@@ -18,29 +27,36 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+from typer.testing import CliRunner
+
+from vesph.cli import app
 
 pytest.importorskip("numba.cuda")
 
 HERE = Path(__file__).parent
-RTOL = 1e-10
+RTOL = {"float64": 1e-10, "float32": 1e-3}
+RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64",
+        "ptt-vesph-filter@float32")
 
 
 @pytest.fixture(scope="module")
 def sim_results():
     env = {**os.environ, "NUMBA_ENABLE_CUDASIM": "1"}
-    proc = subprocess.run([sys.executable, str(HERE / "cuda_sim_compare.py")], env=env,
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run([sys.executable, str(HERE / "cuda_sim_compare.py"), *RUNS], env=env,
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("case", ["ptt-vesph-filter", "newtonian-paper-summation"])
-def test_cuda_rates_and_three_steps_match_cpu(sim_results, case):
-    res = sim_results[case]
+@pytest.mark.parametrize("run", RUNS)
+def test_cuda_rates_and_three_steps_match_cpu(sim_results, run):
+    res = sim_results[run]
+    rtol = RTOL[run.split("@")[1]]
     assert res["n_fluid"] >= 80
-    bad = {k: v for k, v in res.items() if not k.startswith("n_") and not v <= RTOL}
-    assert not bad, f"CUDA (simulator) vs CPU beyond rtol {RTOL}: {bad}"
+    bad = {k: v for k, v in res.items() if not k.startswith("n_") and not v <= rtol}
+    assert not bad, f"CUDA (simulator) vs CPU beyond rtol {rtol}: {bad}"
 
 
 def _no_sim_env():
@@ -62,6 +78,7 @@ def test_device_cuda_without_gpu_is_a_clear_error(tmp_path):
     assert len(lines) == 1, proc.stderr
     assert lines[0].startswith("vesph: error:")
     assert "no CUDA GPU" in lines[0] and "--device cpu" in lines[0]
+    assert "NVIDIA driver" in lines[0]      # this machine has no libcuda
     assert "Traceback" not in proc.stderr
     assert not out.exists()
 
@@ -92,13 +109,103 @@ def test_device_key_is_validated():
         load_case("drop-ptt", ["numerics.device=gpu"])
 
 
-def test_cuda_kernels_compile_to_ptx():
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_cuda_kernels_compile_to_ptx(precision):
     """The real CUDA path (not the simulator): every kernel, with the physics functions as device
-    functions, compiles to PTX for sm_90. Skipped where the CUDA toolkit libraries (NVVM, NVRTC)
-    are not installed; `pip install -e ".[test,gpu]"` brings them (numba-cuda[cu12])."""
-    proc = subprocess.run([sys.executable, str(HERE / "cuda_ptx_check.py")], env=_no_sim_env(),
-                          capture_output=True, text=True, timeout=300)
+    functions, compiles to PTX for sm_90; in float32 without a single float64 instruction (a bare
+    literal such as 2.0 would promote its expression to float64). Skipped where the CUDA toolkit
+    libraries (NVVM, NVRTC) are not installed; `pip install -e ".[test,gpu]"` brings them."""
+    proc = subprocess.run([sys.executable, str(HERE / "cuda_ptx_check.py"), precision],
+                          env=_no_sim_env(), capture_output=True, text=True, timeout=300)
     if proc.returncode == 3:
         pytest.skip(proc.stdout.strip())
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert proc.stdout.count("chars of PTX") == 14
+    lines = [ln for ln in proc.stdout.splitlines() if "chars of PTX" in ln]
+    assert len(lines) == 14
+    if precision == "float32":
+        leaks = [ln for ln in lines if not ln.endswith("f64 instructions: 0")]
+        assert not leaks, leaks
+
+
+# --------------------------------------------------------------------------------------------
+# numerics.precision and the ways --device cuda can fail (one line, the fix named, no folder)
+# --------------------------------------------------------------------------------------------
+
+def test_precision_key_is_validated_and_resolved():
+    from vesph.case import CaseError, load_case
+
+    dtypes = {(dev, prec): load_case("drop-ptt", [f"numerics.device={dev}",
+                                                  f"numerics.precision={prec}"]).numerics.dtype
+              for dev in ("cpu", "cuda") for prec in ("auto", "float32", "float64")}
+    assert dtypes == {("cpu", "auto"): np.float64, ("cuda", "auto"): np.float32,
+                      ("cpu", "float32"): np.float32, ("cuda", "float32"): np.float32,
+                      ("cpu", "float64"): np.float64, ("cuda", "float64"): np.float64}
+    with pytest.raises(CaseError) as err:
+        load_case("drop-ptt", ["numerics.precision=double"])
+    msg = str(err.value)
+    assert "\n" not in msg and "[numerics] precision = 'double'" in msg and "'float32'" in msg
+
+
+def test_bad_precision_on_the_command_line_is_one_line(tmp_path):
+    out = tmp_path / "run"
+    r = CliRunner().invoke(app, ["run", "drop-ptt", "--set", "numerics.precision=half",
+                                 "--out", str(out), "--quiet"])
+    assert r.exit_code == 2
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "precision = 'half'" in lines[0], r.stderr
+    assert not out.exists()
+
+
+def _fake_driver(monkeypatch, available, error=""):
+    import numba.cuda.cudadrv.driver as drv
+
+    class Driver:
+        is_available = available
+        initialization_error = error
+
+    monkeypatch.setattr(drv, "driver", Driver())
+
+
+def _run_cuda(tmp_path, monkeypatch):
+    """`vesph run drop-ptt --device cuda` in this process (no simulator); (stderr lines, folder)."""
+    monkeypatch.delenv("NUMBA_ENABLE_CUDASIM", raising=False)
+    out = tmp_path / "run"
+    r = CliRunner().invoke(app, ["run", "drop-ptt", "--set", "numerics.dx=4e-3", "--device",
+                                 "cuda", "--out", str(out), "--quiet"])
+    assert r.exit_code == 2, r.output
+    assert r.exception is None or isinstance(r.exception, SystemExit), repr(r.exception)
+    return [ln for ln in r.stderr.splitlines() if ln.strip()], out
+
+
+def test_no_numba_cuda_names_the_gpu_extra(tmp_path, monkeypatch):
+    import vesph.cuda as vc
+
+    monkeypatch.setattr(vc, "cuda", None)          # as if numba-cuda were not installed
+    lines, out = _run_cuda(tmp_path, monkeypatch)
+    assert len(lines) == 1 and "numba-cuda" in lines[0], lines
+    assert 'pip install "vesph[gpu]"' in lines[0] and "--device cpu" in lines[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("error, expected", [
+    ("CUDA driver library cannot be found.", "the NVIDIA driver (libcuda) was not found"),
+    ("Error at driver init: CUDA_ERROR_NO_DEVICE (100)", "CUDA_ERROR_NO_DEVICE"),
+])
+def test_no_driver_or_no_gpu_is_one_line(tmp_path, monkeypatch, error, expected):
+    _fake_driver(monkeypatch, False, error)
+    lines, out = _run_cuda(tmp_path, monkeypatch)
+    assert len(lines) == 1 and "no CUDA GPU here" in lines[0] and expected in lines[0], lines
+    assert "--device cpu" in lines[0]
+    assert not out.exists()
+
+
+def test_missing_cuda_compiler_libraries_name_the_gpu_extra(tmp_path, monkeypatch):
+    import numba.cuda.cudadrv.nvvm as nvvm
+
+    import vesph.cuda as vc
+
+    monkeypatch.setattr(vc, "_driver_problem", lambda: None)    # as if a GPU were there
+    monkeypatch.setattr(nvvm, "is_available", lambda: False)
+    lines, out = _run_cuda(tmp_path, monkeypatch)
+    assert len(lines) == 1 and "NVVM" in lines[0] and 'pip install "vesph[gpu]"' in lines[0], lines
+    assert not out.exists()

@@ -16,6 +16,11 @@ types and compiles them as CUDA device functions when a kernel calls them, so th
 Within a cell the order of the particles depends on the atomics, so sums over neighbours differ
 from the CPU's by round-off only.
 
+Precision (numerics.precision, float32 by default here): the device arrays and every float scalar
+argument are of the Simulation's ``dtype``, and the constants and accumulators of the kernels
+(and of the physics functions) are ``like(h, ...)``, so that a float32 run has no float64
+arithmetic on the GPU (tests/cuda_ptx_check.py --precision float32 counts the .f64 instructions).
+
 Run without a GPU under numba's simulator: ``NUMBA_ENABLE_CUDASIM=1`` (set before numba.cuda is
 first imported); see tests/test_cuda_sim.py.
 """
@@ -26,10 +31,12 @@ import os
 import numpy as np
 
 from .case import CaseError
+from .cpu import CORRECTION_DET_MIN
 from .physics import (artificial_stress, artificial_stress_factor, artificial_viscosity_pair,
                       continuity_pair, corrected_gradient, density_diffusion_pair, eos_pressure,
-                      kernel_dwdr, kernel_gradient, kernel_w, momentum_pair, pair_stress,
-                      ptt_stress_rate, shepard_weight, total_stress, velocity_gradient_pair)
+                      kernel_dwdr, kernel_gradient, kernel_w, like, momentum_pair, pair_stress,
+                      ptt_stress_rate, separation, shepard_weight, total_stress,
+                      velocity_gradient_pair)
 
 try:
     from numba import cuda
@@ -37,7 +44,6 @@ except ImportError:            # numba-cuda not installed: check_device says so
     cuda = None
 
 FLUID = 0                       # geometry.FLUID (kind codes are int8 on the device)
-CORRECTION_DET_MIN = 0.05       # cpu.CORRECTION_DET_MIN
 THREADS = 128                   # threads per block of the particle kernels
 SCAN_BLOCK = 256                # threads per block of the prefix sum
 
@@ -49,22 +55,73 @@ class DeviceError(CaseError):
     ``vesph resume``) reports this one the same way: one line, exit code 2, no traceback."""
 
 
+GPU_INSTALL = 'pip install "vesph[gpu]" (in a source checkout: pip install -e ".[gpu]")'
+CPU_FALLBACK = 'or run on the CPU with --device cpu (numerics.device = "cpu")'
+
+
 def check_device() -> None:
-    """Raise :class:`DeviceError` (one line, with the fall-back) unless a CUDA GPU (or the simulator) is usable."""
+    """Raise :class:`DeviceError` (one line, naming the fix) unless a CUDA GPU (or the simulator) is usable.
+
+    Checked in the order a user fixes them: numba-cuda installed; the NVIDIA driver (libcuda)
+    found and a GPU behind it; the CUDA compiler libraries numba-cuda needs (NVVM, NVRTC), which
+    the [gpu] extra installs as wheels.
+    """
     if cuda is None:
         raise DeviceError('numerics.device = "cuda" needs numba-cuda, which is not installed: '
-                          'pip install -e ".[gpu]", or run on the CPU with --device cpu '
-                          '(numerics.device = "cpu")')
-    ok = False
+                          f"{GPU_INSTALL}, {CPU_FALLBACK}")
+    if simulator():
+        return
+    problem = _driver_problem()
+    if problem is not None:
+        raise DeviceError(f'numerics.device = "cuda": no CUDA GPU here, {problem}; '
+                          f"{CPU_FALLBACK}, or set NUMBA_ENABLE_CUDASIM=1 for numba's (very "
+                          "slow) CUDA simulator")
+    problem = _toolkit_problem()
+    if problem is not None:
+        raise DeviceError(f'numerics.device = "cuda": {problem}: {GPU_INSTALL} installs them, '
+                          f"{CPU_FALLBACK}")
+
+
+def _one_line(text) -> str:
+    return " ".join(str(text).split())
+
+
+def _driver_problem() -> str | None:
+    """None if the CUDA driver initialises with at least one GPU, else what is wrong (one line)."""
     try:
-        ok = cuda.is_available()
-    except Exception:  # noqa: BLE001 - any driver problem means: no usable GPU
-        ok = False
-    if not ok:
-        raise DeviceError('numerics.device = "cuda": no CUDA GPU or CUDA driver was found on this '
-                          'machine (numba.cuda.is_available() is false); run on the CPU with '
-                          '--device cpu (numerics.device = "cpu"), or set NUMBA_ENABLE_CUDASIM=1 '
-                          'for numba\'s (very slow) CUDA simulator')
+        from numba.cuda.cudadrv.driver import driver
+
+        if driver.is_available and len(cuda.gpus) > 0:
+            return None
+        err = _one_line(getattr(driver, "initialization_error", "") or "")
+    except Exception as exc:  # noqa: BLE001 - any driver problem means: no usable GPU
+        err = _one_line(exc)
+    if "cannot be found" in err or "libcuda" in err:
+        return "the NVIDIA driver (libcuda) was not found: install it (nvidia-smi lists the GPU)"
+    return f"the CUDA driver reports: {err or 'no device'}"
+
+
+def _toolkit_problem() -> str | None:
+    """None if numba-cuda finds NVVM and NVRTC, else which is missing (one line)."""
+    missing = []
+    try:
+        from numba.cuda.cudadrv import nvvm
+
+        if not nvvm.is_available():
+            missing.append("NVVM")
+    except Exception:  # noqa: BLE001
+        missing.append("NVVM")
+    try:
+        from numba.cuda.cudadrv import nvrtc
+
+        nvrtc._get_nvrtc_version()
+    except AttributeError:
+        pass          # another numba-cuda layout: let the first compile report it
+    except Exception:  # noqa: BLE001
+        missing.append("NVRTC")
+    if not missing:
+        return None
+    return f"the CUDA compiler libraries {' and '.join(missing)} were not found"
 
 
 def simulator() -> bool:
@@ -147,8 +204,9 @@ if cuda is not None:
         i = cuda.grid(1)
         if i < n_fluid:
             p[i] = eos_pressure(rho[i], rho0, c)
-            if clip_negative and p[i] < 0.0:
-                p[i] = 0.0
+            z = like(rho0, 0.0)
+            if clip_negative and p[i] < z:
+                p[i] = z
 
     @cuda.jit
     def gradient_pass(n_fluid, n_rows, cell_start, order, cell_of, d0, d1, d2, kind, x, v, rho,
@@ -158,14 +216,15 @@ if cuda is not None:
         i = cuda.grid(1)
         if i >= n_rows:
             return
-        h2 = 2.0 * h
-        l0 = l1 = l2 = l3 = l4 = l5 = l6 = l7 = l8 = 0.0
-        m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = m8 = 0.0
-        d = 0.0
-        wsum = 0.0
-        ps = 0.0
+        z = like(h, 0.0)
+        h2 = like(h, 2.0) * h
+        l0 = l1 = l2 = l3 = l4 = l5 = l6 = l7 = l8 = z
+        m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = m8 = z
+        d = z
+        wsum = z
+        ps = z
         rho_sum = rho_wall_static[i]
-        t0 = t1 = t2 = t3 = t4 = t5 = 0.0
+        t0 = t1 = t2 = t3 = t4 = t5 = z
         fluid_row = i < n_fluid
         ci = cell_of[i]
         cz = ci % d2
@@ -181,10 +240,7 @@ if cuda is not None:
                             continue
                         if not fluid_row and kind[j] != FLUID:
                             continue    # wall-on rows: fluid neighbours only
-                        dx = x[i, 0] - x[j, 0]
-                        dy = x[i, 1] - x[j, 1]
-                        dz = x[i, 2] - x[j, 2]
-                        r = math.sqrt(dx * dx + dy * dy + dz * dz)
+                        dx, dy, dz, r = separation(x, i, j)
                         if r >= h2:
                             continue
                         if fluid_row:
@@ -193,7 +249,7 @@ if cuda is not None:
                             vy = v[i, 1] - v[j, 1]
                             vz = v[i, 2] - v[j, 2]
                             d += continuity_pair(mass, vx, vy, vz, gx, gy, gz)
-                            if delta > 0.0 and j < n_fluid:
+                            if delta > z and j < n_fluid:
                                 d += density_diffusion_pair(delta, h, c, rho[i], rho[j],
                                                             mass / rho[j], r, kernel_dwdr(r, h))
                             t = velocity_gradient_pair(mass / rho[j], -vx, -vy, -vz, gx, gy, gz)
@@ -229,8 +285,8 @@ if cuda is not None:
         if fluid_row:
             drho[i] = d
         else:
-            if wsum > 0.0:
-                inv = 1.0 / wsum
+            if wsum > z:
+                inv = like(h, 1.0) / wsum
                 pi = ps * inv
                 if wall_compression:
                     pi = max(pi, eos_pressure(rho_sum, rho0, c))
@@ -238,13 +294,13 @@ if cuda is not None:
                 tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
                 tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
             else:
-                p[i] = 0.0
+                p[i] = z
                 for a in range(6):
-                    tau[i, a] = 0.0
+                    tau[i, a] = z
         if correct:
             l0, l1, l2, l3, l4, l5, l6, l7, l8 = corrected_gradient(
                 l0, l1, l2, l3, l4, l5, l6, l7, l8, m0, m1, m2, m3, m4, m5, m6, m7, m8,
-                CORRECTION_DET_MIN)
+                like(h, CORRECTION_DET_MIN))
         L[i, 0] = l0; L[i, 1] = l1; L[i, 2] = l2
         L[i, 3] = l3; L[i, 4] = l4; L[i, 5] = l5
         L[i, 6] = l6; L[i, 7] = l7; L[i, 8] = l8
@@ -271,13 +327,14 @@ if cuda is not None:
                               tau[i, 5], eta_s, L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4],
                               L[i, 5], L[i, 6], L[i, 7], L[i, 8])
             ra = artificial_stress(sg[0], sg[1], sg[2], sg[3], sg[4], sg[5], rho[i], b)
-            inv_rho2 = 1.0 / (rho[i] * rho[i])
+            z = like(eta_s, 0.0)
+            inv_rho2 = like(eta_s, 1.0) / (rho[i] * rho[i])
             s[i, 0] = sg[0] * inv_rho2; s[i, 1] = sg[1] * inv_rho2; s[i, 2] = sg[2] * inv_rho2
             s[i, 3] = sg[3] * inv_rho2; s[i, 4] = sg[4] * inv_rho2; s[i, 5] = sg[5] * inv_rho2
             R[i, 0] = ra[0]; R[i, 1] = ra[1]; R[i, 2] = ra[2]
             R[i, 3] = ra[3]; R[i, 4] = ra[4]; R[i, 5] = ra[5]
-            has_tension[i] = (ra[0] != 0.0 or ra[1] != 0.0 or ra[2] != 0.0 or ra[3] != 0.0
-                              or ra[4] != 0.0 or ra[5] != 0.0)
+            has_tension[i] = (ra[0] != z or ra[1] != z or ra[2] != z or ra[3] != z
+                              or ra[4] != z or ra[5] != z)
 
     @cuda.jit
     def momentum_pass(n_fluid, cell_start, order, cell_of, d0, d1, d2, x, v, rho, p, tau, L, s,
@@ -287,7 +344,8 @@ if cuda is not None:
         i = cuda.grid(1)
         if i >= n_fluid:
             return
-        h2 = 2.0 * h
+        z = like(h, 0.0)
+        h2 = like(h, 2.0) * h
         ax_ = g0
         ay_ = g1
         az_ = g2
@@ -303,21 +361,18 @@ if cuda is not None:
                         j = order[k]
                         if j == i:
                             continue
-                        dx = x[i, 0] - x[j, 0]
-                        dy = x[i, 1] - x[j, 1]
-                        dz = x[i, 2] - x[j, 2]
-                        r = math.sqrt(dx * dx + dy * dy + dz * dz)
+                        dx, dy, dz, r = separation(x, i, j)
                         if r >= h2:
                             continue
                         gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
-                        fn = 0.0
+                        fn = z
                         if use_art and (has_tension[i] or has_tension[j]):
                             fn = artificial_stress_factor(kernel_w(r, h), w_dx, n_exp)
-                        dp = 0.0
+                        dp = z
                         if not wall_tension and j >= n_fluid:
-                            dp = (min(p[i], 0.0) / (rho[i] * rho[i])
-                                  + min(p[j], 0.0) / (rho[j] * rho[j]))
-                        if alpha > 0.0:
+                            dp = (min(p[i], z) / (rho[i] * rho[i])
+                                  + min(p[j], z) / (rho[j] * rho[j]))
+                        if alpha > z:
                             dp -= artificial_viscosity_pair(alpha, h, c, rho[i], rho[j],
                                                             v[i, 0] - v[j, 0], v[i, 1] - v[j, 1],
                                                             v[i, 2] - v[j, 2], dx, dy, dz)
@@ -349,7 +404,7 @@ if cuda is not None:
         i = cuda.grid(1)
         if i >= n_fluid:
             return
-        w0 = kernel_w(0.0, h)
+        w0 = kernel_w(like(h, 0.0), h)
         num = mass * w0
         den = shepard_weight(mass, rho[i], w0)
         ci = cell_of[i]
@@ -364,10 +419,7 @@ if cuda is not None:
                         j = order[k]
                         if j == i:
                             continue
-                        dx = x[i, 0] - x[j, 0]
-                        dy = x[i, 1] - x[j, 1]
-                        dz = x[i, 2] - x[j, 2]
-                        w = kernel_w(math.sqrt(dx * dx + dy * dy + dz * dz), h)
+                        w = kernel_w(separation(x, i, j)[3], h)
                         num += mass * w
                         den += shepard_weight(mass, rho[j], w)
         mass_sum[i] = num
@@ -431,8 +483,8 @@ class CudaBackend:
         self.kind = cuda.to_device(sim.kind)
         self.link = cuda.to_device(sim.layout.link)
         self.rho_wall_static = cuda.to_device(sim.rho_wall_static)
-        self.mass_sum = cuda.device_array(max(sim.n_fluid, 1))
-        self.volume_sum = cuda.device_array(max(sim.n_fluid, 1))
+        self.mass_sum = cuda.device_array(max(sim.n_fluid, 1), dtype=sim.dtype)
+        self.volume_sum = cuda.device_array(max(sim.n_fluid, 1), dtype=sim.dtype)
         # the cell grid: side 2h over the box of the blow-up check (particles outside are clamped
         # into the edge cells, which keeps every pair within 2h in adjacent cells)
         c = sim.case
@@ -440,8 +492,8 @@ class CudaBackend:
         lim = c.wall.half_width + 4.0 * sim.h + cell
         bottom = -(c.wall.layers + 1) * n.dx - cell
         top = c.drop.center[2] + 2.0 * c.drop.diameter + cell
-        self.lo = (-lim, -lim, bottom)
-        self.inv_cell = 1.0 / cell
+        self.lo = (sim.typed(-lim), sim.typed(-lim), sim.typed(bottom))
+        self.inv_cell = sim.typed(1.0 / cell)
         self.dims = (int((2 * lim) / cell) + 1, int((2 * lim) / cell) + 1,
                      int((top - bottom) / cell) + 1)
         self.n_cells = self.dims[0] * self.dims[1] * self.dims[2]
@@ -504,7 +556,8 @@ class CudaBackend:
         sim = self.sim
         nf = sim.n_fluid
         kernel_sums[_blocks(nf), THREADS](nf, *self._cells(), self.d["x"], self.d["rho"],
-                                          sim.mass, sim.h, self.mass_sum, self.volume_sum)
+                                          sim.typed(sim.mass), sim.typed(sim.h), self.mass_sum,
+                                          self.volume_sum)
 
     def compute_rates(self):
         """The passes of Simulation.compute_rates, on the device."""
@@ -514,34 +567,36 @@ class CudaBackend:
         n = c.numerics
         d = self.d
         nf, nr, N = sim.n_fluid, sim.n_rows, self.N
+        t = sim.typed
         t0 = time.perf_counter()
         self.build_cells()
         t0 = self._time("neighbours", t0)
         if n.density == "summation":
             self._kernel_sums()
             set_density[_blocks(nf), THREADS](nf, d["rho"], self.mass_sum, self.volume_sum,
-                                              sim.summation_scale, False)
-        fluid_pressure[_blocks(nf), THREADS](nf, d["rho"], c.fluid.rho0, n.sound_speed,
+                                              t(sim.summation_scale), False)
+        fluid_pressure[_blocks(nf), THREADS](nf, d["rho"], t(c.fluid.rho0), t(n.sound_speed),
                                              n.negative_pressure == "clip", d["p"])
         gradient_pass[_blocks(nr), THREADS](
             nf, nr, *self._cells(), self.kind, d["x"], d["v"], d["rho"], d["p"], d["tau"],
-            sim.mass, sim.h, n.sound_speed, n.density_diffusion, n.wall_viscous == "wall-gradient",
-            n.wall_pressure == "shepard-compression", c.fluid.rho0, self.rho_wall_static,
-            n.gradient_correction, d["L"], d["drho"])
+            t(sim.mass), t(sim.h), t(n.sound_speed), t(n.density_diffusion),
+            n.wall_viscous == "wall-gradient", n.wall_pressure == "shepard-compression",
+            t(c.fluid.rho0), self.rho_wall_static, n.gradient_correction, d["L"], d["drho"])
         t0 = self._time("gradient", t0)
         n_out = self.link.shape[0]
         if n_out:
             copy_wall_out[_blocks(n_out), THREADS](n_out, nr, self.link, d["p"], d["tau"], d["L"])
-        stress_pass[_blocks(N), THREADS](N, d["p"], d["tau"], d["L"], d["rho"], sim.eta_solvent,
-                                         n.artificial_stress_b, d["s"], d["R"], d["has_tension"])
+        stress_pass[_blocks(N), THREADS](N, d["p"], d["tau"], d["L"], d["rho"],
+                                         t(sim.eta_solvent), t(n.artificial_stress_b), d["s"],
+                                         d["R"], d["has_tension"])
         t0 = self._time("stress", t0)
         g = sim.gravity
         momentum_pass[_blocks(nf), THREADS](
             nf, *self._cells(), d["x"], d["v"], d["rho"], d["p"], d["tau"], d["L"], d["s"],
-            d["R"], d["has_tension"], sim.mass, sim.h, sim.w_dx, sim.n_exp,
-            n.artificial_stress_b > 0.0, n.wall_tension, n.artificial_viscosity, n.sound_speed,
-            float(g[0]), float(g[1]), float(g[2]), sim.polymer, c.fluid.eta_p, c.fluid.lambda1,
-            c.fluid.epsilon, d["dv"], d["dtau"])
+            d["R"], d["has_tension"], t(sim.mass), t(sim.h), t(sim.w_dx), t(sim.n_exp),
+            n.artificial_stress_b > 0.0, n.wall_tension, t(n.artificial_viscosity),
+            t(n.sound_speed), t(g[0]), t(g[1]), t(g[2]), sim.polymer, t(c.fluid.eta_p),
+            t(c.fluid.lambda1), t(c.fluid.epsilon), d["dv"], d["dtau"])
         self._time("momentum", t0)
 
     def step(self):
@@ -550,17 +605,18 @@ class CudaBackend:
         sim = self.sim
         d = self.d
         nf = sim.n_fluid
-        dt = sim.dt
+        dt = sim.typed(sim.dt)
+        half_dt = sim.typed(0.5 * sim.dt)
         continuity = sim.case.numerics.density == "continuity"
         bl = _blocks(nf)
         t0 = time.perf_counter()
-        kick[bl, THREADS](nf, 0.5 * dt, d["v"], d["dv"], d["rho"], d["drho"], continuity,
+        kick[bl, THREADS](nf, half_dt, d["v"], d["dv"], d["rho"], d["drho"], continuity,
                           d["tau"], d["dtau"], sim.polymer)
         drift[bl, THREADS](nf, dt, d["x"], d["v"])
         self._time("kick_drift", t0)
         self.compute_rates()
         t0 = time.perf_counter()
-        kick[bl, THREADS](nf, 0.5 * dt, d["v"], d["dv"], d["rho"], d["drho"], continuity,
+        kick[bl, THREADS](nf, half_dt, d["v"], d["dv"], d["rho"], d["drho"], continuity,
                           d["tau"], d["dtau"], sim.polymer)
         self._time("kick_drift", t0)
 
@@ -569,7 +625,7 @@ class CudaBackend:
         nf = self.sim.n_fluid
         self._kernel_sums()     # x has not moved since compute_rates built the cells
         set_density[_blocks(nf), THREADS](nf, self.d["rho"], self.mass_sum, self.volume_sum,
-                                          1.0, True)
+                                          self.sim.typed(1.0), True)
 
     def upload(self, names=STATE):
         """Copy the named host arrays of the Simulation onto the device (after editing them by hand)."""
