@@ -251,3 +251,38 @@ def test_artificial_stress_only_positive_components():
     assert all(c == 0.0 for c in ph.artificial_stress(*sigma, rho, 0.0))
     # compressive state (all sigma < 0): R = 0
     assert all(c == 0.0 for c in ph.artificial_stress(-1.0, -2.0, -3.0, -4.0, -5.0, -6.0, rho, b))
+
+
+# --------------------------------------------------------------------------------------------
+# Precision: float32 in, float32 out (numerics.precision = "float32")
+# --------------------------------------------------------------------------------------------
+
+PURE = ["kernel_w", "kernel_dwdr", "kernel_gradient", "eos_pressure", "total_stress",
+        "artificial_stress", "ptt_stress_rate", "continuity_pair", "density_diffusion_pair",
+        "velocity_gradient_pair", "artificial_viscosity_pair", "artificial_stress_factor",
+        "momentum_pair", "pair_stress", "shepard_weight", "corrected_gradient"]
+
+
+@pytest.mark.parametrize("name", PURE)
+def test_float32_arguments_give_float32_results(name):
+    """numba types a bare float literal as float64, which would promote a float32 expression to
+    float64; with like() every physics function typed with float32 arguments returns float32
+    (and float64 ones float64). The GPU's PTX is checked the same way in test_cuda_sim.py."""
+    import inspect
+
+    import numba as nb
+    from numba import types
+
+    fn = getattr(ph, name)
+    n_args = len(inspect.signature(fn.py_func if hasattr(fn, "py_func") else fn).parameters)
+    for ft in (types.float32, types.float64):
+        wrapper = nb.njit(fn)
+        wrapper.compile((ft,) * n_args)
+        ret = wrapper.nopython_signatures[-1].return_type
+        got = set(ret.types) if isinstance(ret, types.BaseTuple) else {ret}
+        assert got == {ft}, f"{name}({ft}, ...) returns {ret}"
+
+
+def test_like_follows_the_argument_type():
+    assert type(ph.like(np.float32(1.0), 0.25)) is np.float32
+    assert type(ph.like(1.0, 0.25)) is float and type(ph.like(np.float64(1.0), 0.25)) is float

@@ -2,11 +2,15 @@
 
 import math
 
+import numpy as np
+
 from .geometry import count_particles
 from .stability import choose_dt, stability_bounds
 
-# Bytes held per particle by the CPU engine (x, v, p, rho, tau, L, s, R and flags in float64/bool).
-BYTES_PER_PARTICLE = 8 * (3 + 3 + 1 + 1 + 6 + 9 + 6 + 6) + 2
+# Floats and flag bytes held per particle by the engine (x, v, p, rho, tau, L, s, R; bool flags),
+# in the float type of numerics.precision.
+FLOATS_PER_PARTICLE = 3 + 3 + 1 + 1 + 6 + 9 + 6 + 6
+FLAG_BYTES_PER_PARTICLE = 2
 # Bytes per neighbour-list entry (int32), and entries per fluid row: a sphere of radius 2h + skin.
 BYTES_PER_PAIR = 4
 # Fluid-particle-steps per second of the CPU engine on a 2-core machine: the README's main job
@@ -22,7 +26,8 @@ def case_summary(case) -> dict:
     dt = choose_dt(case)
     steps = int(math.ceil(case.run.t_end / dt - 1e-9))
     pairs_per_row = 4.0 / 3.0 * math.pi * (2.0 * n.h_factor * 1.1) ** 3   # (2h + skin)^3 / dx^3
-    memory = (counts["total"] * BYTES_PER_PARTICLE
+    per_particle = FLOATS_PER_PARTICLE * np.dtype(n.dtype).itemsize + FLAG_BYTES_PER_PARTICLE
+    memory = (counts["total"] * per_particle
               + (counts["fluid"] + counts["wall-on"]) * pairs_per_row * BYTES_PER_PAIR)
     return {"counts": counts, "h": n.h, "mass": case.fluid.rho0 * n.dx ** 3, "dt": dt,
             "bounds": stability_bounds(case), "steps": steps, "memory_bytes": memory,
