@@ -41,25 +41,19 @@ PAPER_STEPS = 17_500
 
 
 def ensure_gpu_stack(install):
-    """Import numba.cuda and check the device; pip install the [gpu] extra once if something is missing."""
-    for attempt in (0, 1):
-        try:
-            from vesph.cuda import DeviceError, check_device
+    """Check numba-cuda and the device; if numba-cuda or its CUDA libraries are missing, pip
+    install the [gpu] extra and start this script again (once: the new process gets --no-install)."""
+    from vesph.cuda import DeviceError, check_device
 
-            import vesph.cuda as vc
-            if vc.cuda is None:
-                raise DeviceError("numba-cuda is not installed")
-            check_device()
-            return
-        except DeviceError as err:
-            fixable = "numba-cuda" in str(err) or "compiler libraries" in str(err)
-            if attempt or not install or not fixable:
-                sys.exit(f"gpu_bench: {err}")
-            print(f"[setup] {err}\n[setup] pip install -e .[gpu]", flush=True)
-            subprocess.run([sys.executable, "-m", "pip", "install", "-q", "-e", ".[gpu]"],
-                           check=True)
-            for name in [m for m in sys.modules if m.startswith(("numba.cuda", "vesph"))]:
-                del sys.modules[name]
+    try:
+        check_device()
+    except DeviceError as err:
+        fixable = "numba-cuda" in str(err) or "compiler libraries" in str(err)
+        if not install or not fixable:
+            sys.exit(f"gpu_bench: {err}")
+        print(f"[setup] {err}\n[setup] pip install -e .[gpu]", flush=True)
+        subprocess.run([sys.executable, "-m", "pip", "install", "-q", "-e", ".[gpu]"], check=True)
+        os.execv(sys.executable, [sys.executable, *sys.argv, "--no-install"])
 
 
 def _case(model, overrides):

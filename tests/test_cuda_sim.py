@@ -209,3 +209,16 @@ def test_missing_cuda_compiler_libraries_name_the_gpu_extra(tmp_path, monkeypatc
     lines, out = _run_cuda(tmp_path, monkeypatch)
     assert len(lines) == 1 and "NVVM" in lines[0] and 'pip install "vesph[gpu]"' in lines[0], lines
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_gpu_bench_runs_end_to_end_under_the_simulator():
+    """benchmarks/gpu_bench.py --tiny --simulator: both parts of the GPU benchmark run (about a
+    minute: the simulator is slow), so the script is known to work when a GPU arrives."""
+    proc = subprocess.run([sys.executable, str(HERE.parent / "benchmarks" / "gpu_bench.py"),
+                           "--tiny", "--simulator", "--no-install"], env=_no_sim_env(),
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = proc.stdout
+    assert "fluid-particle-steps/s" in out and "projected time of the paper's 17,500 steps" in out
+    assert "[compare]   width_x" in out and "non-finite 0" in out
