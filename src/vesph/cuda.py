@@ -19,7 +19,7 @@ from the CPU's by round-off only.
 Precision (numerics.precision, float32 by default here): the device arrays and every float scalar
 argument are of the Simulation's ``dtype``, and the constants and accumulators of the kernels
 (and of the physics functions) are ``like(h, ...)``, so that a float32 run has no float64
-arithmetic on the GPU (tests/cuda_ptx_check.py --precision float32 counts the .f64 instructions).
+arithmetic on the GPU (`python tests/cuda_ptx_check.py float32` counts the .f64 instructions).
 
 Run without a GPU under numba's simulator: ``NUMBA_ENABLE_CUDASIM=1`` (set before numba.cuda is
 first imported); see tests/test_cuda_sim.py.
