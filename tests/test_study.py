@@ -290,3 +290,53 @@ def test_vtu_reader_round_trip(tmp_path):
     np.testing.assert_array_equal(got["density"], fields["density"])
     np.testing.assert_array_equal(got["tau_xz"], fields["tau"][:, 4])
     np.testing.assert_array_equal(got["kind"], fields["kind"])
+
+
+def test_killed_study_resumes_the_interrupted_case(tmp_path):
+    """`vesph study` killed (SIGKILL) mid-case, then run again: the completed case is skipped, the
+    interrupted one continues from its checkpoint (action "resumed") and ends bit for bit like an
+    uninterrupted run of the same case (history rows, wall_s column aside)."""
+    import subprocess
+    import time
+
+    import h5py
+
+    run_set = ["numerics.dx=2e-3", "drop.center=[0,0,0.0125]", "numerics.threads=1",
+               "run.t_end=0.003", "run.output_every=1e-4", "run.snapshot_every=1e-3",
+               "run.checkpoint_every=2e-4"]           # 300 steps, a checkpoint every 20
+    path = write_study(tmp_path, body='[sweep]\n"fluid.lambda1" = [0.02]\n', set_=run_set)
+    out = tmp_path / "out"
+    name = "tiny-fluid.lambda1_0.02"
+    ckpt = out / name / "checkpoint.h5"
+
+    def step():
+        try:
+            with h5py.File(ckpt, "r") as f:
+                return int(f.attrs["step"])
+        except (OSError, KeyError):
+            return -1
+
+    proc = subprocess.Popen([sys.executable, "-m", "vesph.cli", "study", str(path), "--out",
+                             str(out), "--quiet"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    t0 = time.monotonic()
+    while step() < 100 and proc.poll() is None:
+        assert time.monotonic() - t0 < 120, "timed out"
+        time.sleep(0.02)
+    assert proc.poll() is None, "the study finished before it could be killed"
+    proc.kill()
+    proc.wait()
+    assert 100 <= step() < 300
+    result = run_study(load_study(path), out, workers=1, progress=False)
+    assert result.ran == [name] and result.failed == []
+    row = result.rows[0]
+    assert row["action"] == "resumed" and row["status"] == "completed"
+    meta = json.loads((out / name / "run.json").read_text())
+    assert meta["status"] == "completed" and len(meta["resumes"]) == 1
+
+    ref = run_study(load_study(path), tmp_path / "ref", workers=1, progress=False)
+    assert ref.rows[0]["action"] == "ran"
+
+    def rows(folder):
+        return [ln.rsplit(",", 1)[0] for ln in (folder / name / "history.csv").read_text().splitlines()]
+    assert rows(out) == rows(tmp_path / "ref")

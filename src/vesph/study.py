@@ -36,6 +36,7 @@ from typing import Any
 
 from .case import Case, CaseError, _fmt, _toml_value, case_from_dict, case_to_dict, case_to_toml
 from .case import load_case, preset_names, read_toml_file
+from .checkpoint import CHECKPOINT_FILE
 from .output import CASE_FILE, HISTORY_FILE, RUN_JSON_FILE, _atomic_write, read_history
 
 __all__ = ["Study", "StudyError", "StudyResult", "load_study", "run_study", "summary_rows",
@@ -299,7 +300,8 @@ def _comparable(case_toml: str) -> dict | None:
 
 def folder_state(folder: Path, case: Case) -> str:
     """"done" (run.json says completed and case.toml is this case, up to numerics.threads),
-    "empty" (no folder or nothing in it) or "stale" (anything else: rerun with force)."""
+    "empty" (no folder or nothing in it), "resumable" (this case, interrupted or killed while
+    running, with a checkpoint: continue it) or "stale" (anything else: rerun with force)."""
     if not folder.is_dir() or not any(folder.iterdir()):
         return "empty"
     try:
@@ -307,10 +309,15 @@ def folder_state(folder: Path, case: Case) -> str:
         text = (folder / CASE_FILE).read_text(encoding="utf-8")
     except (OSError, ValueError):
         return "stale"
-    if not isinstance(meta, dict) or meta.get("status") != "completed":
+    if not isinstance(meta, dict):
         return "stale"
     same = _comparable(text) == _comparable(case_to_toml(case))
-    return "done" if same else "stale"
+    if same and meta.get("status") == "completed":
+        return "done"
+    if same and meta.get("status") in ("interrupted", "running") and \
+            (folder / CHECKPOINT_FILE).is_file():
+        return "resumable"
+    return "stale"
 
 
 def _with_threads(case: Case, threads: int) -> Case:
@@ -319,14 +326,18 @@ def _with_threads(case: Case, threads: int) -> Case:
     return case_from_dict(data, origin=case.name)
 
 
-def _run_case(case_toml: str, folder: str, force: bool, progress: bool,
+def _run_case(case_toml: str, folder: str, mode: str, progress: bool,
               threads: int | None = None) -> dict[str, Any]:
     """Run one case (a resolved case.toml text) into ``folder``; never raises for a failed run.
 
-    The function the local processes and Dask workers execute. ``threads`` 0 means: on a Dask
-    worker, the worker's cores divided by its number of task threads.
+    mode: "fresh" (empty folder), "force" (overwrite what is there) or "resume" (continue the
+    folder's interrupted run from its checkpoint; a checkpoint that cannot be used means a fresh
+    run with force). The function the local processes and Dask workers execute. ``threads`` 0
+    means: on a Dask worker, the worker's cores divided by its number of task threads.
     """
-    from .runner import RunInterrupted, run
+    from .checkpoint import CheckpointError
+    from .output import OutputError
+    from .runner import RunInterrupted, resume, run
 
     t0 = time.perf_counter()
     case = case_from_dict(tomllib.loads(case_toml), origin=f"{folder}/{CASE_FILE}")
@@ -340,8 +351,18 @@ def _run_case(case_toml: str, folder: str, force: bool, progress: bool,
             slots = 1
         case = _with_threads(case, max(1, _usable_cpus() // max(1, int(slots))))
     result = {"name": case.name, "status": "completed", "error": None}
+    command = ["vesph", "study", case.name]
     try:
-        run(case, folder, force=force, progress=progress, command=["vesph", "study", case.name])
+        resumed = False
+        if mode == "resume":
+            try:
+                resume(folder, progress=progress, command=command)
+                resumed = True
+            except (CheckpointError, OutputError, CaseError):
+                mode = "force"
+        if not resumed:
+            run(case, folder, force=mode == "force", progress=progress, command=command)
+        result["resumed"] = resumed
     except RunInterrupted as err:
         result.update(status="interrupted", error=str(err))
     except Exception as err:   # BlowUpError, OutputError, ...: recorded, the study goes on
@@ -372,7 +393,8 @@ def run_study(study: Study, out_dir: str | os.PathLike | None = None, workers: i
     """Run every case of ``study`` into ``out_dir/<case name>/`` and write the summary.
 
     A case whose folder holds a completed run of the same case (case.toml equal up to
-    numerics.threads) is skipped; any other non-empty folder is rerun with force=True. Cases run
+    numerics.threads) is skipped; one of the same case that was interrupted or killed is
+    resumed from its checkpoint; any other non-empty folder is rerun with force=True. Cases run
     one after the other in this process (workers=1), on ``workers`` local 'spawn' processes, or
     on the Dask cluster at ``dask_address`` (out_dir must then be on a file system the workers
     share). A case left at numerics.threads = 0 gets max(1, cpus // workers) numba threads. A
@@ -398,12 +420,14 @@ def run_study(study: Study, out_dir: str | os.PathLike | None = None, workers: i
             continue
         if case.numerics.threads == 0 and dask_address is None:
             case = _with_threads(case, threads)
-        jobs.append((case.name, case_to_toml(case), folder, state == "stale"))
+        mode = {"empty": "fresh", "stale": "force", "resumable": "resume"}[state]
+        jobs.append((case.name, case_to_toml(case), folder, mode))
     _say(progress, f"{study.name}: {len(study.cases)} cases, {len(skipped)} already completed, "
          f"{len(jobs)} to run" + (f" ({', '.join(skipped)} skipped)" if skipped else ""))
 
     def record(res: dict[str, Any], k: int) -> None:
-        outcome[res["name"]] = {"action": "ran", "error": res["error"]}
+        outcome[res["name"]] = {"action": "resumed" if res.get("resumed") else "ran",
+                                "error": res["error"]}
         _say(progress, f"[{k}/{len(jobs)}] {res['name']}: {res['status']} in "
              f"{res.get('wall_s', 0.0):.1f} s" + (f": {res['error']}" if res["error"] else ""))
 
@@ -415,9 +439,9 @@ def run_study(study: Study, out_dir: str | os.PathLike | None = None, workers: i
             try:
                 from distributed import as_completed
 
-                futures = {client.submit(_run_case, text, os.fspath(folder.resolve()), force, False,
+                futures = {client.submit(_run_case, text, os.fspath(folder.resolve()), mode, False,
                                          0, pure=False, key=f"vesph-{name}"): name
-                           for name, text, folder, force in jobs}
+                           for name, text, folder, mode in jobs}
                 for k, fut in enumerate(as_completed(futures), 1):
                     try:
                         res = fut.result()
@@ -428,9 +452,10 @@ def run_study(study: Study, out_dir: str | os.PathLike | None = None, workers: i
             finally:
                 client.close()
         elif workers == 1:
-            for k, (name, text, folder, force) in enumerate(jobs, 1):
-                _say(progress, f"[{k}/{len(jobs)}] {name}: running")
-                res = _run_case(text, os.fspath(folder), force, progress)
+            for k, (name, text, folder, mode) in enumerate(jobs, 1):
+                _say(progress, f"[{k}/{len(jobs)}] {name}: " +
+                     ("resuming from its checkpoint" if mode == "resume" else "running"))
+                res = _run_case(text, os.fspath(folder), mode, progress)
                 record(res, k)
                 if res["status"] == "interrupted":     # Ctrl-C / SIGTERM: stop the study too
                     raise KeyboardInterrupt(res["error"])
@@ -440,8 +465,8 @@ def run_study(study: Study, out_dir: str | os.PathLike | None = None, workers: i
 
             ctx = multiprocessing.get_context("spawn")
             with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
-                futures = {pool.submit(_run_case, text, os.fspath(folder), force, False): name
-                           for name, text, folder, force in jobs}
+                futures = {pool.submit(_run_case, text, os.fspath(folder), mode, False): name
+                           for name, text, folder, mode in jobs}
                 try:
                     for k, fut in enumerate(as_completed(futures), 1):
                         try:
@@ -456,7 +481,7 @@ def run_study(study: Study, out_dir: str | os.PathLike | None = None, workers: i
     finally:
         rows = summary_rows(study, out, outcome)
         write_summary(out, study.swept, rows)
-    ran = [n for n, o in outcome.items() if o["action"] == "ran"]
+    ran = [n for n, o in outcome.items() if o["action"] in ("ran", "resumed")]
     failed = [r["case"] for r in rows if r["status"] != "completed"]
     _say(progress, f"{study.name}: {len(ran)} ran, {len(skipped)} skipped, {len(failed)} not "
          f"completed; summary in {out / SUMMARY_CSV}")
