@@ -9,6 +9,10 @@ between them), see :meth:`vesph.simulation.Simulation.compute_rates`:
 3. ``copy_wall_out``       wall-out particles take p, tau (and L) of their linked wall-on particle.
 4. ``stress_pass``         every particle: s = sigma / rho^2 (eq. 3) and R (eq. 14).
 5. ``momentum_pass``       fluid rows: dv/dt (eq. 15) and d tau/dt (eq. 12).
+
+With ``wall.boundary = "fang2006"`` passes 2 and 3 do no wall work; instead ``fang_wall_pass``
+(after pass 1) gives every wall particle the Shepard p, tau and the no-slip velocity (and, optionally,
+L) at its mirror point in the fluid (SPEC section 5).
 """
 
 import numba as nb
@@ -16,9 +20,9 @@ import numpy as np
 
 from .physics import (add9, artificial_stress, artificial_stress_factor, artificial_viscosity_pair,
                       continuity_pair, corrected_gradient, density_diffusion_pair, eos_pressure,
-                      kernel_dwdr, kernel_gradient, kernel_w, momentum_pair, pair_stress,
-                      ptt_stress_rate, separation, shepard_weight, total_stress,
-                      velocity_gradient_pair)
+                      kernel_dwdr, kernel_gradient, kernel_w, mirror_gradient, mirror_point,
+                      momentum_pair, no_slip_velocity, pair_stress, ptt_stress_rate, separation,
+                      separation_to, shepard_weight, total_stress, velocity_gradient_pair)
 
 
 # Below this det M a particle has too few neighbours for the gradient correction (M = I in a full kernel).
@@ -134,6 +138,111 @@ def copy_wall_out(first_out, link, p, tau, L):
             tau[i, a] = tau[j, a]
         for a in range(9):
             L[i, a] = L[j, a]
+
+
+@nb.njit(parallel=True, cache=True)
+def mirror_points(x, first_wall, dx, out):
+    """out[k] = the mirror point (physics.mirror_point) of wall particle first_wall + k; (n_wall, 3) m."""
+    for k in nb.prange(out.shape[0]):
+        i = first_wall + k
+        m = mirror_point(x[i, 0], x[i, 1], x[i, 2], dx)
+        out[k, 0] = m[0]
+        out[k, 1] = m[1]
+        out[k, 2] = m[2]
+
+
+@nb.njit(parallel=True, cache=True)
+def point_density(points, start, nbr, x, mass, h, out):
+    """out[k] = sum over the listed particles j of points[k] of m W(|points_k - x_j|), kg/m^3."""
+    for k in nb.prange(points.shape[0]):
+        acc = 0.0
+        for q in range(start[k], start[k + 1]):
+            acc += mass * kernel_w(separation_to(points, k, x, nbr[q])[3], h)
+        out[k] = acc
+
+
+@nb.njit(cache=True)
+def _fang_row(k, first_wall, start, nbr, points, x, v, rho, p, tau, mass, h, c, rho0,
+              rho_mirror_static, compression, wall_gradient, correct, L):
+    """One wall particle of :func:`fang_wall_pass`."""
+    i = first_wall + k
+    wsum = 0.0
+    ps = 0.0
+    rho_sum = rho_mirror_static[k]
+    t0 = t1 = t2 = t3 = t4 = t5 = 0.0
+    u0 = u1 = u2 = 0.0
+    for q in range(start[k], start[k + 1]):
+        j = nbr[q]
+        r = separation_to(points, k, x, j)[3]
+        if r >= 2.0 * h:   # a pair of the Verlet skin, outside the support
+            continue
+        wk = kernel_w(r, h)
+        w = shepard_weight(mass, rho[j], wk)
+        rho_sum += mass * wk
+        wsum += w
+        ps += w * p[j]
+        t0 += w * tau[j, 0]; t1 += w * tau[j, 1]; t2 += w * tau[j, 2]
+        t3 += w * tau[j, 3]; t4 += w * tau[j, 4]; t5 += w * tau[j, 5]
+        u0 += w * v[j, 0]; u1 += w * v[j, 1]; u2 += w * v[j, 2]
+    lsum = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    if wsum > 0.0:
+        inv = 1.0 / wsum
+        p[i] = ps * inv
+        if compression:
+            p[i] = max(p[i], eos_pressure(rho_sum, rho0, c))
+        tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
+        tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
+        u0 *= inv; u1 *= inv; u2 *= inv       # the fluid velocity at the mirror point
+        vw = no_slip_velocity(u0, u1, u2)
+        v[i, 0] = vw[0]; v[i, 1] = vw[1]; v[i, 2] = vw[2]
+        if wall_gradient:
+            # eq. 11 at the mirror point, then the image of that gradient at the wall particle
+            msum = lsum
+            for q in range(start[k], start[k + 1]):
+                j = nbr[q]
+                dx, dy, dz, r = separation_to(points, k, x, j)
+                if r >= 2.0 * h or r == 0.0:   # a particle on the point: grad W(0) = 0
+                    continue
+                gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+                vol = mass / rho[j]
+                lsum = add9(lsum, velocity_gradient_pair(vol, v[j, 0] - u0, v[j, 1] - u1,
+                                                         v[j, 2] - u2, gx, gy, gz))
+                if correct:
+                    msum = add9(msum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
+            if correct:
+                lsum = corrected_gradient(lsum[0], lsum[1], lsum[2], lsum[3], lsum[4], lsum[5],
+                                          lsum[6], lsum[7], lsum[8], msum[0], msum[1], msum[2],
+                                          msum[3], msum[4], msum[5], msum[6], msum[7], msum[8],
+                                          CORRECTION_DET_MIN)
+            lsum = mirror_gradient(lsum[0], lsum[1], lsum[2], lsum[3], lsum[4], lsum[5], lsum[6],
+                                   lsum[7], lsum[8])
+    else:
+        p[i] = 0.0
+        for a in range(6):
+            tau[i, a] = 0.0
+        for a in range(3):
+            v[i, a] = 0.0
+    for a in range(9):
+        L[i, a] = lsum[a]
+
+
+@nb.njit(parallel=True, cache=True)
+def fang_wall_pass(first_wall, start, nbr, points, x, v, rho, p, tau, mass, h, c, rho0,
+                   rho_mirror_static, compression, wall_gradient, correct, L):
+    """The fang2006 wall (SPEC section 5): wall particle i = first_wall + k takes the Shepard
+    average (eq. 16) of p (Pa) and tau (Pa) of the fluid around its mirror point points[k], and
+    the no-slip velocity -v of the Shepard velocity there (m/s).
+
+    start, nbr: fluid neighbours of each mirror point (neighbours.build_point_list). compression:
+    p is at least the EOS pressure of the summation density at the mirror point (the fluid's part
+    plus rho_mirror_static[k], the wall's), as numerics.wall_pressure = "shepard-compression" does
+    at a wall-on particle. wall_gradient: L (N, 9) of the wall particle is the image
+    (physics.mirror_gradient) of eq. 11 at the mirror point (corrected if ``correct``), else 0.
+    Needs the fluid's p of this step (fluid_pressure), so it runs before gradient_pass.
+    """
+    for k in nb.prange(points.shape[0]):
+        _fang_row(k, first_wall, start, nbr, points, x, v, rho, p, tau, mass, h, c, rho0,
+                  rho_mirror_static, compression, wall_gradient, correct, L)
 
 
 @nb.njit(parallel=True, cache=True)

@@ -7,10 +7,29 @@ then by index), so that every sum over neighbours is deterministic whatever the 
 Rows of wall-on particles list fluid neighbours only: nothing else enters their sums.
 """
 
+import math
+
 import numba as nb
 import numpy as np
 
 from .geometry import FLUID
+
+
+@nb.njit(cache=True)
+def cell_grid(x, cand, cell_size):
+    """Origin (3,) m (the lower corner of the bounding box of the particles ``cand``) and the
+    number of cells (3,) int64 of side ``cell_size`` (m) along each axis that cover it."""
+    origin = np.empty(3)
+    dims = np.empty(3, np.int64)
+    for a in range(3):
+        lo = x[cand[0], a]
+        hi = lo
+        for i in cand:
+            lo = min(lo, x[i, a])
+            hi = max(hi, x[i, a])
+        origin[a] = lo
+        dims[a] = int((hi - lo) / cell_size) + 1
+    return origin, dims
 
 
 @nb.njit(cache=True)
@@ -22,16 +41,7 @@ def build_cells(x, cand, cell_size):
     the particles of cell c are ``order[cell_start[c]:cell_start[c+1]]`` in increasing index;
     cell_of is -1 for particles not in ``cand``.
     """
-    origin = np.empty(3)
-    dims = np.empty(3, np.int64)
-    for a in range(3):
-        lo = x[cand[0], a]
-        hi = lo
-        for i in cand:
-            lo = min(lo, x[i, a])
-            hi = max(hi, x[i, a])
-        origin[a] = lo
-        dims[a] = int((hi - lo) / cell_size) + 1
+    origin, dims = cell_grid(x, cand, cell_size)
     ncells = dims[0] * dims[1] * dims[2]
     cell_of = np.full(x.shape[0], -1, np.int64)
     counts = np.zeros(ncells + 1, np.int64)
@@ -162,4 +172,57 @@ def build_pair_list(x, kind, rows, cand, radius):
     nbr = np.empty(start[rows.shape[0]], np.int32)
     for k in range(rows.shape[0]):
         _scan_row(rows[k], x, kind, False, radius2, dims, cell_start, order, cell_of, nbr, start[k])
+    return start, nbr
+
+
+@nb.njit(cache=True)
+def _scan_point(k, points, x, radius2, origin, cell_size, dims, cell_start, order, out, offset):
+    """Count (out of size 0) or write the particles within sqrt(radius2) of points[k]; returns the count."""
+    c = np.empty(3, np.int64)
+    for a in range(3):
+        c[a] = int(math.floor((points[k, a] - origin[a]) / cell_size))
+    count = 0
+    write = out.shape[0] > 0
+    for ax in range(max(c[0] - 1, 0), min(c[0] + 2, dims[0])):
+        for ay in range(max(c[1] - 1, 0), min(c[1] + 2, dims[1])):
+            for az in range(max(c[2] - 1, 0), min(c[2] + 2, dims[2])):
+                cc = (ax * dims[1] + ay) * dims[2] + az
+                for q in range(cell_start[cc], cell_start[cc + 1]):
+                    j = order[q]
+                    dx = points[k, 0] - x[j, 0]
+                    dy = points[k, 1] - x[j, 1]
+                    dz = points[k, 2] - x[j, 2]
+                    if dx * dx + dy * dy + dz * dz < radius2:
+                        if write:
+                            out[offset + count] = j
+                        count += 1
+    return count
+
+
+@nb.njit(parallel=True, cache=True)
+def build_point_list(points, x, cand, radius):
+    """Neighbour list of points that are not particles (e.g. the mirror points of the fang2006 wall)
+    among the particles ``cand`` (indices, increasing) within ``radius`` (m).
+
+    points: (P, 3) m. Returns (start (P + 1,) int64, nbr int32) as :func:`build_neighbour_list`,
+    in the same fixed order (cell by cell, then by index); a point outside the particles' cells
+    has an empty row.
+    """
+    n_points = points.shape[0]
+    start = np.zeros(n_points + 1, np.int64)
+    if cand.shape[0] == 0:
+        return start, np.empty(0, np.int32)
+    dims, cell_start, order, cell_of = build_cells(x, cand, radius)
+    origin = cell_grid(x, cand, radius)[0]      # the origin of build_cells' cells
+    radius2 = radius * radius
+    empty = np.empty(0, np.int32)
+    counts = np.empty(n_points, np.int64)
+    for k in nb.prange(n_points):
+        counts[k] = _scan_point(k, points, x, radius2, origin, radius, dims, cell_start, order,
+                                empty, 0)
+    for k in range(n_points):
+        start[k + 1] = start[k] + counts[k]
+    nbr = np.empty(start[n_points], np.int32)
+    for k in nb.prange(n_points):
+        _scan_point(k, points, x, radius2, origin, radius, dims, cell_start, order, nbr, start[k])
     return start, nbr

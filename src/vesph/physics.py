@@ -251,3 +251,43 @@ def separation(x, i, j):
     dy = x[i, 1] - x[j, 1]
     dz = x[i, 2] - x[j, 2]
     return dx, dy, dz, math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+# --------------------------------------------------------------------------------------------
+# The comparison wall of Fang et al. (2006) (wall.boundary = "fang2006", SPEC section 5)
+# --------------------------------------------------------------------------------------------
+
+
+@register_jitable
+def mirror_point(x, y, z, dx):
+    """The point inside the fluid whose values a wall particle at (x, y, z) takes, m.
+
+    Its reflection (x, y, -z) in the wall plane z = 0; for a particle of the wall-on layer, on
+    the plane itself (|z| < dx/2), the point one dx inside, (x, y, dx).
+    """
+    if abs(z) < 0.5 * dx:
+        return x, y, dx
+    return x, y, -z
+
+
+@register_jitable
+def no_slip_velocity(vx, vy, vz):
+    """Velocity of a wall particle whose mirror point moves with v (m/s): -v, so that the
+    velocity interpolated halfway between them, on the wall, is zero (no slip)."""
+    return -vx, -vy, -vz
+
+
+@register_jitable
+def mirror_gradient(lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz):
+    """Velocity gradient (1/s, row by row) at a wall particle whose velocity field is the no-slip
+    image v_w(x, y, z) = -v(x, y, -z) of the fluid's: d/dx and d/dy change sign, d/dz does not."""
+    return -lxx, -lxy, lxz, -lyx, -lyy, lyz, -lzx, -lzy, lzz
+
+
+@register_jitable
+def separation_to(points, k, x, j):
+    """x_kj = points_k - x_j (m, three components) and its length r, for a point that is not a particle."""
+    dx = points[k, 0] - x[j, 0]
+    dy = points[k, 1] - x[j, 1]
+    dz = points[k, 2] - x[j, 2]
+    return dx, dy, dz, math.sqrt(dx * dx + dy * dy + dz * dz)

@@ -7,8 +7,9 @@ Kick-drift-kick leapfrog, one rate evaluation per step, rho and tau kicked along
 3. evaluate the rates at the new positions (with the half-step v, rho, tau);
 4. half kick again.
 
-Wall particles never move and keep v = 0 and rho = rho0; their p, tau (and L) are re-derived at
-every rate evaluation from the fluid (the improved wall, SPEC section 4).
+Wall particles never move and keep rho = rho0; their p, tau (and L) are re-derived at every rate
+evaluation from the fluid. The improved wall (SPEC section 4) keeps v = 0 at wall particles; the
+fang2006 wall (SPEC section 5) gives each the no-slip velocity of its mirror point.
 """
 
 import math
@@ -18,7 +19,7 @@ import numpy as np
 
 from . import cpu
 from .geometry import FLUID, build_layout
-from .neighbours import build_neighbour_list, build_pair_list
+from .neighbours import build_neighbour_list, build_pair_list, build_point_list
 from .physics import kernel_w
 from .stability import choose_dt, likely_cause
 
@@ -95,6 +96,14 @@ class Simulation:
         self.x_ref = self.x[: self.n_fluid].copy()
         self.n_neighbour_builds = 0
         self.rho_wall_static = self._wall_static_density()
+        self.fang = case.wall.boundary == "fang2006"
+        # rows of the Verlet list: the fang2006 wall takes nothing from wall-on rows
+        self._list_rows = self.n_fluid if self.fang else self.n_rows
+        if self.fang:
+            self.mirror = np.empty((N - self.n_fluid, 3))    # (n_wall, 3) m
+            cpu.mirror_points(self.x, self.n_fluid, n.dx, self.mirror)
+            self.rho_mirror_static = self._mirror_static_density()
+            self._mstart = self._mnbr = None
         self._gpu = None
         if n.device == "cuda":   # from here on the state lives on the GPU (vesph.cuda)
             from .cuda import CudaBackend
@@ -116,6 +125,14 @@ class Simulation:
             cpu.static_self_density(rows, start, nbr, self.x, self.mass, self.h, out)
         return out
 
+    def _mirror_static_density(self) -> np.ndarray:
+        """(n_wall,) the wall's part of the summation density at each mirror point, kg/m^3."""
+        cand = np.arange(self.n_fluid, self.x.shape[0], dtype=np.int64)
+        start, nbr = build_point_list(self.mirror, self.x, cand, 2.0 * self.h)
+        out = np.zeros(self.mirror.shape[0])
+        cpu.point_density(self.mirror, start, nbr, self.x, self.mass, self.h, out)
+        return out
+
     # ----------------------------------------------------------------------------------------
     def compute_rates(self):
         """Evaluate every rate at the current state (the passes of :mod:`vesph.cpu`)."""
@@ -130,12 +147,19 @@ class Simulation:
             self.rho[: self.n_fluid] = self._mass_sum * self.summation_scale
         cpu.fluid_pressure(self.n_fluid, self.rho, c.fluid.rho0, n.sound_speed,
                            n.negative_pressure == "clip", self.p)
-        cpu.gradient_pass(self.n_fluid, self.n_rows, self._start, self._nbr, self.x, self.v,
+        if self.fang:
+            cpu.fang_wall_pass(self.n_fluid, self._mstart, self._mnbr, self.mirror, self.x, self.v,
+                               self.rho, self.p, self.tau, self.mass, self.h, n.sound_speed,
+                               c.fluid.rho0, self.rho_mirror_static,
+                               n.wall_pressure == "shepard-compression",
+                               n.wall_viscous == "wall-gradient", n.gradient_correction, self.L)
+        cpu.gradient_pass(self.n_fluid, self._list_rows, self._start, self._nbr, self.x, self.v,
                           self.rho, self.p, self.tau, self.mass, self.h, n.sound_speed,
                           n.density_diffusion, n.wall_viscous == "wall-gradient",
                           n.wall_pressure == "shepard-compression", c.fluid.rho0,
                           self.rho_wall_static, n.gradient_correction, self.L, self.drho)
-        cpu.copy_wall_out(self.n_rows, self.layout.link, self.p, self.tau, self.L)
+        if not self.fang:
+            cpu.copy_wall_out(self.n_rows, self.layout.link, self.p, self.tau, self.L)
         cpu.stress_pass(self.x.shape[0], self.p, self.tau, self.L, self.rho, self.eta_solvent,
                         n.artificial_stress_b, self.s, self.R, self.has_tension)
         cpu.momentum_pass(self.n_fluid, self._start, self._nbr, self.x, self.v, self.rho, self.p,
@@ -156,8 +180,11 @@ class Simulation:
             return
         self.x_ref[:] = self.x[:nf]
         radius = 2.0 * self.h + self.skin
-        self._start, self._nbr = build_neighbour_list(self.x, self.kind, nf, self.n_rows, radius,
-                                                      radius)
+        self._start, self._nbr = build_neighbour_list(self.x, self.kind, nf, self._list_rows,
+                                                      radius, radius)
+        if self.fang:      # the mirror points' fluid neighbours, with the same radius and skin
+            self._mstart, self._mnbr = build_point_list(self.mirror, self.x,
+                                                        np.arange(nf, dtype=np.int64), radius)
         self.n_neighbour_builds += 1
 
     def step(self):
