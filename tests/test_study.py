@@ -143,6 +143,7 @@ def test_run_writes_folders_and_summary(ran):
         assert 0.0 <= float(r["T_max"]) <= 0.1 + 1e-9          # T = t V / D, t_end = 0.002 s
         assert r["min_width_D"] == "" and r["S"] == ""         # no contraction yet: empty
         assert 0.9 < float(r["final_height_D"]) < 1.15
+        assert float(r["clump_fraction"]) == 0.0                # just touched down: no clumps
         assert float(r["loop_s"]) > 0 and float(r["fluid_particle_steps_per_s"]) > 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["swept"] == ["fluid.lambda1"]

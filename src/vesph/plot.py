@@ -7,7 +7,8 @@
 * ``S_vs_<key>.png`` (a study with one swept key): S = (d_max - d_min)/d_max against that key;
 * ``top_view.png`` (a run) or ``top_view_<case>.png`` (each case of a study): the fluid particles
   seen from above at the snapshots nearest the chosen T, coloured by height, with the wall's
-  square outline (the paper's Fig. 5).
+  square outline (the paper's Fig. 5); each panel's title gives the clumped fraction of the
+  particles (vesph.clumping, the paper's Fig. 1).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from typing import Sequence
 import numpy as np
 
 from .case import CaseError, load_case
+from .clumping import clump_fraction
 from .output import CASE_FILE, HISTORY_FILE, OutputError, read_history
 
 __all__ = ["PlotError", "plot", "DEFAULT_TOP_VIEW_T"]
@@ -176,6 +178,7 @@ def _top_view(folder: Path, target: Path, Ts: Sequence[float], title: str) -> Pa
         fields = read_vtu(path)
         fluid = fields["kind"] == 0 if "kind" in fields else np.ones(len(fields["x"]), bool)
         frames.append((T, t * speed / D, fields["x"][fluid]))
+    dx = case.numerics.dx
     zmax = max((x[:, 2].max() for _, _, x in frames if len(x)), default=D) * 1e3
     # marker about one particle spacing wide: the panel spans 2 half_width (+ margin)
     pts_per_m = panel * 72 * 0.8 / (2.1 * half)
@@ -192,7 +195,8 @@ def _top_view(folder: Path, target: Path, Ts: Sequence[float], title: str) -> Pa
         ax.set_ylim(-1.05 * h, 1.05 * h)
         ax.set_aspect("equal")
         note = "" if abs(T_at - T) <= 0.05 * max(T, 1e-12) else f" (asked {T:g})"
-        ax.set_title(f"T = {T_at:.3g}{note}", fontsize=10)
+        clump = f", clumped {100 * clump_fraction(x, dx):.1f}%" if len(x) else ""
+        ax.set_title(f"T = {T_at:.3g}{note}{clump}", fontsize=10)
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
     for ax in list(axes.flat)[n:]:

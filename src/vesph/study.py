@@ -47,6 +47,7 @@ STUDY_JSON = "study.json"      # written at the start of run_study: the study's 
 SUMMARY_CSV = "summary.csv"
 SUMMARY_JSON = "summary.json"
 METRIC_COLUMNS = ("max_width_D", "T_max", "min_width_D", "T_min", "S", "final_height_D",
+                  "clump_fraction",
                   "loop_s", "fluid_particle_steps_per_s", "status", "action", "error")
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 _MAX_NAME = 64   # as vesph.case.Case.name
@@ -510,7 +511,21 @@ def run_metrics(folder: Path, case: Case) -> dict[str, Any]:
                T_min=None if t_min is None else float(t_min),
                S=None if w_min is None else float((w_max - w_min) / w_max),
                final_height_D=float(hist["height"][-1] / D))
+    row["clump_fraction"] = final_clump_fraction(folder, case)
     return row
+
+
+def final_clump_fraction(folder: Path, case: Case) -> float | None:
+    """vesph.clumping.clump_fraction of the fluid positions in the run's checkpoint.h5 (the last
+    step it reached: a run writes one at its end), or None without a readable checkpoint."""
+    from .checkpoint import CHECKPOINT_FILE, CheckpointError, read_checkpoint
+    from .clumping import clump_fraction
+
+    try:
+        x = read_checkpoint(folder / CHECKPOINT_FILE).arrays["x"]
+    except (CheckpointError, KeyError, OSError):
+        return None
+    return clump_fraction(x, case.numerics.dx)
 
 
 def summary_rows(study: Study, out: Path, outcome: dict[str, dict] | None = None) -> list[dict]:
