@@ -25,6 +25,7 @@ sigs = {
  "fluid_pressure": (i8, A1, f8, f8, b1, A1),
  "gradient_pass": (i8, i8, I1, I1, I1, i8, i8, i8, K1, A2, A2, A1, A1, A2, f8, f8, f8, f8, b1, b1, f8, A1, b1, A2, A1),
  "copy_wall_out": (i8, i8, L1, A1, A2, A2),
+ "fang_wall_pass": (i8, i8, A2, f8, f8, f8, f8, I1, I1, I1, i8, i8, i8, K1, A2, A2, A1, A1, A2, f8, f8, f8, f8, A1, b1, b1, b1, A2),
  "stress_pass": (i8, A1, A2, A2, A1, f8, f8, A2, A2, B1),
  "momentum_pass": (i8, I1, I1, I1, i8, i8, i8, A2, A2, A1, A1, A2, A2, A2, A2, B1, f8, f8, f8, f8, b1, b1, f8, f8, f8, f8, f8, b1, f8, f8, f8, A2, A2),
  "kernel_sums": (i8, I1, I1, I1, i8, i8, i8, A2, A1, f8, f8, A1, A1),

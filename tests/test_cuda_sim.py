@@ -2,7 +2,8 @@
 
 No GPU is needed: tests/cuda_sim_compare.py runs in a subprocess with NUMBA_ENABLE_CUDASIM=1
 (it must be set before numba.cuda is imported). The simulator is slow (pure Python threads), so
-the cases are tiny (123 fluid + 147 wall, 81 + 75 particles) and short (one rate evaluation, 3 steps).
+the cases are tiny (123 fluid + 147 wall, 81 + 75 particles) and short (one rate evaluation, 3 steps);
+two of them use the fang2006 wall.
 
 Tolerance: every array agrees with the CPU's to RTOL = 1e-10 of the array's largest magnitude.
 The two backends run the same physics functions in float64 but add the neighbour terms in another
@@ -35,7 +36,8 @@ def sim_results():
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("case", ["ptt-vesph-filter", "newtonian-paper-summation"])
+@pytest.mark.parametrize("case", ["ptt-vesph-filter", "newtonian-paper-summation",
+                                  "oldroyd-b-fang-vesph", "newtonian-fang-paper"])
 def test_cuda_rates_and_three_steps_match_cpu(sim_results, case):
     res = sim_results[case]
     assert res["n_fluid"] >= 80
@@ -101,4 +103,4 @@ def test_cuda_kernels_compile_to_ptx():
     if proc.returncode == 3:
         pytest.skip(proc.stdout.strip())
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert proc.stdout.count("chars of PTX") == 14
+    assert proc.stdout.count("chars of PTX") == 15

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from vesph import cpu
-from vesph.case import CaseError, load_case
+from vesph.case import load_case
 from vesph.neighbours import build_point_list
 from vesph.simulation import Simulation
 
@@ -150,8 +150,3 @@ def test_improved_wall_unchanged_by_fang_code():
     assert np.abs(sim.p).sum() == pytest.approx(952748.5000325113, rel=1e-12)
     assert np.abs(sim.tau).sum() == pytest.approx(8330.968059715644, rel=1e-12)
     assert (sim.v[sim.n_fluid:] == 0.0).all()
-
-
-def test_fang_on_cuda_is_refused_on_load():
-    with pytest.raises(CaseError, match=r"\[wall\] boundary = 'fang2006': runs on the CPU only"):
-        load_case("drop-newtonian", ["wall.boundary=fang2006", "numerics.device=cuda"])

@@ -318,13 +318,6 @@ class Case(_Model):
                     f"the drop overhangs the wall: |center[{i}]| + diameter/2 = "
                     f"{reach:g} m must be <= wall.half_width = {half:g} m",
                 )
-        if self.wall.boundary == "fang2006" and self.numerics.device == "cuda":
-            _fail(
-                "wall",
-                "boundary",
-                self.wall.boundary,
-                "runs on the CPU only; use numerics.device = 'cpu' or wall.boundary = 'improved'",
-            )
         dt, t_end = self.numerics.dt, self.run.t_end
         if dt != "auto" and dt >= t_end:
             _fail("numerics", "dt", dt, f"a fixed dt must be < run.t_end = {t_end:g} s")

@@ -28,8 +28,9 @@ import numpy as np
 from .case import CaseError
 from .physics import (artificial_stress, artificial_stress_factor, artificial_viscosity_pair,
                       continuity_pair, corrected_gradient, density_diffusion_pair, eos_pressure,
-                      kernel_dwdr, kernel_gradient, kernel_w, momentum_pair, pair_stress,
-                      ptt_stress_rate, shepard_weight, total_stress, velocity_gradient_pair)
+                      kernel_dwdr, kernel_gradient, kernel_w, mirror_gradient, momentum_pair,
+                      no_slip_velocity, pair_stress, ptt_stress_rate, shepard_weight,
+                      total_stress, velocity_gradient_pair)
 
 try:
     from numba import cuda
@@ -250,6 +251,107 @@ if cuda is not None:
         L[i, 6] = l6; L[i, 7] = l7; L[i, 8] = l8
 
     @cuda.jit
+    def fang_wall_pass(n_wall, first_wall, points, lo0, lo1, lo2, inv_cell, cell_start, order,
+                       cell_of, d0, d1, d2, kind, x, v, rho, p, tau, mass, h, c, rho0,
+                       rho_mirror_static, compression, wall_gradient, correct, L):
+        """cpu.fang_wall_pass: wall particle first_wall + k takes the Shepard p, tau and the
+        no-slip velocity (and optionally the image of L) at its mirror point points[k]."""
+        k = cuda.grid(1)
+        if k >= n_wall:
+            return
+        i = first_wall + k
+        h2 = 2.0 * h
+        px = points[k, 0]
+        py = points[k, 1]
+        pz = points[k, 2]
+        # the point's cell, clamped as _bin_particles clamps particles
+        cx = min(max(int(math.floor((px - lo0) * inv_cell)), 0), d0 - 1)
+        cy = min(max(int(math.floor((py - lo1) * inv_cell)), 0), d1 - 1)
+        cz = min(max(int(math.floor((pz - lo2) * inv_cell)), 0), d2 - 1)
+        wsum = 0.0
+        ps = 0.0
+        rho_sum = rho_mirror_static[k]
+        t0 = t1 = t2 = t3 = t4 = t5 = 0.0
+        u0 = u1 = u2 = 0.0
+        for ax in range(max(cx - 1, 0), min(cx + 2, d0)):
+            for ay in range(max(cy - 1, 0), min(cy + 2, d1)):
+                for az in range(max(cz - 1, 0), min(cz + 2, d2)):
+                    cc = (ax * d1 + ay) * d2 + az
+                    for q in range(cell_start[cc], cell_start[cc + 1]):
+                        j = order[q]
+                        if kind[j] != FLUID:
+                            continue
+                        dx = px - x[j, 0]
+                        dy = py - x[j, 1]
+                        dz = pz - x[j, 2]
+                        r = math.sqrt(dx * dx + dy * dy + dz * dz)
+                        if r >= h2:
+                            continue
+                        wk = kernel_w(r, h)
+                        w = shepard_weight(mass, rho[j], wk)
+                        rho_sum += mass * wk
+                        wsum += w
+                        ps += w * p[j]
+                        t0 += w * tau[j, 0]; t1 += w * tau[j, 1]; t2 += w * tau[j, 2]
+                        t3 += w * tau[j, 3]; t4 += w * tau[j, 4]; t5 += w * tau[j, 5]
+                        u0 += w * v[j, 0]; u1 += w * v[j, 1]; u2 += w * v[j, 2]
+        l0 = l1 = l2 = l3 = l4 = l5 = l6 = l7 = l8 = 0.0
+        if wsum > 0.0:
+            inv = 1.0 / wsum
+            pi = ps * inv
+            if compression:
+                pi = max(pi, eos_pressure(rho_sum, rho0, c))
+            p[i] = pi
+            tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
+            tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
+            u0 *= inv; u1 *= inv; u2 *= inv
+            vw = no_slip_velocity(u0, u1, u2)
+            v[i, 0] = vw[0]; v[i, 1] = vw[1]; v[i, 2] = vw[2]
+            if wall_gradient:
+                m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = m8 = 0.0
+                for ax in range(max(cx - 1, 0), min(cx + 2, d0)):
+                    for ay in range(max(cy - 1, 0), min(cy + 2, d1)):
+                        for az in range(max(cz - 1, 0), min(cz + 2, d2)):
+                            cc = (ax * d1 + ay) * d2 + az
+                            for q in range(cell_start[cc], cell_start[cc + 1]):
+                                j = order[q]
+                                if kind[j] != FLUID:
+                                    continue
+                                dx = px - x[j, 0]
+                                dy = py - x[j, 1]
+                                dz = pz - x[j, 2]
+                                r = math.sqrt(dx * dx + dy * dy + dz * dz)
+                                if r >= h2 or r == 0.0:
+                                    continue
+                                gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+                                vol = mass / rho[j]
+                                t = velocity_gradient_pair(vol, v[j, 0] - u0, v[j, 1] - u1,
+                                                           v[j, 2] - u2, gx, gy, gz)
+                                l0 += t[0]; l1 += t[1]; l2 += t[2]
+                                l3 += t[3]; l4 += t[4]; l5 += t[5]
+                                l6 += t[6]; l7 += t[7]; l8 += t[8]
+                                if correct:
+                                    t = velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz)
+                                    m0 += t[0]; m1 += t[1]; m2 += t[2]
+                                    m3 += t[3]; m4 += t[4]; m5 += t[5]
+                                    m6 += t[6]; m7 += t[7]; m8 += t[8]
+                if correct:
+                    l0, l1, l2, l3, l4, l5, l6, l7, l8 = corrected_gradient(
+                        l0, l1, l2, l3, l4, l5, l6, l7, l8, m0, m1, m2, m3, m4, m5, m6, m7, m8,
+                        CORRECTION_DET_MIN)
+                l0, l1, l2, l3, l4, l5, l6, l7, l8 = mirror_gradient(l0, l1, l2, l3, l4, l5, l6,
+                                                                     l7, l8)
+        else:
+            p[i] = 0.0
+            for a in range(6):
+                tau[i, a] = 0.0
+            for a in range(3):
+                v[i, a] = 0.0
+        L[i, 0] = l0; L[i, 1] = l1; L[i, 2] = l2
+        L[i, 3] = l3; L[i, 4] = l4; L[i, 5] = l5
+        L[i, 6] = l6; L[i, 7] = l7; L[i, 8] = l8
+
+    @cuda.jit
     def copy_wall_out(n_out, first_out, link, p, tau, L):
         """cpu.copy_wall_out."""
         k = cuda.grid(1)
@@ -431,6 +533,9 @@ class CudaBackend:
         self.kind = cuda.to_device(sim.kind)
         self.link = cuda.to_device(sim.layout.link)
         self.rho_wall_static = cuda.to_device(sim.rho_wall_static)
+        if sim.fang:
+            self.mirror = cuda.to_device(sim.mirror)
+            self.rho_mirror_static = cuda.to_device(sim.rho_mirror_static)
         self.mass_sum = cuda.device_array(max(sim.n_fluid, 1))
         self.volume_sum = cuda.device_array(max(sim.n_fluid, 1))
         # the cell grid: side 2h over the box of the blow-up check (particles outside are clamped
@@ -523,13 +628,22 @@ class CudaBackend:
                                               sim.summation_scale, False)
         fluid_pressure[_blocks(nf), THREADS](nf, d["rho"], c.fluid.rho0, n.sound_speed,
                                              n.negative_pressure == "clip", d["p"])
+        if sim.fang:
+            nw = N - nf
+            fang_wall_pass[_blocks(nw), THREADS](
+                nw, nf, self.mirror, self.lo[0], self.lo[1], self.lo[2], self.inv_cell,
+                *self._cells(), self.kind, d["x"], d["v"], d["rho"], d["p"], d["tau"], sim.mass,
+                sim.h, n.sound_speed, c.fluid.rho0, self.rho_mirror_static,
+                n.wall_pressure == "shepard-compression", n.wall_viscous == "wall-gradient",
+                n.gradient_correction, d["L"])
+            nr = sim._list_rows          # no wall-on rows: the fang2006 wall is done
         gradient_pass[_blocks(nr), THREADS](
             nf, nr, *self._cells(), self.kind, d["x"], d["v"], d["rho"], d["p"], d["tau"],
             sim.mass, sim.h, n.sound_speed, n.density_diffusion, n.wall_viscous == "wall-gradient",
             n.wall_pressure == "shepard-compression", c.fluid.rho0, self.rho_wall_static,
             n.gradient_correction, d["L"], d["drho"])
         t0 = self._time("gradient", t0)
-        n_out = self.link.shape[0]
+        n_out = 0 if sim.fang else self.link.shape[0]
         if n_out:
             copy_wall_out[_blocks(n_out), THREADS](n_out, nr, self.link, d["p"], d["tau"], d["L"])
         stress_pass[_blocks(N), THREADS](N, d["p"], d["tau"], d["L"], d["rho"], sim.eta_solvent,
