@@ -14,6 +14,8 @@ out of its loops (neighbours.active_particles) while the paper's loops take ever
   repeat restarts from that state (Simulation.restore_state).
 
 JIT compilation is excluded (each model and wall is run a few steps on a coarse drop first).
+The two walls alternate repeat by repeat; the table gives the fastest repeat (the least disturbed
+by other load) and the ratio of the medians too.
 Prints the table; writes table1_walls.csv and table1_walls.json (with machine, load and settings)
 into --out. Never gates CI.
 """
@@ -53,34 +55,59 @@ def wall_rows_in_use(sim) -> int:
 
 
 def time_steps(sim, n_steps):
-    """Cumulative wall-clock seconds after each count in STEPS (n_steps = max(STEPS))."""
+    """Cumulative (CPU seconds of this process, wall-clock seconds) after each count in STEPS
+    (n_steps = max(STEPS)). CPU time is what the paper reports; on a shared machine it is also
+    less disturbed by other processes than the wall clock."""
     marks = {}
+    c0 = time.process_time()
     t0 = time.perf_counter()
     for k in range(1, n_steps + 1):
         sim.step()
         if k in STEPS:
-            marks[k] = time.perf_counter() - t0
+            marks[k] = (time.process_time() - c0, time.perf_counter() - t0)
     return marks
 
 
-def measure(model, wall, phase, a):
-    """Median seconds of 100 and 200 steps over --repeat runs, and counts."""
-    samples = {k: [] for k in STEPS}
-    state = None
+class Runner:
+    """One model, wall and phase: a fresh Simulation per repeat (flight) or one settled state that
+    every repeat restarts from (contact)."""
+
+    def __init__(self, model, wall, phase, a):
+        self.case = load_case(PRESETS[model], overrides(a.dx, a.threads, wall, phase))
+        self.phase = phase
+        self.sim = Simulation(self.case)
+        if phase == "contact":
+            for _ in range(a.settle):
+                self.sim.step()
+            self.state = self.sim.checkpoint_state()
+        self.fresh = True
+
+    def once(self):
+        """(CPU s, wall s) of 100 and 200 steps ({steps: (cpu, wall)}) from the phase's start."""
+        if not self.fresh:
+            if self.phase == "flight":
+                self.sim = Simulation(self.case)
+            else:
+                self.sim.restore_state(self.state)
+        self.fresh = False
+        return time_steps(self.sim, max(STEPS))
+
+    def counts(self):
+        sim = self.sim
+        return {"n_fluid": sim.n_fluid, "n_wall": sim.x.shape[0] - sim.n_fluid,
+                "wall_in_loops": wall_rows_in_use(sim), "T_end": sim.diagnostics()["T"]}
+
+
+def measure(model, phase, a):
+    """{wall: ({steps: [seconds of each repeat]}, counts)}; the walls alternate repeat by repeat,
+    so that a change of the machine's load falls on both."""
+    runners = {wall: Runner(model, wall, phase, a) for wall in WALLS}
+    samples = {wall: {k: [] for k in STEPS} for wall in WALLS}
     for _ in range(a.repeat):
-        if phase == "flight" or state is None:
-            sim = Simulation(load_case(PRESETS[model], overrides(a.dx, a.threads, wall, phase)))
-            if phase == "contact":
-                for _ in range(a.settle):
-                    sim.step()
-                state = sim.checkpoint_state()
-        else:
-            sim.restore_state(state)
-        for k, s in time_steps(sim, max(STEPS)).items():
-            samples[k].append(s)
-    return ({k: statistics.median(v) for k, v in samples.items()},
-            {"n_fluid": sim.n_fluid, "n_wall": sim.x.shape[0] - sim.n_fluid,
-             "wall_in_loops": wall_rows_in_use(sim), "T_end": sim.diagnostics()["T"]})
+        for wall in WALLS:
+            for k, sec in runners[wall].once().items():
+                samples[wall][k].append(sec)
+    return {wall: (samples[wall], runners[wall].counts()) for wall in WALLS}
 
 
 def warm_up(models):
@@ -108,24 +135,33 @@ def main():
     rows = []
     for phase in a.phases:
         for model in a.models:
-            res = {wall: measure(model, wall, phase, a) for wall in WALLS}
+            res = measure(model, phase, a)
             for k in STEPS:
-                imp, fang = res["improved"][0][k], res["fang2006"][0][k]
-                rows.append({"phase": phase, "model": model, "steps": k, "improved_s": imp,
-                             "fang2006_s": fang, "ratio": fang / imp,
+                imp = [c for c, _ in res["improved"][0][k]]
+                fang = [c for c, _ in res["fang2006"][0][k]]
+                imp_w = [w for _, w in res["improved"][0][k]]
+                fang_w = [w for _, w in res["fang2006"][0][k]]
+                rows.append({"phase": phase, "model": model, "steps": k,
+                             "improved_cpu_s": min(imp), "fang2006_cpu_s": min(fang),
+                             "ratio": min(fang) / min(imp),
+                             "ratio_median": statistics.median(fang) / statistics.median(imp),
+                             "improved_wall_s": min(imp_w), "fang2006_wall_s": min(fang_w),
+                             "ratio_wall": min(fang_w) / min(imp_w),
                              "n_fluid": res["improved"][1]["n_fluid"],
                              "n_wall": res["improved"][1]["n_wall"],
                              "wall_in_loops_improved": res["improved"][1]["wall_in_loops"],
                              "wall_in_loops_fang2006": res["fang2006"][1]["wall_in_loops"],
                              "T_end": res["improved"][1]["T_end"]})
     load1 = os.getloadavg()
-    print(f"Table 1, dx = {a.dx:g} m, threads = {a.threads}, median of {a.repeat}; "
+    print(f"Table 1, dx = {a.dx:g} m, threads = {a.threads}: CPU seconds, fastest of {a.repeat} "
+          f"(ratio of medians, and of wall-clock times, in brackets); "
           f"load average {load0[0]:.2f} before, {load1[0]:.2f} after")
     print(f"{'phase':<8} {'model':<10} {'steps':>5} {'improved s':>11} {'fang2006 s':>11} "
-          f"{'ratio':>6} {'wall rows imp/fang':>19}  T at end")
+          f"{'ratio':>6} {'(median)':>8} {'(wall)':>7} {'wall rows imp/fang':>19}  T at end")
     for r in rows:
-        print(f"{r['phase']:<8} {r['model']:<10} {r['steps']:>5} {r['improved_s']:>11.3f} "
-              f"{r['fang2006_s']:>11.3f} {r['ratio']:>6.2f} "
+        print(f"{r['phase']:<8} {r['model']:<10} {r['steps']:>5} {r['improved_cpu_s']:>11.3f} "
+              f"{r['fang2006_cpu_s']:>11.3f} {r['ratio']:>6.2f} {'(%.2f)' % r['ratio_median']:>8} "
+              f"{'(%.2f)' % r['ratio_wall']:>7} "
               f"{r['wall_in_loops_improved']:>9}/{r['wall_in_loops_fang2006']:<9} {r['T_end']:.2f}")
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
