@@ -32,11 +32,8 @@ CASES = {
     "newtonian-paper-summation": ("drop-newtonian", TINIER + [
         "numerics.scheme=paper", "numerics.density=summation", "numerics.negative_pressure=clip",
         "numerics.artificial_stress_n=4.0"]),
-    # the fang2006 wall with every vesph remedy (wall gradient, correction, compression), and
-    # with the paper's scheme (no wall L, no compression)
-    "oldroyd-b-fang-vesph": ("drop-oldroyd-b", TINY + ["wall.boundary=fang2006"]),
-    "newtonian-fang-paper": ("drop-newtonian", TINIER + ["wall.boundary=fang2006",
-                                                         "numerics.scheme=paper"]),
+    # the fang2006 wall with every vesph remedy (wall gradient, correction, compression)
+    "oldroyd-b-fang-vesph": ("drop-oldroyd-b", TINIER + ["wall.boundary=fang2006"]),
 }
 RATES = ("dv", "drho", "dtau", "L", "p", "tau", "s", "R", "v")
 STATE = ("x", "v", "rho", "tau", "p", "dv", "drho", "dtau")

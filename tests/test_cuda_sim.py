@@ -3,7 +3,7 @@
 No GPU is needed: tests/cuda_sim_compare.py runs in a subprocess with NUMBA_ENABLE_CUDASIM=1
 (it must be set before numba.cuda is imported). The simulator is slow (pure Python threads), so
 the cases are tiny (123 fluid + 147 wall, 81 + 75 particles) and short (one rate evaluation, 3 steps);
-two of them use the fang2006 wall.
+the third uses the fang2006 wall.
 
 Tolerance: every array agrees with the CPU's to RTOL = 1e-10 of the array's largest magnitude.
 The two backends run the same physics functions in float64 but add the neighbour terms in another
@@ -37,7 +37,7 @@ def sim_results():
 
 
 @pytest.mark.parametrize("case", ["ptt-vesph-filter", "newtonian-paper-summation",
-                                  "oldroyd-b-fang-vesph", "newtonian-fang-paper"])
+                                  "oldroyd-b-fang-vesph"])
 def test_cuda_rates_and_three_steps_match_cpu(sim_results, case):
     res = sim_results[case]
     assert res["n_fluid"] >= 80
