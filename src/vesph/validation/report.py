@@ -141,7 +141,9 @@ def _drop_section(img, run_dirs):
               "the remaining gap is not resolution, and not the artificial viscosity of the default scheme either",
               "(it shrinks by 30% between those two runs, docs/numerics.md). vesph misses the reference by more than a",
               "reviewer would accept. Suspects left: the no-slip of the improved wall (wall-on/wall-out velocity 0",
-              "instead of a mirrored velocity), the weak compressibility (c = 12.5 m/s, Mach about 0.1, a density",
+              "instead of a mirrored velocity; tested at dx = 1e-3 with `wall.boundary = \"fang2006\"`, whose wall",
+              "particles take the mirrored no-slip velocity: the drop spreads further, 2.098 D at T = 2.50, and",
+              "contracts to 1.934 D at 3.70, docs/walls.md), the weak compressibility (c = 12.5 m/s, Mach about 0.1, a density",
               "spike at first contact) and the other remedies of the scheme; each can be switched in the case file.",
               "A run at 4e-4 (about an hour on 2 cores) is still to be made.", ""]
     return lines
