@@ -10,8 +10,8 @@
   ``drho`` (n_rows,), ``dtau`` (n_fluid, 6), ``x_ref`` (n_fluid, 3) (the positions the Verlet list
   was last built from) and ``p`` (N,) (for a snapshot or diagnostics right after a restore).
 
-Wall particles never move and their p, tau and L are re-derived from the fluid at every rate
-evaluation, so the fluid arrays above are the whole state. A file is written to
+Wall particles never move and their p, tau and L (and, for the fang2006 wall, v) are re-derived
+from the fluid at every rate evaluation, so the fluid arrays above are the whole state. A file is written to
 ``.checkpoint.h5.tmp``, flushed, fsync'ed and moved over ``checkpoint.h5`` with :func:`os.replace`:
 ``checkpoint.h5`` is always the last complete checkpoint, whatever moment a run is killed at.
 """
