@@ -150,3 +150,20 @@ def test_improved_wall_unchanged_by_fang_code():
     assert np.abs(sim.p).sum() == pytest.approx(952748.5000325113, rel=1e-12)
     assert np.abs(sim.tau).sum() == pytest.approx(8330.968059715644, rel=1e-12)
     assert (sim.v[sim.n_fluid:] == 0.0).all()
+
+
+def test_fang_run_resumes_bit_for_bit():
+    # the wall's v, p, tau, L and the mirror lists are re-derived from the fluid state alone
+    over = CONTACT + ["wall.boundary=fang2006"]
+    straight = Simulation(load_case("drop-oldroyd-b", over))
+    for _ in range(60):
+        straight.step()
+    first = Simulation(load_case("drop-oldroyd-b", over))
+    for _ in range(30):
+        first.step()
+    resumed = Simulation(load_case("drop-oldroyd-b", over))
+    resumed.restore_state(first.checkpoint_state())
+    for _ in range(30):
+        resumed.step()
+    for name in ("x", "v", "rho", "p", "tau", "L"):
+        assert np.array_equal(getattr(straight, name), getattr(resumed, name)), name
