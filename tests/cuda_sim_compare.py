@@ -35,10 +35,14 @@ CASES = {
     "newtonian-paper-summation": ("drop-newtonian", TINIER + [
         "numerics.scheme=paper", "numerics.density=summation", "numerics.negative_pressure=clip",
         "numerics.artificial_stress_n=4.0"]),
+    # the fang2006 wall with every vesph remedy (wall gradient, correction, compression)
+    "oldroyd-b-fang-vesph": ("drop-oldroyd-b", TINIER + ["wall.boundary=fang2006"]),
 }
-# (case, precision) pairs: every option in float64; the full vesph scheme also in float32
-RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64", "ptt-vesph-filter@float32")
-RATES = ("dv", "drho", "dtau", "L", "p", "tau", "s", "R")
+# (case, precision) pairs: every option in float64; the full vesph scheme and the fang2006 wall
+# also in float32
+RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64", "ptt-vesph-filter@float32",
+        "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32")
+RATES = ("dv", "drho", "dtau", "L", "p", "tau", "s", "R", "v")
 STATE = ("x", "v", "rho", "tau", "p", "dv", "drho", "dtau")
 
 

@@ -2,7 +2,8 @@
 
 No GPU is needed: tests/cuda_sim_compare.py runs in a subprocess with NUMBA_ENABLE_CUDASIM=1
 (it must be set before numba.cuda is imported). The simulator is slow (pure Python threads), so
-the cases are tiny (123 fluid + 147 wall, 81 + 75 particles) and short (one rate evaluation, 3 steps).
+the cases are tiny (123 fluid + 147 wall, 81 + 75 particles) and short (one rate evaluation, 3 steps);
+the fang2006 wall is the third case.
 
 Tolerance, float64 (both backends in numerics.precision = "float64"): every array agrees with the
 CPU's to RTOL[float64] = 1e-10 of the array's largest magnitude. The two backends run the same
@@ -38,7 +39,7 @@ pytest.importorskip("numba.cuda")
 HERE = Path(__file__).parent
 RTOL = {"float64": 1e-10, "float32": 1e-3}
 RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64",
-        "ptt-vesph-filter@float32")
+        "ptt-vesph-filter@float32", "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32")
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +122,7 @@ def test_cuda_kernels_compile_to_ptx(precision):
         pytest.skip(proc.stdout.strip())
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = [ln for ln in proc.stdout.splitlines() if "chars of PTX" in ln]
-    assert len(lines) == 14
+    assert len(lines) == 15
     if precision == "float32":
         leaks = [ln for ln in lines if not ln.endswith("f64 instructions: 0")]
         assert not leaks, leaks
