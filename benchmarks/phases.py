@@ -45,9 +45,10 @@ def main():
     s = sim
     rows = {
         "neighbour list": lambda: build_neighbour_list(s.x, s.kind, s.n_fluid, s.n_rows,
-                                                       2 * s.h + s.skin, 2 * s.h + s.skin),
+                                                       2 * s.h + s.skin, 2 * s.h + s.skin,
+                                                       s.box_origin, s.period),
         "gradient pass": lambda: cpu.gradient_pass(
-            s.n_fluid, s.n_rows, s._start, s._nbr, s.x, s.v, s.rho, s.p, s.tau, s.mass, s.h,
+            s.n_fluid, s.n_rows, s._start, s._nbr, s.x, s.period, s.v, s.rho, s.p, s.tau, s.mass, s.h,
             n.sound_speed, n.density_diffusion, n.wall_viscous == "wall-gradient",
             n.wall_pressure == "shepard-compression", case.fluid.rho0, s.rho_wall_static,
             n.gradient_correction, s.L, s.drho),
@@ -55,7 +56,7 @@ def main():
                                                s.eta_solvent, n.artificial_stress_b, s.s, s.R,
                                                s.has_tension),
         "momentum pass": lambda: cpu.momentum_pass(
-            s.n_fluid, s._start, s._nbr, s.x, s.v, s.rho, s.p, s.tau, s.L, s.s, s.R,
+            s.n_fluid, s._start, s._nbr, s.x, s.period, s.v, s.rho, s.p, s.tau, s.L, s.s, s.R,
             s.has_tension, s.mass, s.h, s.w_dx, s.n_exp, n.artificial_stress_b > 0.0,
             n.wall_tension, n.artificial_viscosity, n.sound_speed, s.gravity, s.polymer,
             case.fluid.eta_p, case.fluid.lambda1, case.fluid.epsilon, s.dv, s.dtau),

@@ -65,11 +65,12 @@ def _rates(cloud, b=0.5, gravity=(0.0, 0.0, 0.0)):
     """All fluid rates of the cloud through the CPU passes; returns the dict of arrays."""
     x, kind = cloud["x"], cloud["kind"]
     n = x.shape[0]
-    start, nbr = build_neighbour_list(x, kind, n, n, 2.0 * H, 2.0 * H)
+    no_box = np.zeros(3)                          # not periodic
+    start, nbr = build_neighbour_list(x, kind, n, n, 2.0 * H, 2.0 * H, no_box, no_box)
     w_dx = ph.kernel_w(DX, H)
     a = dict(cloud)
     a.update(
-        n=n, n_fluid=n, n_rows=n, start=start, nbr=nbr, mass=RHO0 * DX ** 3, h=H, c=C,
+        n=n, n_fluid=n, n_rows=n, start=start, nbr=nbr, period=no_box, mass=RHO0 * DX ** 3, h=H, c=C,
         rho0=RHO0, p=np.zeros(n), L=np.zeros((n, 9)), drho=np.zeros(n),
         s=np.zeros((n, 6)), R=np.zeros((n, 6)), has_tension=np.zeros(n, np.bool_),
         dv=np.zeros((n, 3)), dtau=np.zeros((n, 6)),

@@ -33,8 +33,10 @@ from pydantic_core import PydanticCustomError
 __all__ = [
     "Case",
     "CaseError",
+    "Domain",
     "Drop",
     "Fluid",
+    "Geometry",
     "Numerics",
     "Run",
     "Wall",
@@ -171,6 +173,42 @@ class Wall(_Model):
     )
 
 
+class Geometry(_Model):
+    """What is set up at t = 0: the drop (the default) or a periodic layer between walls.
+
+    "channel": fluid between two improved walls, the wall-on planes z = 0 and z = depth (each with
+    wall.layers wall-out planes outside it, linked to it), periodic in x and y ([domain]); driven by
+    the body force numerics.gravity. "layer": fluid of depth ``depth`` on the improved wall z = 0,
+    free surface on top, periodic in x and y. Both start at rest with rho = rho0; the lattice is
+    x = origin + dx (i + 1/2), z = dx, 2 dx, ... (the wall-on plane at z = 0, as for the drop).
+    """
+
+    kind: Literal["drop", "channel", "layer"] = Field(
+        "drop", description="'drop' ([drop] over [wall]), 'channel' or 'layer' (periodic in x, y)"
+    )
+    depth: float = Field(
+        1.0e-3, gt=0, description="channel: wall-on to wall-on gap; layer: fluid depth H, m"
+    )
+
+
+Bool3 = Annotated[tuple[bool, bool, bool], Strict(False)]  # a TOML list of 3 booleans
+
+
+class Domain(_Model):
+    """Periodic boundaries: the box [origin, origin + length) along each periodic axis."""
+
+    periodic: Bool3 = Field((False, False, False), description="periodic [x, y, z]")
+    origin: Vec3 = Field((0.0, 0.0, 0.0), description="low corner of the periodic box, m")
+    length: Vec3 = Field(
+        (0.0, 0.0, 0.0), description="box length along each periodic axis (a multiple of dx), m"
+    )
+
+    @property
+    def period(self) -> tuple[float, float, float]:
+        """Box length of each periodic axis, 0 for the others, m (what the solver passes)."""
+        return tuple(L if p else 0.0 for p, L in zip(self.periodic, self.length))
+
+
 # The remedies of SPEC section 8: each a named [numerics] key. ``scheme`` sets the ones a case
 # leaves out: "paper" is the literal method of Xu, Peng & Deng (2015), "vesph" the measured best
 # (docs/numerics.md). A key given explicitly always wins, and case.toml records the resolved values.
@@ -289,14 +327,56 @@ class Case(_Model):
         pattern=r"^[A-Za-z0-9][A-Za-z0-9._-]*$",
         description="case name for run folders: up to 64 letters, digits, '.', '_', '-'",
     )
+    geometry: Geometry = Field(default_factory=Geometry)
+    domain: Domain = Field(default_factory=Domain)
     fluid: Fluid = Field(default_factory=Fluid)
     drop: Drop = Field(default_factory=Drop)
     wall: Wall = Field(default_factory=Wall)
     numerics: Numerics = Field(default_factory=Numerics)
     run: Run = Field(default_factory=Run)
 
+    def _check_domain(self) -> None:
+        """Periodic axes: as the geometry needs, a whole number of dx, at least twice the search
+        radius 2h + skin (one image at most in range); the CPU engine only."""
+        dom, n, kind = self.domain, self.numerics, self.geometry.kind
+        wanted = (True, True, False) if kind != "drop" else (False, False, False)
+        if dom.periodic != wanted:
+            _fail("domain", "periodic", dom.periodic,
+                  f"geometry.kind = '{kind}' needs periodic = {_fmt(list(wanted))}")
+        if any(dom.periodic) and n.device != "cpu":
+            _fail("numerics", "device", n.device,
+                  "periodic boundaries ([domain] periodic) run on device = 'cpu' only")
+        shortest = 2.0 * 2.0 * n.h * (1.0 + SEARCH_SKIN)
+        for a, name in enumerate("xyz"):
+            if not dom.periodic[a]:
+                continue
+            length = dom.length[a]
+            cells = length / n.dx
+            if abs(cells - round(cells)) > 1e-6 * max(cells, 1.0) or round(cells) < 1:
+                _fail("domain", "length", dom.length,
+                      f"length along {name} = {length:g} m must be a whole number of "
+                      f"numerics.dx = {n.dx:g} m (it is {cells:.6g} dx)")
+            if length < shortest * (1 - _RTOL):
+                _fail("domain", "length", dom.length,
+                      f"length along {name} = {length:g} m must be >= 2 (2h + skin) = "
+                      f"{shortest:g} m (h = {n.h:g} m), so that one periodic image at most is "
+                      f"within the neighbour search radius")
+        if kind != "drop":
+            depth = self.geometry.depth
+            if depth < 2.0 * n.dx * (1 - _RTOL):
+                _fail("geometry", "depth", depth,
+                      f"must be >= 2 numerics.dx = {2.0 * n.dx:g} m (at least one fluid layer)")
+            layers = depth / n.dx
+            if abs(layers - round(layers)) > 1e-6 * layers:
+                _fail("geometry", "depth", depth,
+                      f"must be a whole number of numerics.dx = {n.dx:g} m (it is {layers:.6g} dx)")
+
     @model_validator(mode="after")
     def _check_consistency(self) -> Case:
+        self._check_domain()
+        if self.geometry.kind != "drop":
+            self._check_dt()
+            return self
         drop, dx, half = self.drop, self.numerics.dx, self.wall.half_width
         radius = drop.diameter / 2
         bottom = drop.center[2] - radius
@@ -318,6 +398,10 @@ class Case(_Model):
                     f"the drop overhangs the wall: |center[{i}]| + diameter/2 = "
                     f"{reach:g} m must be <= wall.half_width = {half:g} m",
                 )
+        self._check_dt()
+        return self
+
+    def _check_dt(self) -> None:
         dt, t_end = self.numerics.dt, self.run.t_end
         if dt != "auto" and dt >= t_end:
             _fail("numerics", "dt", dt, f"a fixed dt must be < run.t_end = {t_end:g} s")
@@ -335,8 +419,10 @@ class Case(_Model):
                     f"smallest bound a run blows up within a few steps: use dt <= "
                     f"{worst.dt_max:.3g} s or dt = 'auto'",
                 )
-        return self
 
+
+# The Verlet skin of the neighbour list as a fraction of the support 2h (vesph.simulation uses it).
+SEARCH_SKIN = 0.10
 
 # A fixed dt over this multiple of the smallest stability bound is refused (an error, not the
 # warning of runner.warn_stability). Between 1x and 10x a run is allowed with a warning (it can
@@ -397,7 +483,8 @@ def _field_text(err: dict[str, Any], annotation: Any, description: str | None) -
     kind, ctx, loc = err["type"], err.get("ctx") or {}, err["loc"]
     element = len(loc) > (1 if loc[0] == "name" else 2)
     if element or kind in _VECTOR_ERRORS:
-        text = "must be a list of 3 finite numbers"
+        what = "booleans" if get_args(annotation) == (bool, bool, bool) else "finite numbers"
+        text = f"must be a list of 3 {what}"
     elif kind == "literal_error":
         text = "must be one of " + ", ".join(repr(a) for a in get_args(annotation))
     elif kind in _LIMITS:

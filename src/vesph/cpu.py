@@ -16,7 +16,7 @@ import numpy as np
 
 from .physics import (add9, artificial_stress, artificial_stress_factor, artificial_viscosity_pair,
                       continuity_pair, corrected_gradient, density_diffusion_pair, eos_pressure,
-                      kernel_dwdr, kernel_gradient, kernel_w, momentum_pair, pair_stress,
+                      kernel_dwdr, kernel_gradient, kernel_w, minimum_image, momentum_pair, pair_stress,
                       ptt_stress_rate, separation, shepard_weight, total_stress,
                       velocity_gradient_pair)
 
@@ -35,7 +35,7 @@ def fluid_pressure(n_fluid, rho, rho0, c, clip_negative, p):
 
 
 @nb.njit(cache=True)
-def _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, wall_gradient,
+def _gradient_row(i, n_fluid, start, nbr, x, period, v, rho, p, tau, mass, h, c, delta, wall_gradient,
                   wall_compression, rho0, rho_wall_static, correct, L, drho):
     """One row of :func:`gradient_pass`."""
     lsum = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)   # sum of eq. 11 terms
@@ -44,7 +44,7 @@ def _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, 
         d = 0.0
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
-            dx, dy, dz, r = separation(x, i, j)
+            dx, dy, dz, r = separation(x, i, j, period)
             if r >= 2.0 * h:   # a pair of the Verlet skin, outside the support
                 continue
             gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
@@ -68,7 +68,7 @@ def _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, 
         t0 = t1 = t2 = t3 = t4 = t5 = 0.0
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
-            dx, dy, dz, r = separation(x, i, j)
+            dx, dy, dz, r = separation(x, i, j, period)
             if r >= 2.0 * h:
                 continue
             wk = kernel_w(r, h)
@@ -104,7 +104,7 @@ def _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, 
 
 
 @nb.njit(parallel=True, cache=True)
-def gradient_pass(n_fluid, n_rows, start, nbr, x, v, rho, p, tau, mass, h, c, delta,
+def gradient_pass(n_fluid, n_rows, start, nbr, x, period, v, rho, p, tau, mass, h, c, delta,
                   wall_gradient, wall_compression, rho0, rho_wall_static, correct, L, drho):
     """Velocity gradient and continuity for fluid rows; Shepard p, tau (and L) for wall-on rows.
 
@@ -116,10 +116,10 @@ def gradient_pass(n_fluid, n_rows, start, nbr, x, v, rho, p, tau, mass, h, c, de
     # fluid rows and wall-on rows in separate loops: each is split evenly between the threads
     # (one loop over both gave one thread all the fluid and the other the mostly idle wall)
     for i in nb.prange(n_fluid):
-        _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, wall_gradient,
+        _gradient_row(i, n_fluid, start, nbr, x, period, v, rho, p, tau, mass, h, c, delta, wall_gradient,
                       wall_compression, rho0, rho_wall_static, correct, L, drho)
     for i in nb.prange(n_fluid, n_rows):
-        _gradient_row(i, n_fluid, start, nbr, x, v, rho, p, tau, mass, h, c, delta, wall_gradient,
+        _gradient_row(i, n_fluid, start, nbr, x, period, v, rho, p, tau, mass, h, c, delta, wall_gradient,
                       wall_compression, rho0, rho_wall_static, correct, L, drho)
 
 
@@ -157,7 +157,7 @@ def stress_pass(n, p, tau, L, rho, eta_s, b, s, R, has_tension):
 
 
 @nb.njit(parallel=True, cache=True)
-def momentum_pass(n_fluid, start, nbr, x, v, rho, p, tau, L, s, R, has_tension, mass, h, w_dx,
+def momentum_pass(n_fluid, start, nbr, x, period, v, rho, p, tau, L, s, R, has_tension, mass, h, w_dx,
                   n_exp, use_art, wall_tension, alpha, c, gravity, polymer, eta_p, lambda1, epsilon,
                   dv, dtau):
     """dv/dt (eq. 15, m/s^2) and, if ``polymer``, d tau/dt (eq. 12, Pa/s) for fluid rows.
@@ -171,7 +171,7 @@ def momentum_pass(n_fluid, start, nbr, x, v, rho, p, tau, L, s, R, has_tension, 
         az = gravity[2]
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
-            dx, dy, dz, r = separation(x, i, j)
+            dx, dy, dz, r = separation(x, i, j, period)
             if r >= 2.0 * h:
                 continue
             gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
@@ -209,7 +209,7 @@ def momentum_pass(n_fluid, start, nbr, x, v, rho, p, tau, L, s, R, has_tension, 
 
 
 @nb.njit(parallel=True, cache=True)
-def kernel_sums(n_fluid, start, nbr, x, rho, mass, h, mass_sum, volume_sum):
+def kernel_sums(n_fluid, start, nbr, x, period, rho, mass, h, mass_sum, volume_sum):
     """Over i itself and its neighbours (fluid and wall): mass_sum_i = sum_j m_j W_ij (kg/m^3, the
     summation density) and volume_sum_i = sum_j (m_j / rho_j) W_ij (dimensionless, the Shepard
     normaliser). Both (n_fluid,). Used by numerics.density = "summation" and the density filter."""
@@ -219,7 +219,7 @@ def kernel_sums(n_fluid, start, nbr, x, rho, mass, h, mass_sum, volume_sum):
         den = shepard_weight(mass, rho[i], w0)
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
-            w = kernel_w(separation(x, i, j)[3], h)
+            w = kernel_w(separation(x, i, j, period)[3], h)
             num += mass * w
             den += shepard_weight(mass, rho[j], w)
         mass_sum[i] = num
@@ -278,19 +278,30 @@ def diagnostics(n_fluid, x, v, rho, rho0, mass, axis_x, axis_y):
 
 
 @nb.njit(parallel=True, cache=True)
-def max_displacement(n_fluid, x, x_ref):
-    """Largest |x_i - x_ref_i| over the fluid, m."""
+def wrap_periodic(n_fluid, x, origin, period):
+    """Put the fluid back into the periodic box: x_a in [origin_a, origin_a + period_a) along each
+    axis with period_a > 0 (m); other axes are left alone."""
+    for i in nb.prange(n_fluid):
+        for a in range(3):
+            if period[a] > 0.0:
+                x[i, a] -= period[a] * np.floor((x[i, a] - origin[a]) / period[a])
+
+
+@nb.njit(parallel=True, cache=True)
+def max_displacement(n_fluid, x, x_ref, period):
+    """Largest |x_i - x_ref_i| over the fluid, m (nearest image along periodic axes, see
+    :func:`vesph.physics.minimum_image`: a particle wrapped across the box has not moved far)."""
     d2 = 0.0
     for i in nb.prange(n_fluid):
-        dx = x[i, 0] - x_ref[i, 0]
-        dy = x[i, 1] - x_ref[i, 1]
-        dz = x[i, 2] - x_ref[i, 2]
+        dx = minimum_image(x[i, 0] - x_ref[i, 0], period[0])
+        dy = minimum_image(x[i, 1] - x_ref[i, 1], period[1])
+        dz = minimum_image(x[i, 2] - x_ref[i, 2], period[2])
         d2 = max(d2, dx * dx + dy * dy + dz * dz)
     return np.sqrt(d2)
 
 
 @nb.njit(parallel=True, cache=True)
-def static_self_density(rows, start, nbr, x, mass, h, out):
+def static_self_density(rows, start, nbr, x, period, mass, h, out):
     """out[rows[k]] = sum over i itself and its listed neighbours of m W_ij, kg/m^3 (the wall's own
     contribution to the summation density of a wall particle; walls do not move)."""
     w0 = kernel_w(0.0, h)
@@ -299,5 +310,5 @@ def static_self_density(rows, start, nbr, x, mass, h, out):
         acc = mass * w0
         for q in range(start[k], start[k + 1]):
             j = nbr[q]
-            acc += mass * kernel_w(separation(x, i, j)[3], h)
+            acc += mass * kernel_w(separation(x, i, j, period)[3], h)
         out[i] = acc

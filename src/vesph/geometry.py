@@ -1,7 +1,9 @@
-"""Initial particle set-up of the drop-impact case (SPEC section 1).
+"""Initial particle set-up: the drop-impact case (SPEC section 1), the periodic channel and layer.
 
-Particles are stored fluid first, then wall-on (the plane z = 0), then wall-out (``layers`` planes
-at z = -dx, -2 dx, ...), each wall-out particle directly below the wall-on particle it is linked to.
+Particles are stored fluid first, then wall-on (the plane z = 0; for the channel also z = depth),
+then wall-out (``layers`` planes at z = -dx, -2 dx, ...; for the channel's top wall z = depth + dx,
+...), each wall-out particle directly outside the wall-on particle it is linked to (the improved
+wall; the channel's top wall is the bottom one mirrored).
 """
 
 from dataclasses import dataclass
@@ -73,11 +75,35 @@ def wall_positions(half_width: float, dx: float, layers: int) -> tuple[np.ndarra
     return x_on, x_out, link
 
 
-def build_layout(case) -> Layout:
-    """All particles of a :class:`vesph.case.Case`: the drop above the wall."""
-    dx = case.numerics.dx
-    xf = drop_positions(case.drop.diameter, case.drop.center, dx)
-    x_on, x_out, link = wall_positions(case.wall.half_width, dx, case.wall.layers)
+def periodic_plane(origin, length, dx, z) -> np.ndarray:
+    """The lattice origin + dx (i + 1/2, j + 1/2) over one periodic box of x, y at height z (m),
+    shape (nx * ny, 3); length (2,) m is a whole number of dx."""
+    nx, ny = (int(round(length[a] / dx)) for a in (0, 1))
+    gx, gy = np.meshgrid(origin[0] + dx * (np.arange(nx) + 0.5),
+                         origin[1] + dx * (np.arange(ny) + 0.5), indexing="ij")
+    return np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, float(z))], axis=1)
+
+
+def _periodic_layout(case) -> Layout:
+    """The channel (two walls) or the layer (one wall, free surface) of case.geometry."""
+    dx, dom, layers = case.numerics.dx, case.domain, case.wall.layers
+    n_layers = int(round(case.geometry.depth / dx))
+    channel = case.geometry.kind == "channel"
+    fluid_z = range(1, n_layers) if channel else range(1, n_layers + 1)
+    xf = np.concatenate([periodic_plane(dom.origin, dom.length, dx, k * dx) for k in fluid_z])
+    walls = [(0.0, -1.0)] + ([(n_layers * dx, 1.0)] if channel else [])   # (z of wall-on, outward)
+    x_on = np.concatenate([periodic_plane(dom.origin, dom.length, dx, z) for z, _ in walls])
+    n_plane = x_on.shape[0] // len(walls)
+    x_out, link = [], []
+    for k in range(layers):
+        for w, (z, out) in enumerate(walls):
+            x_out.append(periodic_plane(dom.origin, dom.length, dx, z + out * dx * (k + 1)))
+            link.append(w * n_plane + np.arange(n_plane, dtype=np.int64))
+    return _layout(xf, x_on, np.concatenate(x_out), np.concatenate(link))
+
+
+def _layout(xf, x_on, x_out, link) -> Layout:
+    """A Layout of fluid, wall-on and wall-out positions; link indexes x_on."""
     nf, non, nout = xf.shape[0], x_on.shape[0], x_out.shape[0]
     kind = np.concatenate([np.full(nf, FLUID, np.int8), np.full(non, WALL_ON, np.int8),
                            np.full(nout, WALL_OUT, np.int8)])
@@ -85,8 +111,38 @@ def build_layout(case) -> Layout:
                   n_fluid=nf, n_wall_on=non, n_wall_out=nout)
 
 
+def build_layout(case) -> Layout:
+    """All particles of a :class:`vesph.case.Case`: the drop above the wall, or the periodic
+    channel or layer (case.geometry.kind)."""
+    if case.geometry.kind != "drop":
+        return _periodic_layout(case)
+    dx = case.numerics.dx
+    xf = drop_positions(case.drop.diameter, case.drop.center, dx)
+    x_on, x_out, link = wall_positions(case.wall.half_width, dx, case.wall.layers)
+    return _layout(xf, x_on, x_out, link)
+
+
+def domain_bounds(case) -> tuple[np.ndarray, np.ndarray]:
+    """(lo (3,), hi (3,)) m: a fluid particle outside this box has left the domain (a blow-up)."""
+    n, w = case.numerics, case.wall
+    bottom = -(w.layers + 1) * n.dx
+    if case.geometry.kind == "drop":
+        lim = w.half_width + 4.0 * n.h
+        top = case.drop.center[2] + 2.0 * case.drop.diameter
+        return np.array([-lim, -lim, bottom]), np.array([lim, lim, top])
+    dom = case.domain
+    depth = case.geometry.depth
+    top = depth + (w.layers + 1) * n.dx if case.geometry.kind == "channel" else 3.0 * depth
+    lo = np.array([dom.origin[0], dom.origin[1], bottom])
+    return lo, np.array([lo[0] + dom.length[0], lo[1] + dom.length[1], top])
+
+
 def count_particles(case) -> dict[str, int]:
     """Particle counts by kind without building the arrays' final form (cheap)."""
+    if case.geometry.kind != "drop":
+        lay = _periodic_layout(case)
+        return {"fluid": lay.n_fluid, "wall-on": lay.n_wall_on, "wall-out": lay.n_wall_out,
+                "total": lay.n_total}
     dx = case.numerics.dx
     nf = _lattice_offsets(0.5 * case.drop.diameter / dx).shape[0]
     n_side = 2 * int(np.floor(case.wall.half_width / dx + 1e-9)) + 1

@@ -1,7 +1,10 @@
 """O(N) neighbour search: a cell list (counting sort) and a compressed neighbour list.
 
 The cell size is the kernel support 2h, so the neighbours of a particle lie in its own and the 26
-adjacent cells. The neighbour list holds, for each *row* particle (fluid and wall-on particles,
+adjacent cells. Along a periodic axis (``period[a] > 0``, m; 0 = not periodic) the cells tile the
+box ``[origin_a, origin_a + period_a)`` exactly, the adjacent cells wrap around, and distances are
+those of the nearest image (:func:`vesph.physics.separation`, the one place of the pair vector);
+the box must be at least twice the search radius long, so that one image at most is in range. The neighbour list holds, for each *row* particle (fluid and wall-on particles,
 indices ``0 .. n_rows-1``), the indices of all particles within 2h, in a fixed order (cell by cell,
 then by index), so that every sum over neighbours is deterministic whatever the thread count.
 Rows of wall-on particles list fluid neighbours only: nothing else enters their sums.
@@ -11,12 +14,14 @@ import numba as nb
 import numpy as np
 
 from .geometry import FLUID
+from .physics import separation
 
 
 @nb.njit(cache=True)
-def build_cells(x, cand, cell_size):
+def build_cells(x, cand, cell_size, origin_box, period):
     """Counting sort of the particles ``cand`` (indices, increasing) into cells of side ``cell_size`` (m)
-    over their bounding box.
+    over their bounding box; along a periodic axis (period[a] > 0, m) over the box
+    [origin_box[a], origin_box[a] + period[a]) in floor(period / cell_size) cells (at least 1).
 
     Returns (dims (3,) int64, cell_start (ncells + 1,) int64, order (len(cand),) int64, cell_of (N,) int64):
     the particles of cell c are ``order[cell_start[c]:cell_start[c+1]]`` in increasing index;
@@ -24,21 +29,28 @@ def build_cells(x, cand, cell_size):
     """
     origin = np.empty(3)
     dims = np.empty(3, np.int64)
+    side = np.empty(3)
     for a in range(3):
+        if period[a] > 0.0:
+            origin[a] = origin_box[a]
+            dims[a] = max(1, int(period[a] / cell_size))
+            side[a] = period[a] / dims[a]
+            continue
         lo = x[cand[0], a]
         hi = lo
         for i in cand:
             lo = min(lo, x[i, a])
             hi = max(hi, x[i, a])
         origin[a] = lo
+        side[a] = cell_size
         dims[a] = int((hi - lo) / cell_size) + 1
     ncells = dims[0] * dims[1] * dims[2]
     cell_of = np.full(x.shape[0], -1, np.int64)
     counts = np.zeros(ncells + 1, np.int64)
     for i in cand:
-        cx = int((x[i, 0] - origin[0]) / cell_size)
-        cy = int((x[i, 1] - origin[1]) / cell_size)
-        cz = int((x[i, 2] - origin[2]) / cell_size)
+        cx = min(int((x[i, 0] - origin[0]) / side[0]), dims[0] - 1)
+        cy = min(int((x[i, 1] - origin[1]) / side[1]), dims[1] - 1)
+        cz = min(int((x[i, 2] - origin[2]) / side[2]), dims[2] - 1)
         c = (cx * dims[1] + cy) * dims[2] + cz
         cell_of[i] = c
         counts[c + 1] += 1
@@ -55,7 +67,19 @@ def build_cells(x, cand, cell_size):
 
 
 @nb.njit(cache=True)
-def _scan_row(i, x, kind, fluid_only, radius2, dims, cell_start, order, cell_of, out, offset):
+def _adjacent(c, dims, periodic):
+    """(first, count) of the cells c-1..c+1 along one axis: clipped to 0..dims-1, or along a
+    periodic axis wrapped (first may be -1, taken modulo dims) and all dims cells once if dims < 3."""
+    if not periodic:
+        first = max(c - 1, 0)
+        return first, min(c + 2, dims) - first
+    if dims < 3:
+        return 0, dims
+    return c - 1, 3
+
+
+@nb.njit(cache=True)
+def _scan_row(i, x, period, kind, fluid_only, radius2, dims, cell_start, order, cell_of, out, offset):
     """Count (out is None-like: size 0) or write the neighbours of particle i; returns the count."""
     c = cell_of[i]
     if c < 0:
@@ -63,19 +87,23 @@ def _scan_row(i, x, kind, fluid_only, radius2, dims, cell_start, order, cell_of,
     cz = c % dims[2]
     cy = (c // dims[2]) % dims[1]
     cx = c // (dims[1] * dims[2])
+    x0, nx = _adjacent(cx, dims[0], period[0] > 0.0)
+    y0, ny = _adjacent(cy, dims[1], period[1] > 0.0)
+    z0, nz = _adjacent(cz, dims[2], period[2] > 0.0)
     count = 0
     write = out.shape[0] > 0
-    for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
-        for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
-            for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+    for oa in range(nx):
+        ax = (x0 + oa) % dims[0]
+        for ob in range(ny):
+            ay = (y0 + ob) % dims[1]
+            for oc in range(nz):
+                az = (z0 + oc) % dims[2]
                 cc = (ax * dims[1] + ay) * dims[2] + az
                 for k in range(cell_start[cc], cell_start[cc + 1]):
                     j = order[k]
                     if j == i or (fluid_only and kind[j] != FLUID):
                         continue
-                    dx = x[i, 0] - x[j, 0]
-                    dy = x[i, 1] - x[j, 1]
-                    dz = x[i, 2] - x[j, 2]
+                    dx, dy, dz, _ = separation(x, i, j, period)
                     if dx * dx + dy * dy + dz * dz < radius2:
                         if write:
                             out[offset + count] = j
@@ -116,50 +144,52 @@ def active_particles(x, kind, n_fluid, margin):
 
 
 @nb.njit(parallel=True, cache=True)
-def build_neighbour_list(x, kind, n_fluid, n_rows, radius, cell_size):
-    """Compressed neighbour list of rows 0..n_rows-1 within ``radius`` (m).
+def build_neighbour_list(x, kind, n_fluid, n_rows, radius, cell_size, origin, period):
+    """Compressed neighbour list of rows 0..n_rows-1 within ``radius`` (m); origin, period (3,) m:
+    the periodic box (period 0 on a non-periodic axis, see the module docstring).
 
     Returns (start (n_rows + 1,) int64, nbr (n_pairs,) int32): the neighbours of row i are
     ``nbr[start[i]:start[i+1]]``. Rows whose kind is not FLUID list FLUID neighbours only; rows of
     idle wall particles (farther than ``radius`` from the fluid's bounding box) are empty.
     """
     cand = active_particles(x, kind, n_fluid, radius)
-    dims, cell_start, order, cell_of = build_cells(x, cand, cell_size)
+    dims, cell_start, order, cell_of = build_cells(x, cand, cell_size, origin, period)
     radius2 = radius * radius
     empty = np.empty(0, np.int32)
     counts = np.empty(n_rows, np.int64)
     # fluid rows and wall rows in separate loops, so that each is split evenly between threads
     for i in nb.prange(n_fluid):
-        counts[i] = _scan_row(i, x, kind, False, radius2, dims, cell_start, order, cell_of, empty, 0)
+        counts[i] = _scan_row(i, x, period, kind, False, radius2, dims, cell_start, order, cell_of, empty, 0)
     for i in nb.prange(n_fluid, n_rows):
-        counts[i] = _scan_row(i, x, kind, True, radius2, dims, cell_start, order, cell_of, empty, 0)
+        counts[i] = _scan_row(i, x, period, kind, True, radius2, dims, cell_start, order, cell_of, empty, 0)
     start = np.empty(n_rows + 1, np.int64)
     start[0] = 0
     for i in range(n_rows):
         start[i + 1] = start[i] + counts[i]
     nbr = np.empty(start[n_rows], np.int32)
     for i in nb.prange(n_fluid):
-        _scan_row(i, x, kind, False, radius2, dims, cell_start, order, cell_of, nbr, start[i])
+        _scan_row(i, x, period, kind, False, radius2, dims, cell_start, order, cell_of, nbr, start[i])
     for i in nb.prange(n_fluid, n_rows):
-        _scan_row(i, x, kind, True, radius2, dims, cell_start, order, cell_of, nbr, start[i])
+        _scan_row(i, x, period, kind, True, radius2, dims, cell_start, order, cell_of, nbr, start[i])
     return start, nbr
 
 
 @nb.njit(cache=True)
-def build_pair_list(x, kind, rows, cand, radius):
+def build_pair_list(x, kind, rows, cand, radius, origin, period):
     """Neighbour list of the particles ``rows`` among the particles ``cand`` (both index arrays,
-    increasing) within ``radius`` (m), for set-up work such as the wall's static sums.
+    increasing) within ``radius`` (m), for set-up work such as the wall's static sums; origin,
+    period: the periodic box as in :func:`build_neighbour_list`.
 
     Returns (start (len(rows) + 1,), nbr) as :func:`build_neighbour_list`.
     """
-    dims, cell_start, order, cell_of = build_cells(x, cand, radius)
+    dims, cell_start, order, cell_of = build_cells(x, cand, radius, origin, period)
     radius2 = radius * radius
     empty = np.empty(0, np.int32)
     start = np.zeros(rows.shape[0] + 1, np.int64)
     for k in range(rows.shape[0]):
-        start[k + 1] = start[k] + _scan_row(rows[k], x, kind, False, radius2, dims, cell_start,
+        start[k + 1] = start[k] + _scan_row(rows[k], x, period, kind, False, radius2, dims, cell_start,
                                             order, cell_of, empty, 0)
     nbr = np.empty(start[rows.shape[0]], np.int32)
     for k in range(rows.shape[0]):
-        _scan_row(rows[k], x, kind, False, radius2, dims, cell_start, order, cell_of, nbr, start[k])
+        _scan_row(rows[k], x, period, kind, False, radius2, dims, cell_start, order, cell_of, nbr, start[k])
     return start, nbr

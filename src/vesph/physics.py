@@ -245,9 +245,22 @@ def add9(a, b):
 
 
 @register_jitable
-def separation(x, i, j):
-    """x_ij = x_i - x_j (m, three components) and its length r, for rows i and j of x (N, 3)."""
-    dx = x[i, 0] - x[j, 0]
-    dy = x[i, 1] - x[j, 1]
-    dz = x[i, 2] - x[j, 2]
+def minimum_image(d, period):
+    """The difference d (m) along one axis of period ``period`` (m) shifted by whole periods to
+    |d| <= period / 2 (the nearest periodic image); ``period`` 0 = not periodic, d unchanged."""
+    if period > 0.0:
+        return d - period * math.floor(d / period + 0.5)
+    return d
+
+
+@register_jitable
+def separation(x, i, j, period):
+    """x_ij = x_i - x_j (m, three components) and its length r, for rows i and j of x (N, 3).
+
+    period (3,) m: the box length of each periodic axis, 0 for the others; along a periodic axis
+    x_ij is the nearest image's (:func:`minimum_image`).
+    """
+    dx = minimum_image(x[i, 0] - x[j, 0], period[0])
+    dy = minimum_image(x[i, 1] - x[j, 1], period[1])
+    dz = minimum_image(x[i, 2] - x[j, 2], period[2])
     return dx, dy, dz, math.sqrt(dx * dx + dy * dy + dz * dz)

@@ -17,7 +17,8 @@ import numba as nb
 import numpy as np
 
 from . import cpu
-from .geometry import FLUID, build_layout
+from .case import SEARCH_SKIN
+from .geometry import FLUID, build_layout, domain_bounds
 from .neighbours import build_neighbour_list, build_pair_list
 from .physics import kernel_w
 from .stability import choose_dt, likely_cause
@@ -62,7 +63,12 @@ class Simulation:
         self.x = lay.x.copy()
         self.kind = lay.kind
         self.v = np.zeros((N, 3))
-        self.v[: self.n_fluid] = np.asarray(case.drop.velocity, dtype=np.float64)
+        if case.geometry.kind == "drop":            # the channel and the layer start at rest
+            self.v[: self.n_fluid] = np.asarray(case.drop.velocity, dtype=np.float64)
+        # the periodic box: length of each periodic axis (0 = not periodic) and its low corner, m
+        self.period = np.asarray(case.domain.period, dtype=np.float64)
+        self.box_origin = np.asarray(case.domain.origin, dtype=np.float64)
+        self.periodic = bool(self.period.any())
         self.rho = np.full(N, f.rho0)
         self.p = np.zeros(N)
         self.tau = np.zeros((N, 6))
@@ -103,7 +109,7 @@ class Simulation:
         self.compute_rates()
 
     def _kernel_sums(self):
-        cpu.kernel_sums(self.n_fluid, self._start, self._nbr, self.x, self.rho, self.mass, self.h,
+        cpu.kernel_sums(self.n_fluid, self._start, self._nbr, self.x, self.period, self.rho, self.mass, self.h,
                         self._mass_sum, self._volume_sum)
 
     def _wall_static_density(self) -> np.ndarray:
@@ -112,8 +118,9 @@ class Simulation:
         rows = np.arange(self.n_fluid, self.n_rows, dtype=np.int64)
         cand = np.arange(self.n_fluid, self.x.shape[0], dtype=np.int64)
         if rows.size:
-            start, nbr = build_pair_list(self.x, self.kind, rows, cand, 2.0 * self.h)
-            cpu.static_self_density(rows, start, nbr, self.x, self.mass, self.h, out)
+            start, nbr = build_pair_list(self.x, self.kind, rows, cand, 2.0 * self.h,
+                                         self.box_origin, self.period)
+            cpu.static_self_density(rows, start, nbr, self.x, self.period, self.mass, self.h, out)
         return out
 
     # ----------------------------------------------------------------------------------------
@@ -130,7 +137,7 @@ class Simulation:
             self.rho[: self.n_fluid] = self._mass_sum * self.summation_scale
         cpu.fluid_pressure(self.n_fluid, self.rho, c.fluid.rho0, n.sound_speed,
                            n.negative_pressure == "clip", self.p)
-        cpu.gradient_pass(self.n_fluid, self.n_rows, self._start, self._nbr, self.x, self.v,
+        cpu.gradient_pass(self.n_fluid, self.n_rows, self._start, self._nbr, self.x, self.period, self.v,
                           self.rho, self.p, self.tau, self.mass, self.h, n.sound_speed,
                           n.density_diffusion, n.wall_viscous == "wall-gradient",
                           n.wall_pressure == "shepard-compression", c.fluid.rho0,
@@ -138,7 +145,7 @@ class Simulation:
         cpu.copy_wall_out(self.n_rows, self.layout.link, self.p, self.tau, self.L)
         cpu.stress_pass(self.x.shape[0], self.p, self.tau, self.L, self.rho, self.eta_solvent,
                         n.artificial_stress_b, self.s, self.R, self.has_tension)
-        cpu.momentum_pass(self.n_fluid, self._start, self._nbr, self.x, self.v, self.rho, self.p,
+        cpu.momentum_pass(self.n_fluid, self._start, self._nbr, self.x, self.period, self.v, self.rho, self.p,
                           self.tau, self.L, self.s, self.R, self.has_tension, self.mass, self.h,
                           self.w_dx, self.n_exp, n.artificial_stress_b > 0.0, n.wall_tension,
                           n.artificial_viscosity, n.sound_speed, self.gravity, self.polymer, c.fluid.eta_p,
@@ -152,12 +159,12 @@ class Simulation:
         """
         nf = self.n_fluid
         if (not force and self._nbr is not None
-                and cpu.max_displacement(nf, self.x, self.x_ref) < 0.5 * self.skin):
+                and cpu.max_displacement(nf, self.x, self.x_ref, self.period) < 0.5 * self.skin):
             return
         self.x_ref[:] = self.x[:nf]
         radius = 2.0 * self.h + self.skin
         self._start, self._nbr = build_neighbour_list(self.x, self.kind, nf, self.n_rows, radius,
-                                                      radius)
+                                                      radius, self.box_origin, self.period)
         self.n_neighbour_builds += 1
 
     def step(self):
@@ -170,6 +177,8 @@ class Simulation:
         cpu.kick(nf, 0.5 * dt, self.v, self.dv, self.rho, self.drho, continuity, self.tau,
                  self.dtau, self.polymer)
         cpu.drift(nf, dt, self.x, self.v)
+        if self.periodic:
+            cpu.wrap_periodic(nf, self.x, self.box_origin, self.period)
         self.compute_rates()
         cpu.kick(nf, 0.5 * dt, self.v, self.dv, self.rho, self.drho, continuity, self.tau,
                  self.dtau, self.polymer)
@@ -230,11 +239,14 @@ class Simulation:
         if self._gpu is not None:
             self._gpu.download(("x", "v", "rho"))   # check_health reads x too
         c = self.case
+        drop = c.geometry.kind == "drop"
+        axis = c.drop.center[:2] if drop else self.box_origin[:2] + 0.5 * self.period[:2]
         (xmin, xmax, ymin, ymax, rmax, zmax, n_below, vmax, ke, derr, n_bad) = cpu.diagnostics(
-            self.n_fluid, self.x, self.v, self.rho, c.fluid.rho0, self.mass,
-            c.drop.center[0], c.drop.center[1])
+            self.n_fluid, self.x, self.v, self.rho, c.fluid.rho0, self.mass, axis[0], axis[1])
         speed = math.sqrt(sum(vi * vi for vi in c.drop.velocity)) or 1.0
-        return {"step": self.step_count, "t": self.t, "T": self.t * speed / c.drop.diameter,
+        # T = t V / D for the drop; the channel and the layer have no such scale: T = t / (1 s)
+        T = self.t * speed / c.drop.diameter if drop else self.t
+        return {"step": self.step_count, "t": self.t, "T": T,
                 "width_x": xmax - xmin, "width_y": ymax - ymin, "width_r": 2.0 * rmax,
                 "height": zmax, "n_below_wall": int(n_below), "max_speed": vmax,
                 "kinetic_energy": ke, "mass": self.n_fluid * self.mass,
@@ -260,18 +272,16 @@ class Simulation:
                               f"{diag['max_density_error']:.3g} exceeds {MAX_DENSITY_ERROR}. "
                               f"Likely cause: {cause}")
         xf = self.x[: self.n_fluid]
-        lim = c.wall.half_width + 4.0 * self.h
-        bottom = -(c.wall.layers + 1) * c.numerics.dx
-        top = c.drop.center[2] + 2.0 * c.drop.diameter
-        out = ((np.abs(xf[:, 0]) > lim) | (np.abs(xf[:, 1]) > lim) | (xf[:, 2] < bottom)
-               | (xf[:, 2] > top))
+        lo, hi = domain_bounds(c)
+        out = ((xf < lo) | (xf > hi)).any(axis=1)
         if out.any():
             k = int(np.argmax(out))
+            box = ", ".join(f"{lo[a]:.4g} <= {'xyz'[a]} <= {hi[a]:.4g}" for a in range(3))
             raise BlowUpError(f"numerical blow-up {where}: {int(out.sum())} fluid particles left the "
-                              f"domain (e.g. particle {k} at {xf[k].tolist()} m; the domain is |x|, |y| <= "
-                              f"{lim:.4g} m, {bottom:.4g} <= z <= {top:.4g} m). Likely cause: {cause}")
+                              f"domain (e.g. particle {k} at {xf[k].tolist()} m; the domain is "
+                              f"{box} m). Likely cause: {cause}")
 
 
-SKIN_FRACTION = 0.10    # Verlet skin as a fraction of the support 2h: pairs beyond 2h add nothing, so the skin
+SKIN_FRACTION = SEARCH_SKIN   # Verlet skin as a fraction of the support 2h: pairs beyond 2h add nothing, so the skin
                         # changes results only at round-off (the order of the sums)
 MAX_DENSITY_ERROR = 0.5   # |rho/rho0 - 1| beyond which a weakly compressible run is taken as failed

@@ -52,13 +52,14 @@ def gradient_errors(dx, kind, correct, jitter=0.0):
     h = H_FACTOR * dx
     kind_arr = np.full(n, FLUID, np.int8)
     v, exact = fields(x, kind)
-    start, nbr = build_neighbour_list(x, kind_arr, n, n, 2.0 * h, 2.0 * h)
+    no_box = np.zeros(3)                          # not periodic
+    start, nbr = build_neighbour_list(x, kind_arr, n, n, 2.0 * h, 2.0 * h, no_box, no_box)
     rho = np.full(n, RHO0)
     p = np.zeros(n)
     tau = np.zeros((n, 6))
     L = np.zeros((n, 9))
     drho = np.zeros(n)
-    cpu.gradient_pass(n, n, start, nbr, x, v, rho, p, tau, RHO0 * dx ** 3, h, 12.5, 0.0, False,
+    cpu.gradient_pass(n, n, start, nbr, x, no_box, v, rho, p, tau, RHO0 * dx ** 3, h, 12.5, 0.0, False,
                       False, RHO0, np.zeros(n), correct, L, drho)
     inner = np.all((x > 2 * h + x.min(0)) & (x < x.max(0) - 2 * h), axis=1)
     Lm = L.reshape(n, 3, 3)[inner]
