@@ -179,7 +179,9 @@ class Geometry(_Model):
     "channel": fluid between two improved walls, the wall-on planes z = 0 and z = depth (each with
     wall.layers wall-out planes outside it, linked to it), periodic in x and y ([domain]); driven by
     the body force numerics.gravity. "layer": fluid of depth ``depth`` on the improved wall z = 0,
-    free surface on top, periodic in x and y. Both start at rest with rho = rho0; the lattice is
+    free surface on top, periodic in x and y. Both start at rest with rho = rho0 (or, for the layer
+    with initial_pressure = "hydrostatic", rho of the pressure rho0 |g| (H + dx / 2 - z), the
+    weight of the particles above: each carries a cube dx high); the lattice is
     x = origin + dx (i + 1/2), z = dx, 2 dx, ... (the wall-on plane at z = 0, as for the drop).
     """
 
@@ -188,6 +190,9 @@ class Geometry(_Model):
     )
     depth: float = Field(
         1.0e-3, gt=0, description="channel: wall-on to wall-on gap; layer: fluid depth H, m"
+    )
+    initial_pressure: Literal["zero", "hydrostatic"] = Field(
+        "zero", description="layer: 'zero' (rho = rho0) or 'hydrostatic' (p = rho0 |g| (H + dx/2 - z))"
     )
 
 
@@ -361,6 +366,9 @@ class Case(_Model):
                       f"length along {name} = {length:g} m must be >= 2 (2h + skin) = "
                       f"{shortest:g} m (h = {n.h:g} m), so that one periodic image at most is "
                       f"within the neighbour search radius")
+        if self.geometry.initial_pressure != "zero" and kind != "layer":
+            _fail("geometry", "initial_pressure", self.geometry.initial_pressure,
+                  "'hydrostatic' is for geometry.kind = 'layer' only")
         if kind != "drop":
             depth = self.geometry.depth
             if depth < 2.0 * n.dx * (1 - _RTOL):

@@ -68,6 +68,12 @@ def eos_pressure(rho, rho0, c):
 
 
 @register_jitable
+def eos_density(p, rho0, c):
+    """The inverse of eq. 8: the density of pressure p, rho = rho0 + p / c^2, kg/m^3."""
+    return rho0 + p / (c * c)
+
+
+@register_jitable
 def total_stress(p, txx, tyy, tzz, txy, txz, tyz, eta_s,
                  lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz):
     """Total stress (eq. 3): sigma = -p I + 2 eta_s d + tau, d = (L + L^T)/2. Six components, Pa."""

@@ -20,7 +20,7 @@ from . import cpu
 from .case import SEARCH_SKIN
 from .geometry import FLUID, build_layout, domain_bounds
 from .neighbours import build_neighbour_list, build_pair_list
-from .physics import kernel_w
+from .physics import eos_density, kernel_w
 from .stability import choose_dt, likely_cause
 
 
@@ -70,6 +70,11 @@ class Simulation:
         self.box_origin = np.asarray(case.domain.origin, dtype=np.float64)
         self.periodic = bool(self.period.any())
         self.rho = np.full(N, f.rho0)
+        if case.geometry.initial_pressure == "hydrostatic":     # the layer at rest under gravity
+            g = math.sqrt(sum(gi * gi for gi in n.gravity))
+            surface = case.geometry.depth + 0.5 * n.dx
+            for i in range(self.n_fluid):
+                self.rho[i] = eos_density(f.rho0 * g * (surface - self.x[i, 2]), f.rho0, n.sound_speed)
         self.p = np.zeros(N)
         self.tau = np.zeros((N, 6))
         self.L = np.zeros((N, 9))

@@ -1,0 +1,94 @@
+"""Validation case 3 (start-up plane Poiseuille flow): the series, and vesph's channel against it."""
+
+import numpy as np
+import pytest
+
+from vesph.validation import poiseuille as P
+
+OB = P.parameters("oldroyd-b")
+
+
+def _fd_oldroyd_b(z_out, t_out, n=100, dt=1e-4):
+    """Independent check of the series: the 1D channel PDE rho u_t = rho g + eta_s u_zz + tau_z,
+    lambda1 tau_t = eta_p u_z - tau (u at nodes, tau at mid-points, Heun's method), m/s."""
+    dz = P.H / n
+    z = dz * np.arange(n + 1)
+    u = np.zeros(n + 1)
+    tau = np.zeros(n)
+    nu_s, rho = OB["eta_s"] / P.RHO, P.RHO
+
+    def rates(u, tau):
+        du = np.zeros_like(u)
+        du[1:-1] = (P.G + nu_s * (u[2:] - 2 * u[1:-1] + u[:-2]) / dz ** 2
+                    + (tau[1:] - tau[:-1]) / (rho * dz))
+        dtau = (OB["eta_p"] * np.diff(u) / dz - tau) / OB["lambda1"]
+        return du, dtau
+
+    out, t = [], 0.0
+    for target in t_out:
+        while t < target - 1e-12:
+            h = min(dt, target - t)
+            a1, b1 = rates(u, tau)
+            a2, b2 = rates(u + h * a1, tau + h * b1)
+            u, tau = u + 0.5 * h * (a1 + a2), tau + 0.5 * h * (b1 + b2)
+            t += h
+        out.append(np.interp(z_out, z, u))
+    return np.array(out)
+
+
+def test_series_oldroyd_b_matches_finite_differences():
+    z = np.array([0.1, 0.25, 0.5]) * P.H
+    t = np.array([0.1, 0.4, 0.8, 1.5])
+    fd = _fd_oldroyd_b(z, t)
+    series = P.startup_velocity(z[None, :], t[:, None], P.H, P.G, P.RHO, **OB)
+    # the centreline overshoots to 2.2 U0: a wrong mode equation would be off by O(U0)
+    assert series[1, 2] > 2.0 * P.U0
+    assert np.abs(fd - series).max() < 1e-3 * P.U0
+
+
+def test_series_limits():
+    z = np.linspace(0.0, P.H, 11)
+    t = np.array([0.02, 0.1, 0.3])
+    newt = P.startup_velocity(z[None, :], t[:, None], P.H, P.G, P.RHO, P.ETA0)
+    # lambda1 -> 0: the Oldroyd-B series becomes the Newtonian one (viscosity eta_s + eta_p)
+    small = P.startup_velocity(z[None, :], t[:, None], P.H, P.G, P.RHO, OB["eta_s"], OB["eta_p"], 1e-7)
+    assert np.abs(small - newt).max() < 1e-5 * P.U0
+    # t -> infinity: the steady parabola, U0 on the centreline
+    late = P.startup_velocity(z, 40.0, P.H, P.G, P.RHO, **OB)
+    assert np.abs(late - P.steady_velocity(z, P.H, P.G, P.ETA0 / P.RHO)).max() < 1e-6 * P.U0
+    assert P.steady_velocity(P.H / 2, P.H, P.G, P.ETA0 / P.RHO) == pytest.approx(P.U0, rel=1e-12)
+    # t = 0: at rest; walls: no slip at all times
+    assert np.abs(P.startup_velocity(z, 0.0, P.H, P.G, P.RHO, **OB)).max() < 1e-6 * P.U0
+    assert abs(P.startup_velocity(P.H, 0.5, P.H, P.G, P.RHO, **OB)) < 1e-12
+
+
+def test_newtonian_channel_follows_the_series_at_coarse_dx():
+    # H / dx = 10, to t = 0.1 s (42 steps, 576 fluid particles). Early on the core accelerates
+    # at g and only the wall layers feel the walls; the improved wall lets the fluid slip by
+    # about one dx (docs/validation_cases_3_4.md), which at this dx costs a few per cent of U0 by
+    # t = 0.1 s (measured 0.021 U0 L2, 0.03 U0 at most).
+    case = P.channel_case("newtonian", 10, 0.1, {"artificial_stress_b": 0.0})
+    r = P.run_channel(case, samples=10)
+    e = P.errors(r, "newtonian")
+    assert e["centre_l2"] < 0.04
+    assert e["centre_max"] < 0.06
+    # mirror symmetry about the mid-plane: the top wall is the bottom one mirrored
+    u = r["u"][-1]
+    assert np.abs(u - u[::-1]).max() < 1e-9 * P.U0
+    assert u[len(u) // 2] > 0.5 * P.U0          # it did move: 0.62 U0 by the series
+    # artificial viscosity (alpha = 0.2) acts on approaching pairs only, so in shear it pushes the
+    # layers apart a little: vertical speeds of 0.03 U0 measured
+    assert r["n_below_wall"] == 0 and r["max_abs_w"] < 0.05 * P.U0
+
+
+@pytest.mark.slow
+def test_oldroyd_b_startup_at_the_finest_resolution():
+    """The must-show: Oldroyd-B centreline within 5% (L2 over time, of U0) at H / dx = 40."""
+    r = P.run_config("oldroyd-b", 40, 0.2)
+    assert P.errors(r, "oldroyd-b")["centre_l2"] < 0.05
+
+
+@pytest.mark.slow
+def test_newtonian_startup_at_the_finest_resolution():
+    r = P.run_config("newtonian", 40, 0.2)
+    assert P.errors(r, "newtonian")["centre_l2"] < 0.05
