@@ -132,6 +132,7 @@ def run_config(n_cells: int, numerics: dict | None = None, cache=None, t_end: fl
 
 def main(argv=None) -> None:
     import argparse
+    import itertools
     from pathlib import Path
 
     import matplotlib
@@ -143,26 +144,30 @@ def main(argv=None) -> None:
     ap.add_argument("--out", default="docs", help="folder of validation/*.png (default docs)")
     ap.add_argument("--cache", default=None, help="folder for the runs' npz (reused if present)")
     ap.add_argument("--resolutions", nargs="+", type=int, default=[10, 20], help="H / dx")
+    ap.add_argument("--density-diffusion", type=float, nargs="+", default=[0.0],
+                    help="numerics.density_diffusion of the runs (0: LAYER_NUMERICS)")
     a = ap.parse_args(argv)
     out = Path(a.out) / "validation"
     out.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
-    rows = ["| H/dx | fluid particles | dt (s) | steps | max layer p error / (rho0 g H) | rms | "
+    rows = ["| H/dx | delta | fluid particles | dt (s) | steps | max layer p error / (rho0 g H) | rms | "
             "max speed, last 20% (m/s) | final max speed / sqrt(g H) | particles below z = 0 | wall s |",
-            "|---|---|---|---|---|---|---|---|---|---|"]
-    for n in a.resolutions:
-        r = run_config(n, cache=a.cache)
-        case = layer_case(n, T_END, LAYER_NUMERICS)
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for delta, n in itertools.product(a.density_diffusion, a.resolutions):
+        num = {"density_diffusion": delta}
+        r = run_config(n, num, cache=a.cache)
+        case = layer_case(n, T_END, {**LAYER_NUMERICS, **num})
         e = errors(r, case)
         dx = case.numerics.dx
-        line, = ax[0].plot(r["p"], r["z"] / H, "o", ms=4, label=f"vesph layer means, H/dx = {n}")
-        ax[1].semilogy(r["t"], r["max_speed"], "-", color=line.get_color(), label=f"H/dx = {n}")
-        rows.append(f"| {n} | {int(r['n_fluid'])} | {float(r['dt']):.3g} | {int(r['steps'])} | "
+        tag = f"H/dx = {n}, delta = {delta:g}"
+        line, = ax[0].plot(r["p"], r["z"] / H, "o", ms=4, label=f"vesph layer means, {tag}")
+        ax[1].semilogy(r["t"], r["max_speed"], "-", color=line.get_color(), label=tag)
+        rows.append(f"| {n} | {delta:g} | {int(r['n_fluid'])} | {float(r['dt']):.3g} | {int(r['steps'])} | "
                     f"{e['p_max_error']:.4f} | {e['p_rms_error']:.4f} | {e['late_max_speed']:.3g} | "
                     f"{e['final_max_speed'] / e['speed_scale']:.3g} | {e['n_below_wall']} | "
                     f"{float(r['wall_s']):.0f} |")
     zz = np.linspace(0.0, H + 0.5 * dx, 50)
-    ax[0].plot(hydrostatic_pressure(zz, H, 0.0) + RHO * GRAVITY * 0.5 * dx, zz / H, "k-",
+    ax[0].plot(hydrostatic_pressure(zz, H, dx), zz / H, "k-",
                label="rho0 g (H_s - z), finest dx")
     ax[0].set(xlabel="p (Pa)", ylabel="z / H", title=f"Hydrostatic layer at t = {T_END:g} s")
     ax[0].legend(fontsize=7)

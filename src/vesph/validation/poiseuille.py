@@ -175,10 +175,21 @@ def errors(result: dict, model: str) -> dict:
                            par["lambda1"])
     mid = len(z) // 2
     d = u[:, mid] - ref[:, mid]
+    # the centre layer with its two neighbours weighted 1/4, 1/2, 1/4 (the same filter on the
+    # series): blind to the odd-even mode in z (docs/validation_cases_3_4.md), which alone makes
+    # the centre layer of an odd H/dx run fast and of an even one slow
+    def smooth(a):
+        return 0.25 * a[:, mid - 1] + 0.5 * a[:, mid] + 0.25 * a[:, mid + 1]
+
+    df = smooth(u) - smooth(ref)
     return {"centre_l2": float(np.sqrt(np.mean(d ** 2)) / U0),
+            "centre_l2_filtered": float(np.sqrt(np.mean(df ** 2)) / U0),
+            "odd_even": float(np.abs(u[-1, mid] - 0.5 * (u[-1, mid - 1] + u[-1, mid + 1])) / U0),
             "centre_max": float(np.abs(d).max() / U0),
             "profile_l2": float(np.sqrt(np.mean((u - ref) ** 2)) / U0),
-            "final_centre": float(u[-1, mid] / U0), "ref_final_centre": float(ref[-1, mid] / U0)}
+            "final_centre": float(u[-1, mid] / U0), "ref_final_centre": float(ref[-1, mid] / U0),
+            "peak": float(u[:, mid].max() / U0), "peak_t": float(t[np.argmax(u[:, mid])]),
+            "ref_peak": float(ref[:, mid].max() / U0), "ref_peak_t": float(t[np.argmax(ref[:, mid])])}
 
 
 # --- the production runs, plots and tables -----------------------------------------------------
@@ -263,13 +274,16 @@ def _plots(results: dict, out) -> None:
 def table(results: dict) -> str:
     """The markdown table of the errors of every run."""
     rows = ["| model | H/dx | alpha | fluid particles | dt (s) | steps | centreline L2 / U0 | "
-            "centreline max / U0 | profile L2 / U0 | u(H/2, t_end) / U0 (series) | max |rho/rho0 - 1| | max |w| / U0 | wall s |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            "centreline max / U0 | centreline L2, 1-2-1 filtered / U0 | odd-even at t_end / U0 | profile L2 / U0 | peak / U0 at t (series) | u(H/2, t_end) / U0 (series) | "
+            "max |rho/rho0 - 1| | max |w| / U0 | wall s |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for (model, n, alpha), r in sorted(results.items()):
         e = errors(r, model)
         rows.append(f"| {model} | {n} | {alpha:g} | {int(r['n_fluid'])} | {float(r['dt']):.3g} | "
                     f"{int(r['steps'])} | {e['centre_l2']:.4f} | {e['centre_max']:.4f} | "
-                    f"{e['profile_l2']:.4f} | {e['final_centre']:.4f} ({e['ref_final_centre']:.4f}) | "
+                    f"{e['centre_l2_filtered']:.4f} | {e['odd_even']:.4f} | "
+                    f"{e['profile_l2']:.4f} | {e['peak']:.3f} at {e['peak_t']:.3f} s ({e['ref_peak']:.3f} at "
+                    f"{e['ref_peak_t']:.3f} s) | {e['final_centre']:.4f} ({e['ref_final_centre']:.4f}) | "
                     f"{float(r['max_density_error']):.3g} | {float(r['max_abs_w']) / U0:.3g} | "
                     f"{float(r['wall_s']):.0f} |")
     return "\n".join(rows)
@@ -288,6 +302,8 @@ def main(argv=None) -> None:
                     help="artificial viscosity values")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="further [numerics] keys of the runs, e.g. density=summation")
+    ap.add_argument("--cached-only", action="store_true",
+                    help="plot and tabulate only the runs already in --cache (run nothing)")
     a = ap.parse_args(argv)
     extra = {}
     for item in a.set:
@@ -297,6 +313,9 @@ def main(argv=None) -> None:
     for model in a.models:
         for alpha in a.alphas:
             for n in a.resolutions:
+                cached = Path(a.cache or ".") / f"{_label(model, n, alpha, extra)}.npz"
+                if a.cached_only and not cached.is_file():
+                    continue
                 results[(model, n, alpha)] = run_config(model, n, alpha, a.cache, extra)
                 print(f"done {model} H/dx = {n} alpha = {alpha:g} {extra}", flush=True)
     out = Path(a.out) / "validation"
