@@ -275,7 +275,7 @@ def table(results: dict) -> str:
     """The markdown table of the errors of every run."""
     rows = ["| model | H/dx | alpha | fluid particles | dt (s) | steps | centreline L2 / U0 | "
             "centreline max / U0 | centreline L2, 1-2-1 filtered / U0 | odd-even at t_end / U0 | profile L2 / U0 | peak / U0 at t (series) | u(H/2, t_end) / U0 (series) | "
-            "max |rho/rho0 - 1| | max |w| / U0 | wall s |",
+            "max abs(rho/rho0 - 1) | max abs(w) / U0 | wall s |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for (model, n, alpha), r in sorted(results.items()):
         e = errors(r, model)
