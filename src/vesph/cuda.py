@@ -209,8 +209,8 @@ if cuda is not None:
                 p[i] = z
 
     @cuda.jit
-    def gradient_pass(n_fluid, n_rows, cell_start, order, cell_of, d0, d1, d2, kind, x, v, rho,
-                      p, tau, mass, h, c, delta, wall_gradient, wall_compression, rho0,
+    def gradient_pass(n_fluid, n_rows, cell_start, order, cell_of, d0, d1, d2, kind, x, period,
+                      v, rho, p, tau, mass, h, c, delta, wall_gradient, wall_compression, rho0,
                       rho_wall_static, correct, L, drho):
         """cpu.gradient_pass: L and d rho/dt of fluid rows; Shepard p, tau (and L) of wall-on rows."""
         i = cuda.grid(1)
@@ -240,7 +240,7 @@ if cuda is not None:
                             continue
                         if not fluid_row and kind[j] != FLUID:
                             continue    # wall-on rows: fluid neighbours only
-                        dx, dy, dz, r = separation(x, i, j)
+                        dx, dy, dz, r = separation(x, i, j, period)
                         if r >= h2:
                             continue
                         if fluid_row:
@@ -439,8 +439,8 @@ if cuda is not None:
                               or ra[4] != z or ra[5] != z)
 
     @cuda.jit
-    def momentum_pass(n_fluid, cell_start, order, cell_of, d0, d1, d2, x, v, rho, p, tau, L, s,
-                      R, has_tension, mass, h, w_dx, n_exp, use_art, wall_tension, alpha, c,
+    def momentum_pass(n_fluid, cell_start, order, cell_of, d0, d1, d2, x, period, v, rho, p, tau,
+                      L, s, R, has_tension, mass, h, w_dx, n_exp, use_art, wall_tension, alpha, c,
                       g0, g1, g2, polymer, eta_p, lambda1, epsilon, dv, dtau):
         """cpu.momentum_pass: dv/dt (eq. 15) and d tau/dt (eq. 12) of fluid rows."""
         i = cuda.grid(1)
@@ -463,7 +463,7 @@ if cuda is not None:
                         j = order[k]
                         if j == i:
                             continue
-                        dx, dy, dz, r = separation(x, i, j)
+                        dx, dy, dz, r = separation(x, i, j, period)
                         if r >= h2:
                             continue
                         gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
@@ -500,7 +500,7 @@ if cuda is not None:
             dtau[i, 3] = t[3]; dtau[i, 4] = t[4]; dtau[i, 5] = t[5]
 
     @cuda.jit
-    def kernel_sums(n_fluid, cell_start, order, cell_of, d0, d1, d2, x, rho, mass, h,
+    def kernel_sums(n_fluid, cell_start, order, cell_of, d0, d1, d2, x, period, rho, mass, h,
                     mass_sum, volume_sum):
         """cpu.kernel_sums: sum_j m W_ij and sum_j (m / rho_j) W_ij over i and all its neighbours."""
         i = cuda.grid(1)
@@ -521,7 +521,7 @@ if cuda is not None:
                         j = order[k]
                         if j == i:
                             continue
-                        w = kernel_w(separation(x, i, j)[3], h)
+                        w = kernel_w(separation(x, i, j, period)[3], h)
                         num += mass * w
                         den += shepard_weight(mass, rho[j], w)
         mass_sum[i] = num
@@ -585,6 +585,7 @@ class CudaBackend:
         self.kind = cuda.to_device(sim.kind)
         self.link = cuda.to_device(sim.layout.link)
         self.rho_wall_static = cuda.to_device(sim.rho_wall_static)
+        self.period = cuda.to_device(sim.period)      # all 0: periodic cases run on the CPU only
         if sim.fang:
             self.mirror = cuda.to_device(sim.mirror)
             self.rho_mirror_static = cuda.to_device(sim.rho_mirror_static)
@@ -660,7 +661,7 @@ class CudaBackend:
     def _kernel_sums(self):
         sim = self.sim
         nf = sim.n_fluid
-        kernel_sums[_blocks(nf), THREADS](nf, *self._cells(), self.d["x"], self.d["rho"],
+        kernel_sums[_blocks(nf), THREADS](nf, *self._cells(), self.d["x"], self.period, self.d["rho"],
                                           sim.typed(sim.mass), sim.typed(sim.h), self.mass_sum,
                                           self.volume_sum)
 
@@ -692,7 +693,7 @@ class CudaBackend:
                 n.gradient_correction, d["L"])
             nr = sim._list_rows          # no wall-on rows: the fang2006 wall is done
         gradient_pass[_blocks(nr), THREADS](
-            nf, nr, *self._cells(), self.kind, d["x"], d["v"], d["rho"], d["p"], d["tau"],
+            nf, nr, *self._cells(), self.kind, d["x"], self.period, d["v"], d["rho"], d["p"], d["tau"],
             t(sim.mass), t(sim.h), t(n.sound_speed), t(n.density_diffusion),
             n.wall_viscous == "wall-gradient", n.wall_pressure == "shepard-compression",
             t(c.fluid.rho0), self.rho_wall_static, n.gradient_correction, d["L"], d["drho"])
@@ -706,7 +707,7 @@ class CudaBackend:
         t0 = self._time("stress", t0)
         g = sim.gravity
         momentum_pass[_blocks(nf), THREADS](
-            nf, *self._cells(), d["x"], d["v"], d["rho"], d["p"], d["tau"], d["L"], d["s"],
+            nf, *self._cells(), d["x"], self.period, d["v"], d["rho"], d["p"], d["tau"], d["L"], d["s"],
             d["R"], d["has_tension"], t(sim.mass), t(sim.h), t(sim.w_dx), t(sim.n_exp),
             n.artificial_stress_b > 0.0, n.wall_tension, t(n.artificial_viscosity),
             t(n.sound_speed), t(g[0]), t(g[1]), t(g[2]), sim.polymer, t(c.fluid.eta_p),

@@ -18,9 +18,10 @@ import numba as nb
 import numpy as np
 
 from . import cpu
-from .geometry import FLUID, build_layout
+from .case import SEARCH_SKIN
+from .geometry import FLUID, build_layout, domain_bounds
 from .neighbours import build_neighbour_list, build_pair_list, build_point_list
-from .physics import kernel_w
+from .physics import eos_density, kernel_w
 from .stability import choose_dt, likely_cause
 
 
@@ -66,8 +67,21 @@ class Simulation:
         self.x = lay.x.astype(ft)
         self.kind = lay.kind
         self.v = np.zeros((N, 3), ft)
-        self.v[: self.n_fluid] = np.asarray(case.drop.velocity, dtype=np.float64)
+        if case.geometry.kind == "drop":            # the channel and the layer start at rest
+            self.v[: self.n_fluid] = np.asarray(case.drop.velocity, dtype=np.float64)
+        # the periodic box: length of each periodic axis (0 = not periodic) and its low corner, m;
+        # in float64 for the layout's own lists (static wall densities), in dtype for the passes
+        self._period64 = np.asarray(case.domain.period, dtype=np.float64)
+        self._origin64 = np.asarray(case.domain.origin, dtype=np.float64)
+        self.period = self._period64.astype(ft)
+        self.box_origin = self._origin64.astype(ft)
+        self.periodic = bool(self.period.any())
         self.rho = np.full(N, f.rho0, ft)
+        if case.geometry.initial_pressure == "hydrostatic":     # the layer at rest under gravity
+            g = math.sqrt(sum(gi * gi for gi in n.gravity))
+            surface = case.geometry.depth + 0.5 * n.dx
+            for i in range(self.n_fluid):
+                self.rho[i] = eos_density(f.rho0 * g * (surface - lay.x[i, 2]), f.rho0, n.sound_speed)
         self.p = np.zeros(N, ft)
         self.tau = np.zeros((N, 6), ft)
         self.L = np.zeros((N, 9), ft)
@@ -121,8 +135,8 @@ class Simulation:
 
     def _kernel_sums(self):
         t = self.typed
-        cpu.kernel_sums(self.n_fluid, self._start, self._nbr, self.x, self.rho, t(self.mass),
-                        t(self.h), self._mass_sum, self._volume_sum)
+        cpu.kernel_sums(self.n_fluid, self._start, self._nbr, self.x, self.period, self.rho,
+                        t(self.mass), t(self.h), self._mass_sum, self._volume_sum)
 
     def _wall_static_density(self) -> np.ndarray:
         """(N,) the wall's own part of each wall-on particle's summation density, kg/m^3 (0 elsewhere).
@@ -133,8 +147,9 @@ class Simulation:
         rows = np.arange(self.n_fluid, self.n_rows, dtype=np.int64)
         cand = np.arange(self.n_fluid, x.shape[0], dtype=np.int64)
         if rows.size:
-            start, nbr = build_pair_list(x, self.kind, rows, cand, 2.0 * self.h)
-            cpu.static_self_density(rows, start, nbr, x, self.mass, self.h, out)
+            start, nbr = build_pair_list(x, self.kind, rows, cand, 2.0 * self.h, self._origin64,
+                                         self._period64)
+            cpu.static_self_density(rows, start, nbr, x, self._period64, self.mass, self.h, out)
         return out.astype(self.dtype)
 
     def _mirror_static_density(self, mirror) -> np.ndarray:
@@ -169,8 +184,8 @@ class Simulation:
                                t(n.sound_speed), t(c.fluid.rho0), self.rho_mirror_static,
                                n.wall_pressure == "shepard-compression",
                                n.wall_viscous == "wall-gradient", n.gradient_correction, self.L)
-        cpu.gradient_pass(self.n_fluid, self._list_rows, self._start, self._nbr, self.x, self.v,
-                          self.rho, self.p, self.tau, t(self.mass), t(self.h), t(n.sound_speed),
+        cpu.gradient_pass(self.n_fluid, self._list_rows, self._start, self._nbr, self.x, self.period,
+                          self.v, self.rho, self.p, self.tau, t(self.mass), t(self.h), t(n.sound_speed),
                           t(n.density_diffusion), n.wall_viscous == "wall-gradient",
                           n.wall_pressure == "shepard-compression", t(c.fluid.rho0),
                           self.rho_wall_static, n.gradient_correction, self.L, self.drho)
@@ -178,8 +193,8 @@ class Simulation:
             cpu.copy_wall_out(self.n_rows, self.layout.link, self.p, self.tau, self.L)
         cpu.stress_pass(self.x.shape[0], self.p, self.tau, self.L, self.rho, t(self.eta_solvent),
                         t(n.artificial_stress_b), self.s, self.R, self.has_tension)
-        cpu.momentum_pass(self.n_fluid, self._start, self._nbr, self.x, self.v, self.rho, self.p,
-                          self.tau, self.L, self.s, self.R, self.has_tension, t(self.mass),
+        cpu.momentum_pass(self.n_fluid, self._start, self._nbr, self.x, self.period, self.v, self.rho,
+                          self.p, self.tau, self.L, self.s, self.R, self.has_tension, t(self.mass),
                           t(self.h), t(self.w_dx), t(self.n_exp), n.artificial_stress_b > 0.0,
                           n.wall_tension, t(n.artificial_viscosity), t(n.sound_speed),
                           self.gravity, self.polymer, t(c.fluid.eta_p), t(c.fluid.lambda1),
@@ -193,12 +208,12 @@ class Simulation:
         """
         nf = self.n_fluid
         if (not force and self._nbr is not None
-                and cpu.max_displacement(nf, self.x, self.x_ref) < 0.5 * self.skin):
+                and cpu.max_displacement(nf, self.x, self.x_ref, self.period) < 0.5 * self.skin):
             return
         self.x_ref[:] = self.x[:nf]
         radius = 2.0 * self.h + self.skin
         self._start, self._nbr = build_neighbour_list(self.x, self.kind, nf, self._list_rows,
-                                                      radius, radius)
+                                                      radius, radius, self.box_origin, self.period)
         if self.fang:      # the mirror points' fluid neighbours, with the same radius and skin
             self._mstart, self._mnbr = build_point_list(self.mirror, self.x,
                                                         np.arange(nf, dtype=np.int64), radius)
@@ -215,6 +230,8 @@ class Simulation:
         cpu.kick(nf, half_dt, self.v, self.dv, self.rho, self.drho, continuity, self.tau,
                  self.dtau, self.polymer)
         cpu.drift(nf, dt, self.x, self.v)
+        if self.periodic:
+            cpu.wrap_periodic(nf, self.x, self.box_origin, self.period)
         self.compute_rates()
         cpu.kick(nf, half_dt, self.v, self.dv, self.rho, self.drho, continuity, self.tau,
                  self.dtau, self.polymer)
@@ -275,11 +292,14 @@ class Simulation:
         if self._gpu is not None:
             self._gpu.download(("x", "v", "rho"))   # check_health reads x too
         c = self.case
+        drop = c.geometry.kind == "drop"
+        axis = c.drop.center[:2] if drop else self.box_origin[:2] + 0.5 * self.period[:2]
         (xmin, xmax, ymin, ymax, rmax, zmax, n_below, vmax, ke, derr, n_bad) = cpu.diagnostics(
-            self.n_fluid, self.x, self.v, self.rho, c.fluid.rho0, self.mass,
-            c.drop.center[0], c.drop.center[1])
+            self.n_fluid, self.x, self.v, self.rho, c.fluid.rho0, self.mass, axis[0], axis[1])
         speed = math.sqrt(sum(vi * vi for vi in c.drop.velocity)) or 1.0
-        return {"step": self.step_count, "t": self.t, "T": self.t * speed / c.drop.diameter,
+        # T = t V / D for the drop; the channel and the layer have no such scale: T = t / (1 s)
+        T = self.t * speed / c.drop.diameter if drop else self.t
+        return {"step": self.step_count, "t": self.t, "T": T,
                 "width_x": xmax - xmin, "width_y": ymax - ymin, "width_r": 2.0 * rmax,
                 "height": zmax, "n_below_wall": int(n_below), "max_speed": vmax,
                 "kinetic_energy": ke, "mass": self.n_fluid * self.mass,
@@ -305,18 +325,16 @@ class Simulation:
                               f"{diag['max_density_error']:.3g} exceeds {MAX_DENSITY_ERROR}. "
                               f"Likely cause: {cause}")
         xf = self.x[: self.n_fluid]
-        lim = c.wall.half_width + 4.0 * self.h
-        bottom = -(c.wall.layers + 1) * c.numerics.dx
-        top = c.drop.center[2] + 2.0 * c.drop.diameter
-        out = ((np.abs(xf[:, 0]) > lim) | (np.abs(xf[:, 1]) > lim) | (xf[:, 2] < bottom)
-               | (xf[:, 2] > top))
+        lo, hi = domain_bounds(c)
+        out = ((xf < lo) | (xf > hi)).any(axis=1)
         if out.any():
             k = int(np.argmax(out))
+            box = ", ".join(f"{lo[a]:.4g} <= {'xyz'[a]} <= {hi[a]:.4g}" for a in range(3))
             raise BlowUpError(f"numerical blow-up {where}: {int(out.sum())} fluid particles left the "
-                              f"domain (e.g. particle {k} at {xf[k].tolist()} m; the domain is |x|, |y| <= "
-                              f"{lim:.4g} m, {bottom:.4g} <= z <= {top:.4g} m). Likely cause: {cause}")
+                              f"domain (e.g. particle {k} at {xf[k].tolist()} m; the domain is "
+                              f"{box} m). Likely cause: {cause}")
 
 
-SKIN_FRACTION = 0.10    # Verlet skin as a fraction of the support 2h: pairs beyond 2h add nothing, so the skin
+SKIN_FRACTION = SEARCH_SKIN   # Verlet skin as a fraction of the support 2h: pairs beyond 2h add nothing, so the skin
                         # changes results only at round-off (the order of the sums)
 MAX_DENSITY_ERROR = 0.5   # |rho/rho0 - 1| beyond which a weakly compressible run is taken as failed
