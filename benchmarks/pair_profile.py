@@ -19,18 +19,19 @@ s = sim; n = case.numerics
 L = np.zeros_like(s.L); drho = np.zeros_like(s.drho); p = s.p.copy(); tau = s.tau.copy()
 dv = np.zeros_like(s.dv); dtau = np.zeros_like(s.dtau)
 def G(g=cpu.gradient_pass, correct=n.gradient_correction, delta=n.density_diffusion):
-    return lambda: g(s.n_fluid, s.n_rows, s._start, s._nbr, s.x, s.v, s.rho, p, tau, s.mass, s.h,
+    return lambda: g(s.n_fluid, s.n_rows, s._start, s._nbr, s.x, s.period, s.v, s.rho, p, tau, s.mass, s.h,
             n.sound_speed, delta, n.wall_viscous == "wall-gradient",
             n.wall_pressure == "shepard-compression", case.fluid.rho0, s.rho_wall_static,
             correct, L, drho)
 def M(m=cpu.momentum_pass, use_art=n.artificial_stress_b > 0.0, alpha=n.artificial_viscosity, polymer=s.polymer):
-    return lambda: m(s.n_fluid, s._start, s._nbr, s.x, s.v, s.rho, s.p, s.tau, s.L, s.s, s.R,
+    return lambda: m(s.n_fluid, s._start, s._nbr, s.x, s.period, s.v, s.rho, s.p, s.tau, s.L, s.s, s.R,
             s.has_tension, s.mass, s.h, s.w_dx, s.n_exp, use_art,
             n.wall_tension, alpha, n.sound_speed, s.gravity, polymer,
             case.fluid.eta_p, case.fluid.lambda1, case.fluid.epsilon, dv, dtau)
 V = {"gradient": G(), "gradient no correction": G(correct=False), "gradient no diffusion": G(delta=0.0),
      "momentum": M(), "momentum no art. stress": M(use_art=False), "momentum no art. visc.": M(alpha=0.0),
-     "nbr list": lambda: simulation.build_neighbour_list(s.x, s.kind, s.n_fluid, s.n_rows, 2*s.h+s.skin, 2*s.h+s.skin)}
+     "nbr list": lambda: simulation.build_neighbour_list(s.x, s.kind, s.n_fluid, s.n_rows, 2*s.h+s.skin, 2*s.h+s.skin,
+                                                      s.box_origin, s.period)}
 for f in V.values(): f()
 T = {k: [] for k in V}
 for _ in range(reps):

@@ -25,7 +25,9 @@ def clumped(x: np.ndarray, dx: float, distance: float = CLUMP_DISTANCE) -> np.nd
     n = x.shape[0]
     if n < 2:
         return np.zeros(n, bool)
-    start, _ = build_neighbour_list(x, np.full(n, FLUID, np.int8), n, n, distance * dx, dx)
+    none = np.zeros(3)        # not periodic (the drop)
+    start, _ = build_neighbour_list(x, np.full(n, FLUID, np.int8), n, n, distance * dx, dx, none,
+                                    none)
     return np.diff(start) > 0
 
 
