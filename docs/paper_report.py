@@ -129,9 +129,10 @@ def fig4(study_dir):
 
 
 def fig567(study_dir):
-    print("## Figs. 5-7: the epsilon sweep\n")
+    print(f"## Figs. 5-7: the epsilon sweep ({study_dir.name})\n")
+    prefix = f"{study_dir.name}-fluid.epsilon_"
     for png in plot(study_dir, top_view_T=(2.5, 3.0, 5.0, 10.0)):
-        name = png.name.replace("fig6-epsilon-fluid.epsilon_", "eps").replace("fluid.epsilon", "epsilon")
+        name = png.name.replace(prefix, "eps").replace("fluid.epsilon", "epsilon")
         _copy(png, f"fig567_{name}")
         print(f"- paper/fig567_{name}")
     print("\n| epsilon | max width/D (T) | min width/D (T) | S | width/D at T = 10 | height/D at T = 10 |")
@@ -146,6 +147,32 @@ def fig567(study_dir):
     _keep_histories(study_dir, "fig567")
 
 
+def fig567_finer(study_dir):
+    """The cases of the dx = 1e-3 sweep that completed (its summary need not exist yet)."""
+    from vesph.study import load_study, run_metrics
+
+    study = load_study(Path(__file__).resolve().parent.parent / "studies" / "fig6-epsilon.toml")
+    print("\n| epsilon (dx = 1e-3) | max width/D (T) | min width/D (T) | S | width/D at T = 10 | height/D at T = 10 |")
+    print("|---|---|---|---|---|---|")
+    target = OUT / "data" / "fig567-dx1e-3"
+    target.mkdir(parents=True, exist_ok=True)
+    for case, params in zip(study.cases, study.parameters):
+        folder = study_dir / case.name
+        try:
+            done = json.loads((folder / "run.json").read_text())["status"] == "completed"
+        except (OSError, ValueError, KeyError):
+            done = False
+        if not done:
+            continue
+        r = run_metrics(folder, case)
+        h = read_history(folder)
+        shutil.copyfile(folder / "history.csv", target / f"{case.name}.csv")
+        print(f"| {params['fluid.epsilon']} | {_fmt(r['max_width_D'])} ({_fmt(r['T_max'], '.2f')}) | "
+              f"{_fmt(r['min_width_D'])} ({_fmt(r['T_min'], '.2f')}) | {_fmt(r['S'])} | "
+              f"{h['width_x'][-1] / 0.02:.3f} | {h['height'][-1] / 0.02:.3f} |")
+    print()
+
+
 def table1(path):
     print("## Table 1\n")
     data = json.loads(path.read_text())
@@ -158,12 +185,14 @@ def main(argv=None):
     args = ap.parse_args(argv)
     OUT.mkdir(exist_ok=True)
     for name, fn in (("fig1-artificial-stress", fig1), ("fig4-convergence", fig4),
-                     ("fig6-epsilon", fig567)):
+                     ("fig6-epsilon-quick", fig567)):
         d = args.runs / name
         if (d / "summary.json").is_file():
             fn(d)
         else:
             print(f"<!-- {d}: no summary.json, skipped -->\n", file=sys.stderr)
+    if (args.runs / "fig6-epsilon").is_dir():
+        fig567_finer(args.runs / "fig6-epsilon")
     t1 = args.runs / "table1" / "table1.json"
     if t1.is_file():
         table1(t1)
