@@ -63,7 +63,7 @@ def _copy(png, name):
 
 def fig1(study_dir):
     print("## Fig. 1: artificial stress b = 0 against b = 0.5\n")
-    for png in plot(study_dir, top_view_T=(2.0, 2.5, 3.5, 5.0)):
+    for png in plot(study_dir, top_view_T=(2.0, 2.5, 3.5, 4.0)):
         if png.name.startswith("top_view_"):
             b = png.stem.rsplit("_", 1)[-1]
             print(f"![b = {b}](paper/{_copy(png, f'fig1_top_view_b{b}.png')})\n")
@@ -108,8 +108,8 @@ def fig4(study_dir):
     fig.savefig(OUT / "fig4_width.png", dpi=120)
     plt.close(fig)
     print("![Fig. 4](paper/fig4_width.png)\n")
-    print("| model | dx (mm) | max width/D (T) | min width/D (T) | width/D at T = 5 | "
-          "max abs. difference to the next finer dx, T <= 5 |")
+    print("| model | dx (mm) | max width/D (T) | min width/D (T) | width/D at the end (T = 4) | "
+          "max abs. difference of width/D to the next finer dx, T <= 4 |")
     print("|---|---|---|---|---|---|")
     for model in ("newtonian", "oldroyd-b"):
         cs = sorted(curves.get(model, []), reverse=True)
