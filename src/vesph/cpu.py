@@ -26,7 +26,7 @@ from .physics import (add9, artificial_stress, artificial_stress_factor, artific
                       continuity_pair, corrected_gradient, density_diffusion_pair, eos_pressure,
                       kernel_dwdr, kernel_gradient, kernel_w, like, minimum_image, mirror_gradient,
                       mirror_point, momentum_pair, no_slip_velocity, pair_stress, ptt_stress_rate,
-                      separation, separation_to, shepard_weight, total_stress,
+                      separation, separation_to, shepard_weight, total_stress, wall_shepard_pressure,
                       velocity_gradient_pair)
 
 
@@ -97,9 +97,7 @@ def _gradient_row(i, n_fluid, start, nbr, x, period, v, rho, p, tau, mass, h, c,
                     msum = add9(msum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
         if wsum > 0.0:
             inv = like(h, 1.0) / wsum
-            p[i] = ps * inv
-            if wall_compression:
-                p[i] = max(p[i], eos_pressure(rho_sum, rho0, c))
+            p[i] = wall_shepard_pressure(ps, inv, rho_sum, rho0, c, wall_compression)
             tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
             tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
         else:
@@ -196,9 +194,7 @@ def _fang_row(k, first_wall, start, nbr, points, x, v, rho, p, tau, mass, h, c, 
     lsum = (z, z, z, z, z, z, z, z, z)
     if wsum > z:
         inv = like(h, 1.0) / wsum
-        p[i] = ps * inv
-        if compression:
-            p[i] = max(p[i], eos_pressure(rho_sum, rho0, c))
+        p[i] = wall_shepard_pressure(ps, inv, rho_sum, rho0, c, compression)
         tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
         tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
         u0 *= inv; u1 *= inv; u2 *= inv       # the fluid velocity at the mirror point

@@ -36,7 +36,8 @@ from .physics import (artificial_stress, artificial_stress_factor, artificial_vi
                       continuity_pair, corrected_gradient, density_diffusion_pair, eos_pressure,
                       kernel_dwdr, kernel_gradient, kernel_w, like, mirror_gradient,
                       momentum_pair, no_slip_velocity, pair_stress, ptt_stress_rate, separation,
-                      shepard_weight, total_stress, velocity_gradient_pair)
+                      separation_to, shepard_weight, total_stress, velocity_gradient_pair,
+                      wall_shepard_pressure)
 
 try:
     from numba import cuda
@@ -287,10 +288,7 @@ if cuda is not None:
         else:
             if wsum > z:
                 inv = like(h, 1.0) / wsum
-                pi = ps * inv
-                if wall_compression:
-                    pi = max(pi, eos_pressure(rho_sum, rho0, c))
-                p[i] = pi
+                p[i] = wall_shepard_pressure(ps, inv, rho_sum, rho0, c, wall_compression)
                 tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
                 tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
             else:
@@ -337,10 +335,7 @@ if cuda is not None:
                         j = order[q]
                         if kind[j] != FLUID:
                             continue
-                        dx = px - x[j, 0]
-                        dy = py - x[j, 1]
-                        dz = pz - x[j, 2]
-                        r = math.sqrt(dx * dx + dy * dy + dz * dz)
+                        r = separation_to(points, k, x, j)[3]
                         if r >= h2:
                             continue
                         wk = kernel_w(r, h)
@@ -354,10 +349,7 @@ if cuda is not None:
         l0 = l1 = l2 = l3 = l4 = l5 = l6 = l7 = l8 = z
         if wsum > z:
             inv = like(h, 1.0) / wsum
-            pi = ps * inv
-            if compression:
-                pi = max(pi, eos_pressure(rho_sum, rho0, c))
-            p[i] = pi
+            p[i] = wall_shepard_pressure(ps, inv, rho_sum, rho0, c, compression)
             tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
             tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
             u0 *= inv; u1 *= inv; u2 *= inv
@@ -373,10 +365,7 @@ if cuda is not None:
                                 j = order[q]
                                 if kind[j] != FLUID:
                                     continue
-                                dx = px - x[j, 0]
-                                dy = py - x[j, 1]
-                                dz = pz - x[j, 2]
-                                r = math.sqrt(dx * dx + dy * dy + dz * dz)
+                                dx, dy, dz, r = separation_to(points, k, x, j)
                                 if r >= h2 or r == z:
                                     continue
                                 gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)

@@ -239,6 +239,17 @@ def shepard_weight(m_j, rho_j, w_ij):
 
 
 @register_jitable
+def wall_shepard_pressure(ps, inv, rho_sum, rho0, c, compression):
+    """Pressure of a wall particle, Pa: the Shepard average (eq. 16) ps * inv (ps = sum_j w_j p_j,
+    inv = 1 / sum_j w_j) and, with ``compression`` (numerics.wall_pressure =
+    "shepard-compression"), at least the EOS pressure of its summation density rho_sum (kg/m^3)."""
+    pw = ps * inv
+    if compression:
+        pw = max(pw, eos_pressure(rho_sum, rho0, c))
+    return pw
+
+
+@register_jitable
 def corrected_gradient(lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
                        mxx, mxy, mxz, myx, myy, myz, mzx, mzy, mzz, det_min):
     """Kernel gradient correction (Bonet & Lok 1999; Randles & Libersky 1996) of eq. 11, 1/s.
