@@ -36,7 +36,7 @@ from typing import Any
 
 from .case import Case, CaseError, _fmt, _toml_value, case_from_dict, case_to_dict, case_to_toml
 from .case import load_case, preset_names, read_toml_file
-from .checkpoint import CHECKPOINT_FILE
+from .checkpoint import CHECKPOINT_FILE, CheckpointError, read_checkpoint
 from .output import CASE_FILE, HISTORY_FILE, RUN_JSON_FILE, _atomic_write, read_history
 
 __all__ = ["Study", "StudyError", "StudyResult", "load_study", "run_study", "summary_rows",
@@ -336,7 +336,6 @@ def _run_case(case_toml: str, folder: str, mode: str, progress: bool,
     run with force). The function the local processes and Dask workers execute. ``threads`` 0
     means: on a Dask worker, the worker's cores divided by its number of task threads.
     """
-    from .checkpoint import CheckpointError
     from .output import OutputError
     from .runner import RunInterrupted, resume, run
 
@@ -543,7 +542,6 @@ def run_metrics(folder: Path, case: Case) -> dict[str, Any]:
 def final_clump_fraction(folder: Path, case: Case) -> float | None:
     """vesph.clumping.clump_fraction of the fluid positions in the run's checkpoint.h5 (the last
     step it reached: a run writes one at its end), or None without a readable checkpoint."""
-    from .checkpoint import CHECKPOINT_FILE, CheckpointError, read_checkpoint
     from .clumping import clump_fraction
 
     try:
