@@ -56,10 +56,11 @@ def _interpolate(x, nf, p, tau, v, wall_gradient=False):
     """fang_wall_pass for the single wall particle nf; returns its p, tau, v, L."""
     points = np.empty((1, 3))
     cpu.mirror_points(x, nf, DX, points)
-    start, nbr = build_point_list(points, x, np.arange(nf, dtype=np.int64), 2.0 * H)
+    start, nbr = build_point_list(points, x, np.arange(nf, dtype=np.int64), 2.0 * H, np.zeros(3),
+                                  np.zeros(3))
     rho = np.full(x.shape[0], RHO0)
     L = np.zeros((x.shape[0], 9))
-    cpu.fang_wall_pass(nf, start, nbr, points, x, v, rho, p, tau, MASS, H, 12.5, RHO0,
+    cpu.fang_wall_pass(nf, start, nbr, points, x, np.zeros(3), v, rho, p, tau, MASS, H, 12.5, RHO0,
                        np.zeros(1), False, wall_gradient, True, L)
     return p[nf], tau[nf], v[nf], L[nf], points[0]
 

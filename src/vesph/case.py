@@ -263,6 +263,12 @@ class Numerics(_Model):
     wall_viscous: Literal["zero", "wall-gradient"] = Field(
         "wall-gradient", description="solvent stress at wall particles: 'zero' or 2 eta_s d"
     )
+    wall_velocity: Literal["zero", "mirror"] = Field(
+        "zero", description="velocity of the wall-out particles: 'zero' (paper) or 'mirror', the no-slip image -v of the fluid at the point mirrored through the linked wall-on particle (the wall-on velocity gradient then sums over the wall too)"
+    )
+    wall_polymer_stress: Literal["shepard", "constitutive"] = Field(
+        "shepard", description="polymer stress of the wall-on particles: 'shepard' (paper, eq. 16) or 'constitutive', integrated in time with eq. 12 from the wall-on velocity gradient"
+    )
     wall_pressure: Literal["shepard", "shepard-compression"] = Field(
         "shepard-compression", description="wall-on pressure: 'shepard' (eq. 16) or at least the EOS pressure of the wall particle's summation density"
     )
@@ -398,6 +404,24 @@ class Case(_Model):
     @model_validator(mode="after")
     def _check_consistency(self) -> Case:
         self._check_domain()
+        if self.numerics.wall_polymer_stress == "constitutive":
+            if self.wall.boundary != "improved" or self.numerics.wall_viscous != "wall-gradient":
+                _fail("numerics", "wall_polymer_stress", "constitutive",
+                      "needs the wall-on velocity gradient: wall.boundary = 'improved' and "
+                      "numerics.wall_viscous = 'wall-gradient'; or set it to 'shepard'")
+            if self.numerics.device != "cpu":
+                _fail("numerics", "wall_polymer_stress", "constitutive",
+                      "runs on device = 'cpu' only; set numerics.device = 'cpu' or "
+                      "wall_polymer_stress = 'shepard'")
+        if self.numerics.wall_velocity == "mirror":
+            if self.wall.boundary != "improved":
+                _fail("numerics", "wall_velocity", "mirror",
+                      "is an option of wall.boundary = 'improved' (the fang2006 wall sets the "
+                      "velocity of every wall particle itself); set it to 'zero'")
+            if self.numerics.device != "cpu":
+                _fail("numerics", "wall_velocity", "mirror",
+                      "runs on device = 'cpu' only; set numerics.device = 'cpu' or "
+                      "wall_velocity = 'zero'")
         if self.geometry.kind != "drop":
             self._check_dt()
             return self

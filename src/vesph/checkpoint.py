@@ -47,6 +47,9 @@ _SHAPES = {
     "p": lambda nf, nr, n: (n,),
 }
 DATASETS = tuple(_SHAPES)
+# written only by runs that have them: the wall-on polymer stress and its rate of
+# numerics.wall_polymer_stress = "constitutive", (n_rows - n_fluid, 6)
+OPTIONAL_DATASETS = ("tau_wall", "dtau_wall")
 PRECISIONS = {"float64": np.dtype(np.float64), "float32": np.dtype(np.float32)}
 _ATTRS = ("vesph_checkpoint_format", "vesph_version", "case_toml", "step", "t",
           "n_neighbour_builds", "loop_s")
@@ -110,7 +113,7 @@ def write_checkpoint(path: str | os.PathLike, state: dict, case_toml: str, *, lo
         f.attrs["threads"] = -1 if threads is None else int(threads)
         f.attrs["written"] = _dt.datetime.now().isoformat(timespec="seconds")
         f.attrs["precision"] = dtype.name
-        for name in DATASETS:
+        for name in DATASETS + tuple(n for n in OPTIONAL_DATASETS if n in state):
             f.create_dataset(name, data=np.ascontiguousarray(state[name], dtype))
     _atomic_write(path, image.getvalue())
     return path
@@ -162,7 +165,7 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
                 raise CheckpointError(f"{where}: precision attribute {precision!r} is not one of "
                                       f"{', '.join(PRECISIONS)}")
             arrays = {}
-            for name in DATASETS:
+            for name in DATASETS + tuple(n for n in OPTIONAL_DATASETS if n in f):
                 ds = f[name]
                 if not isinstance(ds, h5py.Dataset) or ds.dtype != PRECISIONS[precision]:
                     raise CheckpointError(f"{where}: dataset '{name}' is not {precision} "
@@ -180,6 +183,10 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
     nr = arrays["drho"].shape[0] if arrays["drho"].ndim == 1 else -1
     n = arrays["p"].shape[0] if arrays["p"].ndim == 1 else -1
     _check_shapes(where, arrays, nf, nr, n)
+    for name in OPTIONAL_DATASETS:
+        if name in arrays and arrays[name].shape != (nr - nf, 6):
+            raise CheckpointError(f"{where}: dataset '{name}' has shape {arrays[name].shape}, "
+                                  f"expected {(nr - nf, 6)} (n_fluid = {nf}, n_rows = {nr})")
     step = int(attrs["step"])
     if step < 0:
         raise CheckpointError(f"{where}: step = {step} must be >= 0")
@@ -214,6 +221,14 @@ def check_against(ckpt: Checkpoint, sim) -> None:
             raise CheckpointError(
                 f"{where}: dataset '{name}' has shape {ckpt.arrays[name].shape} but its case has "
                 f"{want} (n_fluid = {nf}, n_rows = {nr}, N = {n}): not this run's checkpoint")
+    wall_tau = bool(getattr(sim, "wall_tau", False))
+    for name in OPTIONAL_DATASETS:
+        if (name in ckpt.arrays) != wall_tau:
+            raise CheckpointError(
+                f"{where}: {'has' if name in ckpt.arrays else 'lacks'} dataset '{name}' but its "
+                f"case {'does not integrate' if not wall_tau else 'integrates'} the wall-on polymer "
+                f"stress (numerics.wall_polymer_stress = "
+                f"{sim.case.numerics.wall_polymer_stress!r}): not this run's checkpoint")
     if abs(ckpt.t - ckpt.step * sim.dt) > 1e-9 * max(1.0, abs(ckpt.t)):
         raise CheckpointError(f"{where}: t = {ckpt.t!r} s is not step * dt = {ckpt.step} * "
                               f"{sim.dt!r} s")

@@ -146,6 +146,77 @@ def copy_wall_out(first_out, link, p, tau, L):
 
 
 @nb.njit(parallel=True, cache=True)
+def mirror_velocity_pass(first_out, start, nbr, points, x, period, v, rho, mass, h):
+    """numerics.wall_velocity = "mirror": wall-out particle first_out + k moves with the no-slip
+    image (physics.no_slip_velocity) of the fluid's Shepard velocity (eq. 16 weights) at
+    points[k], its mirror point through its linked wall-on particle; 0 where no fluid is near.
+
+    start, nbr: fluid neighbours of each point (neighbours.build_point_list); v (N, 3) m/s is
+    written for the wall-out rows only. The velocity is then linear through the wall (zero on
+    it), so eq. 11 near and at the wall sees a consistent field instead of a step to v = 0.
+    """
+    for k in nb.prange(points.shape[0]):
+        i = first_out + k
+        z = like(h, 0.0)
+        support = like(h, 2.0) * h
+        wsum = u0 = u1 = u2 = z
+        for q in range(start[k], start[k + 1]):
+            j = nbr[q]
+            r = separation_to(points, k, x, j, period)[3]
+            if r >= support:   # a pair of the Verlet skin, outside the support
+                continue
+            w = shepard_weight(mass, rho[j], kernel_w(r, h))
+            wsum += w
+            u0 += w * v[j, 0]; u1 += w * v[j, 1]; u2 += w * v[j, 2]
+        vw = (z, z, z)
+        if wsum > z:
+            inv = like(h, 1.0) / wsum
+            vw = no_slip_velocity(u0 * inv, u1 * inv, u2 * inv)
+        v[i, 0] = vw[0]; v[i, 1] = vw[1]; v[i, 2] = vw[2]
+
+
+@nb.njit(cache=True)
+def _wall_on_term(i, j, x, period, v, rho, mass, h, support, correct, lsum, msum):
+    """lsum, msum of :func:`wall_on_gradient` with neighbour j added (v_i = 0)."""
+    dx, dy, dz, r = separation(x, i, j, period)
+    if r >= support:   # a pair of the Verlet skin, outside the support
+        return lsum, msum
+    gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+    vol = mass / rho[j]
+    lsum = add9(lsum, velocity_gradient_pair(vol, v[j, 0], v[j, 1], v[j, 2], gx, gy, gz))
+    if correct:
+        msum = add9(msum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
+    return lsum, msum
+
+
+@nb.njit(parallel=True, cache=True)
+def wall_on_gradient(n_fluid, start, nbr, wstart, wnbr, x, period, v, rho, mass, h, correct, L):
+    """numerics.wall_velocity = "mirror": L (eq. 11, 1/s) of wall-on row i = n_fluid + k summed
+    over its fluid neighbours (start, nbr: the Verlet list) and over the wall particles within 2h
+    (wstart, wnbr: the static list of row k), whose wall-out members carry the mirror velocity
+    (:func:`mirror_velocity_pass`); with ``correct`` the correction matrix then has a full
+    support, so L is exact for a velocity linear through the wall. The wall-on particle has v = 0."""
+    for k in nb.prange(wstart.shape[0] - 1):
+        i = n_fluid + k
+        z = like(h, 0.0)
+        support = like(h, 2.0) * h
+        lsum = (z, z, z, z, z, z, z, z, z)
+        msum = lsum
+        for q in range(start[i], start[i + 1]):
+            lsum, msum = _wall_on_term(i, nbr[q], x, period, v, rho, mass, h, support, correct,
+                                       lsum, msum)
+        for q in range(wstart[k], wstart[k + 1]):
+            lsum, msum = _wall_on_term(i, wnbr[q], x, period, v, rho, mass, h, support, correct,
+                                       lsum, msum)
+        if correct:
+            lsum = corrected_gradient(lsum[0], lsum[1], lsum[2], lsum[3], lsum[4], lsum[5], lsum[6],
+                                      lsum[7], lsum[8], msum[0], msum[1], msum[2], msum[3], msum[4],
+                                      msum[5], msum[6], msum[7], msum[8], CORRECTION_DET_MIN)
+        for a in range(9):
+            L[i, a] = lsum[a]
+
+
+@nb.njit(parallel=True, cache=True)
 def mirror_points(x, first_wall, dx, out):
     """out[k] = the mirror point (physics.mirror_point) of wall particle first_wall + k; (n_wall, 3) m."""
     for k in nb.prange(out.shape[0]):
@@ -157,17 +228,17 @@ def mirror_points(x, first_wall, dx, out):
 
 
 @nb.njit(parallel=True, cache=True)
-def point_density(points, start, nbr, x, mass, h, out):
+def point_density(points, start, nbr, x, period, mass, h, out):
     """out[k] = sum over the listed particles j of points[k] of m W(|points_k - x_j|), kg/m^3."""
     for k in nb.prange(points.shape[0]):
         acc = 0.0
         for q in range(start[k], start[k + 1]):
-            acc += mass * kernel_w(separation_to(points, k, x, nbr[q])[3], h)
+            acc += mass * kernel_w(separation_to(points, k, x, nbr[q], period)[3], h)
         out[k] = acc
 
 
 @nb.njit(cache=True)
-def _fang_row(k, first_wall, start, nbr, points, x, v, rho, p, tau, mass, h, c, rho0,
+def _fang_row(k, first_wall, start, nbr, points, x, period, v, rho, p, tau, mass, h, c, rho0,
               rho_mirror_static, compression, wall_gradient, correct, L):
     """One wall particle of :func:`fang_wall_pass`."""
     i = first_wall + k
@@ -180,7 +251,7 @@ def _fang_row(k, first_wall, start, nbr, points, x, v, rho, p, tau, mass, h, c, 
     u0 = u1 = u2 = z
     for q in range(start[k], start[k + 1]):
         j = nbr[q]
-        r = separation_to(points, k, x, j)[3]
+        r = separation_to(points, k, x, j, period)[3]
         if r >= support:   # a pair of the Verlet skin, outside the support
             continue
         wk = kernel_w(r, h)
@@ -205,7 +276,7 @@ def _fang_row(k, first_wall, start, nbr, points, x, v, rho, p, tau, mass, h, c, 
             msum = lsum
             for q in range(start[k], start[k + 1]):
                 j = nbr[q]
-                dx, dy, dz, r = separation_to(points, k, x, j)
+                dx, dy, dz, r = separation_to(points, k, x, j, period)
                 if r >= support or r == z:   # a particle on the point: grad W(0) = 0
                     continue
                 gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
@@ -232,7 +303,7 @@ def _fang_row(k, first_wall, start, nbr, points, x, v, rho, p, tau, mass, h, c, 
 
 
 @nb.njit(parallel=True, cache=True)
-def fang_wall_pass(first_wall, start, nbr, points, x, v, rho, p, tau, mass, h, c, rho0,
+def fang_wall_pass(first_wall, start, nbr, points, x, period, v, rho, p, tau, mass, h, c, rho0,
                    rho_mirror_static, compression, wall_gradient, correct, L):
     """The fang2006 wall (SPEC section 5): wall particle i = first_wall + k takes the Shepard
     average (eq. 16) of p (Pa) and tau (Pa) of the fluid around its mirror point points[k], and
@@ -246,7 +317,7 @@ def fang_wall_pass(first_wall, start, nbr, points, x, v, rho, p, tau, mass, h, c
     Needs the fluid's p of this step (fluid_pressure), so it runs before gradient_pass.
     """
     for k in nb.prange(points.shape[0]):
-        _fang_row(k, first_wall, start, nbr, points, x, v, rho, p, tau, mass, h, c, rho0,
+        _fang_row(k, first_wall, start, nbr, points, x, period, v, rho, p, tau, mass, h, c, rho0,
                   rho_mirror_static, compression, wall_gradient, correct, L)
 
 
@@ -353,6 +424,20 @@ def kick(n_fluid, half_dt, v, dv, rho, drho, kick_rho, tau, dtau, polymer):
         if polymer:
             for a in range(6):
                 tau[i, a] += half_dt * dtau[i, a]
+
+
+@nb.njit(parallel=True, cache=True)
+def wall_stress_rate(n_fluid, tau, L, eta_p, lambda1, epsilon, dtau_wall):
+    """numerics.wall_polymer_stress = "constitutive": d tau/dt (eq. 12, Pa/s) of wall-on particle
+    n_fluid + k into dtau_wall[k] (n_wall_on, 6), from its tau and L. A wall particle does not
+    move, so its material derivative is the partial one."""
+    for k in nb.prange(dtau_wall.shape[0]):
+        i = n_fluid + k
+        t = ptt_stress_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
+                            L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
+                            L[i, 7], L[i, 8], eta_p, lambda1, epsilon)
+        for a in range(6):
+            dtau_wall[k, a] = t[a]
 
 
 @nb.njit(parallel=True, cache=True)

@@ -305,7 +305,7 @@ if cuda is not None:
 
     @cuda.jit
     def fang_wall_pass(n_wall, first_wall, points, lo0, lo1, lo2, inv_cell, cell_start, order,
-                       cell_of, d0, d1, d2, kind, x, v, rho, p, tau, mass, h, c, rho0,
+                       cell_of, d0, d1, d2, kind, x, period, v, rho, p, tau, mass, h, c, rho0,
                        rho_mirror_static, compression, wall_gradient, correct, L):
         """cpu.fang_wall_pass: wall particle first_wall + k takes the Shepard p, tau and the
         no-slip velocity (and optionally the image of L) at its mirror point points[k]."""
@@ -335,7 +335,7 @@ if cuda is not None:
                         j = order[q]
                         if kind[j] != FLUID:
                             continue
-                        r = separation_to(points, k, x, j)[3]
+                        r = separation_to(points, k, x, j, period)[3]
                         if r >= h2:
                             continue
                         wk = kernel_w(r, h)
@@ -365,7 +365,7 @@ if cuda is not None:
                                 j = order[q]
                                 if kind[j] != FLUID:
                                     continue
-                                dx, dy, dz, r = separation_to(points, k, x, j)
+                                dx, dy, dz, r = separation_to(points, k, x, j, period)
                                 if r >= h2 or r == z:
                                     continue
                                 gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
@@ -676,7 +676,7 @@ class CudaBackend:
             nw = N - nf
             fang_wall_pass[_blocks(nw), THREADS](
                 nw, nf, self.mirror, self.lo[0], self.lo[1], self.lo[2], self.inv_cell,
-                *self._cells(), self.kind, d["x"], d["v"], d["rho"], d["p"], d["tau"], t(sim.mass),
+                *self._cells(), self.kind, d["x"], self.period, d["v"], d["rho"], d["p"], d["tau"], t(sim.mass),
                 t(sim.h), t(n.sound_speed), t(c.fluid.rho0), self.rho_mirror_static,
                 n.wall_pressure == "shepard-compression", n.wall_viscous == "wall-gradient",
                 n.gradient_correction, d["L"])

@@ -16,7 +16,7 @@ import numba as nb
 import numpy as np
 
 from .geometry import FLUID
-from .physics import separation
+from .physics import separation, separation_to
 
 
 @nb.njit(cache=True)
@@ -210,22 +210,27 @@ def build_pair_list(x, kind, rows, cand, radius, origin, period):
 
 
 @nb.njit(cache=True)
-def _scan_point(k, points, x, radius2, origin, cell_size, dims, cell_start, order, out, offset):
+def _scan_point(k, points, x, period, radius2, origin, side, dims, cell_start, order, out, offset):
     """Count (out of size 0) or write the particles within sqrt(radius2) of points[k]; returns the count."""
-    c = np.empty(3, np.int64)
+    first = np.empty(3, np.int64)
+    count3 = np.empty(3, np.int64)
     for a in range(3):
-        c[a] = int(math.floor((points[k, a] - origin[a]) / cell_size))
+        c = int(math.floor((points[k, a] - origin[a]) / side[a]))
+        if period[a] > 0.0:
+            c %= dims[a]
+        first[a], count3[a] = _adjacent(c, dims[a], period[a] > 0.0)
     count = 0
     write = out.shape[0] > 0
-    for ax in range(max(c[0] - 1, 0), min(c[0] + 2, dims[0])):
-        for ay in range(max(c[1] - 1, 0), min(c[1] + 2, dims[1])):
-            for az in range(max(c[2] - 1, 0), min(c[2] + 2, dims[2])):
+    for oa in range(count3[0]):
+        ax = (first[0] + oa) % dims[0]
+        for ob in range(count3[1]):
+            ay = (first[1] + ob) % dims[1]
+            for oc in range(count3[2]):
+                az = (first[2] + oc) % dims[2]
                 cc = (ax * dims[1] + ay) * dims[2] + az
                 for q in range(cell_start[cc], cell_start[cc + 1]):
                     j = order[q]
-                    dx = points[k, 0] - x[j, 0]
-                    dy = points[k, 1] - x[j, 1]
-                    dz = points[k, 2] - x[j, 2]
+                    dx, dy, dz, _ = separation_to(points, k, x, j, period)
                     if dx * dx + dy * dy + dz * dz < radius2:
                         if write:
                             out[offset + count] = j
@@ -234,9 +239,10 @@ def _scan_point(k, points, x, radius2, origin, cell_size, dims, cell_start, orde
 
 
 @nb.njit(parallel=True, cache=True)
-def build_point_list(points, x, cand, radius):
-    """Neighbour list of points that are not particles (e.g. the mirror points of the fang2006 wall)
-    among the particles ``cand`` (indices, increasing) within ``radius`` (m).
+def build_point_list(points, x, cand, radius, origin, period):
+    """Neighbour list of points that are not particles (e.g. the mirror points of the fang2006
+    wall) among the particles ``cand`` (indices, increasing) within ``radius`` (m); origin,
+    period (3,) m: the periodic box as in :func:`build_neighbour_list`.
 
     points: (P, 3) m. Returns (start (P + 1,) int64, nbr int32) as :func:`build_neighbour_list`,
     in the same fixed order (cell by cell, then by index); a point outside the particles' cells
@@ -246,18 +252,18 @@ def build_point_list(points, x, cand, radius):
     start = np.zeros(n_points + 1, np.int64)
     if cand.shape[0] == 0:
         return start, np.empty(0, np.int32)
-    none = np.zeros(3)                          # mirror points: no periodic axis
-    dims, cell_start, order, cell_of = build_cells(x, cand, radius, none, none)
-    origin = cell_grid(x, cand, radius, none, none)[0]      # the origin of build_cells' cells
+    dims, cell_start, order, cell_of = build_cells(x, cand, radius, origin, period)
+    grid_origin, _, side = cell_grid(x, cand, radius, origin, period)   # build_cells' cells
     radius2 = radius * radius
     empty = np.empty(0, np.int32)
     counts = np.empty(n_points, np.int64)
     for k in nb.prange(n_points):
-        counts[k] = _scan_point(k, points, x, radius2, origin, radius, dims, cell_start, order,
-                                empty, 0)
+        counts[k] = _scan_point(k, points, x, period, radius2, grid_origin, side, dims, cell_start,
+                                order, empty, 0)
     for k in range(n_points):
         start[k + 1] = start[k] + counts[k]
     nbr = np.empty(start[n_points], np.int32)
     for k in nb.prange(n_points):
-        _scan_point(k, points, x, radius2, origin, radius, dims, cell_start, order, nbr, start[k])
+        _scan_point(k, points, x, period, radius2, grid_origin, side, dims, cell_start, order, nbr,
+                    start[k])
     return start, nbr

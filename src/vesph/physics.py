@@ -343,9 +343,11 @@ def mirror_gradient(lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz):
 
 
 @register_jitable
-def separation_to(points, k, x, j):
-    """x_kj = points_k - x_j (m, three components) and its length r, for a point that is not a particle."""
-    dx = points[k, 0] - x[j, 0]
-    dy = points[k, 1] - x[j, 1]
-    dz = points[k, 2] - x[j, 2]
+def separation_to(points, k, x, j, period):
+    """x_kj = points_k - x_j (m, three components) and its length r, for a point that is not a
+    particle; period (3,) m as in :func:`separation` (the nearest image along a periodic axis)."""
+    dx = minimum_image(points[k, 0] - x[j, 0], period[0])
+    dy = minimum_image(points[k, 1] - x[j, 1], period[1])
+    dz = minimum_image(points[k, 2] - x[j, 2], period[2])
     return dx, dy, dz, math.sqrt(dx * dx + dy * dy + dz * dz)
+

@@ -113,6 +113,18 @@ class Simulation:
         self.x_ref = self.x[: self.n_fluid].copy()
         self.n_neighbour_builds = 0
         self.rho_wall_static = self._wall_static_density()
+        # numerics.wall_velocity = "mirror": each wall-out particle's mirror point through its
+        # linked wall-on particle (n_wall_out, 3) m, and the fluid neighbours of those points
+        # numerics.wall_polymer_stress = "constitutive": the wall-on particles' tau (n_wall_on, 6) Pa
+        # is state, kicked with its eq. 12 rate like the fluid's
+        self.wall_tau = self.polymer and n.wall_polymer_stress == "constitutive"
+        self.tau_wall = np.zeros((lay.n_wall_on if self.wall_tau else 0, 6), ft)
+        self.dtau_wall = np.zeros_like(self.tau_wall)
+        self.wall_mirror = n.wall_velocity == "mirror"
+        if self.wall_mirror:
+            out = lay.x[self.n_rows:]
+            self.out_mirror = (2.0 * lay.x[lay.link] - out).astype(ft)
+            self._ostart = self._onbr = None
         self.fang = case.wall.boundary == "fang2006"
         # rows of the Verlet list: the fang2006 wall takes nothing from wall-on rows
         self._list_rows = self.n_fluid if self.fang else self.n_rows
@@ -146,10 +158,13 @@ class Simulation:
         out = np.zeros(x.shape[0])
         rows = np.arange(self.n_fluid, self.n_rows, dtype=np.int64)
         cand = np.arange(self.n_fluid, x.shape[0], dtype=np.int64)
+        # the static wall-wall list of the wall-on rows: numerics.wall_velocity = "mirror" sums L over it
+        self._wstart, self._wnbr = np.zeros(rows.size + 1, np.int64), np.empty(0, np.int32)
         if rows.size:
             start, nbr = build_pair_list(x, self.kind, rows, cand, 2.0 * self.h, self._origin64,
                                          self._period64)
             cpu.static_self_density(rows, start, nbr, x, self._period64, self.mass, self.h, out)
+            self._wstart, self._wnbr = start, nbr
         return out.astype(self.dtype)
 
     def _mirror_static_density(self, mirror) -> np.ndarray:
@@ -158,9 +173,9 @@ class Simulation:
         Computed in float64 from the layout and ``mirror`` (n_wall, 3), stored in ``dtype``."""
         x = self.layout.x
         cand = np.arange(self.n_fluid, x.shape[0], dtype=np.int64)
-        start, nbr = build_point_list(mirror, x, cand, 2.0 * self.h)
+        start, nbr = build_point_list(mirror, x, cand, 2.0 * self.h, self._origin64, self._period64)
         out = np.zeros(mirror.shape[0])
-        cpu.point_density(mirror, start, nbr, x, self.mass, self.h, out)
+        cpu.point_density(mirror, start, nbr, x, self._period64, self.mass, self.h, out)
         return out.astype(self.dtype)
 
     # ----------------------------------------------------------------------------------------
@@ -179,16 +194,25 @@ class Simulation:
         cpu.fluid_pressure(self.n_fluid, self.rho, t(c.fluid.rho0), t(n.sound_speed),
                            n.negative_pressure == "clip", self.p)
         if self.fang:
-            cpu.fang_wall_pass(self.n_fluid, self._mstart, self._mnbr, self.mirror, self.x, self.v,
+            cpu.fang_wall_pass(self.n_fluid, self._mstart, self._mnbr, self.mirror, self.x, self.period, self.v,
                                self.rho, self.p, self.tau, t(self.mass), t(self.h),
                                t(n.sound_speed), t(c.fluid.rho0), self.rho_mirror_static,
                                n.wall_pressure == "shepard-compression",
                                n.wall_viscous == "wall-gradient", n.gradient_correction, self.L)
+        if self.wall_mirror:     # before the fluid's L, which sums over the wall-out velocities
+            cpu.mirror_velocity_pass(self.n_rows, self._ostart, self._onbr, self.out_mirror, self.x,
+                                     self.period, self.v, self.rho, t(self.mass), t(self.h))
         cpu.gradient_pass(self.n_fluid, self._list_rows, self._start, self._nbr, self.x, self.period,
                           self.v, self.rho, self.p, self.tau, t(self.mass), t(self.h), t(n.sound_speed),
                           t(n.density_diffusion), n.wall_viscous == "wall-gradient",
                           n.wall_pressure == "shepard-compression", t(c.fluid.rho0),
                           self.rho_wall_static, n.gradient_correction, self.L, self.drho)
+        if self.wall_mirror and n.wall_viscous == "wall-gradient":   # replaces the wall-on rows' L
+            cpu.wall_on_gradient(self.n_fluid, self._start, self._nbr, self._wstart, self._wnbr,
+                                 self.x, self.period, self.v, self.rho, t(self.mass), t(self.h),
+                                 n.gradient_correction, self.L)
+        if self.wall_tau:        # the wall-on tau is the integrated one, not the Shepard average
+            self.tau[self.n_fluid:self.n_rows] = self.tau_wall
         if not self.fang:
             cpu.copy_wall_out(self.n_rows, self.layout.link, self.p, self.tau, self.L)
         cpu.stress_pass(self.x.shape[0], self.p, self.tau, self.L, self.rho, t(self.eta_solvent),
@@ -199,6 +223,9 @@ class Simulation:
                           n.wall_tension, t(n.artificial_viscosity), t(n.sound_speed),
                           self.gravity, self.polymer, t(c.fluid.eta_p), t(c.fluid.lambda1),
                           t(c.fluid.epsilon), self.dv, self.dtau)
+        if self.wall_tau:
+            cpu.wall_stress_rate(self.n_fluid, self.tau, self.L, t(c.fluid.eta_p), t(c.fluid.lambda1),
+                                 t(c.fluid.epsilon), self.dtau_wall)
 
     def update_neighbours(self, force=False):
         """Rebuild the Verlet neighbour list (radius 2h + skin) once a fluid particle has moved skin/2.
@@ -216,7 +243,12 @@ class Simulation:
                                                       radius, radius, self.box_origin, self.period)
         if self.fang:      # the mirror points' fluid neighbours, with the same radius and skin
             self._mstart, self._mnbr = build_point_list(self.mirror, self.x,
-                                                        np.arange(nf, dtype=np.int64), radius)
+                                                        np.arange(nf, dtype=np.int64), radius,
+                                                        self.box_origin, self.period)
+        if self.wall_mirror:
+            self._ostart, self._onbr = build_point_list(self.out_mirror, self.x,
+                                                        np.arange(nf, dtype=np.int64), radius,
+                                                        self.box_origin, self.period)
         self.n_neighbour_builds += 1
 
     def step(self):
@@ -229,12 +261,16 @@ class Simulation:
         continuity = self.case.numerics.density == "continuity"
         cpu.kick(nf, half_dt, self.v, self.dv, self.rho, self.drho, continuity, self.tau,
                  self.dtau, self.polymer)
+        if self.wall_tau:
+            self.tau_wall += half_dt * self.dtau_wall
         cpu.drift(nf, dt, self.x, self.v)
         if self.periodic:
             cpu.wrap_periodic(nf, self.x, self.box_origin, self.period)
         self.compute_rates()
         cpu.kick(nf, half_dt, self.v, self.dv, self.rho, self.drho, continuity, self.tau,
                  self.dtau, self.polymer)
+        if self.wall_tau:
+            self.tau_wall += half_dt * self.dtau_wall
         self.step_count += 1
         self.t = self.step_count * self.dt
         every = self.case.numerics.density_filter_every
@@ -252,7 +288,9 @@ class Simulation:
         return {"x": self.x[:nf].copy(), "v": self.v[:nf].copy(), "rho": self.rho[:nf].copy(),
                 "tau": self.tau[:nf].copy(), "dv": self.dv.copy(), "drho": self.drho.copy(),
                 "dtau": self.dtau.copy(), "x_ref": self.x_ref.copy(), "p": self.p.copy(),
-                "step": self.step_count, "t": self.t, "n_neighbour_builds": self.n_neighbour_builds}
+                "step": self.step_count, "t": self.t, "n_neighbour_builds": self.n_neighbour_builds,
+                **({"tau_wall": self.tau_wall.copy(), "dtau_wall": self.dtau_wall.copy()}
+                   if self.wall_tau else {})}
 
     def restore_state(self, state: dict) -> None:
         """Continue from ``checkpoint_state()``'s dict: the stored rates are kept, not recomputed.
@@ -271,6 +309,9 @@ class Simulation:
         self.dv[:] = state["dv"]
         self.drho[:] = state["drho"]
         self.dtau[:] = state["dtau"]
+        if self.wall_tau:
+            self.tau_wall[:] = state["tau_wall"]
+            self.dtau_wall[:] = state["dtau_wall"]
         self.step_count = int(state["step"])
         self.t = float(state["t"])
         self.n_neighbour_builds = int(state["n_neighbour_builds"])
