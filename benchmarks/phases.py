@@ -53,7 +53,8 @@ def main():
             n.wall_pressure == "shepard-compression", case.fluid.rho0, s.rho_wall_static,
             n.gradient_correction, s.L, s.drho),
         "stress pass": lambda: cpu.stress_pass(s.x.shape[0], s.p, s.tau, s.L, s.rho,
-                                               s.eta_solvent, n.artificial_stress_b, s.s, s.R,
+                                               s.eta_solvent, n.artificial_stress_b, s.b_shear,
+                                               s.s, s.R,
                                                s.has_tension),
         "momentum pass": lambda: cpu.momentum_pass(
             s.n_fluid, s._start, s._nbr, s.x, s.period, s.v, s.rho, s.p, s.tau, s.L, s.s, s.R,

@@ -242,15 +242,18 @@ def test_total_stress_by_value():
 def test_artificial_stress_only_positive_components():
     rho, b = 1000.0, 0.5
     sigma = (200.0, -300.0, 0.0, 50.0, -1e-9, 4e6)
-    R = ph.artificial_stress(*sigma, rho, b)
+    R = ph.artificial_stress(*sigma, rho, b, b)
     # R = -b sigma / rho^2 for sigma > 0: -0.5 * 200 / 1e6 = -1e-4, ... ; 0 where sigma <= 0
     want = (-1e-4, 0.0, 0.0, -2.5e-5, 0.0, -2.0)
     for got_c, want_c in zip(R, want):
         assert got_c == pytest.approx(want_c, rel=1e-15, abs=0.0)   # a multiply and a divide
     # b = 0: no artificial stress at all
-    assert all(c == 0.0 for c in ph.artificial_stress(*sigma, rho, 0.0))
+    assert all(c == 0.0 for c in ph.artificial_stress(*sigma, rho, 0.0, 0.0))
     # compressive state (all sigma < 0): R = 0
-    assert all(c == 0.0 for c in ph.artificial_stress(-1.0, -2.0, -3.0, -4.0, -5.0, -6.0, rho, b))
+    assert all(c == 0.0 for c in ph.artificial_stress(-1.0, -2.0, -3.0, -4.0, -5.0, -6.0, rho, b, b))
+    # artificial_stress_components = "normal" (b_shear = 0): the shear components are left alone
+    Rn = ph.artificial_stress(*sigma, rho, b, 0.0)
+    assert Rn[:3] == R[:3] and Rn[3:] == (0.0, 0.0, 0.0)
 
 
 # --------------------------------------------------------------------------------------------

@@ -253,6 +253,9 @@ class Numerics(_Model):
     artificial_stress_b: float = Field(
         0.5, ge=0, le=1, description="artificial stress coefficient b, dimensionless"
     )
+    artificial_stress_components: Literal["all", "normal"] = Field(
+        "all", description="components of sigma the artificial stress (eq. 14) acts on: 'all' (paper) or 'normal' (xx, yy, zz only; leaves the shear stress of a shear flow alone)"
+    )
     artificial_stress_n: Annotated[float | Literal["paper"], _number_or("paper")] = Field(
         "paper", description="artificial stress exponent n; 'paper': W(0,h)/W(dx,h)"
     )

@@ -322,7 +322,7 @@ def fang_wall_pass(first_wall, start, nbr, points, x, period, v, rho, p, tau, ma
 
 
 @nb.njit(parallel=True, cache=True)
-def stress_pass(n, p, tau, L, rho, eta_s, b, s, R, has_tension):
+def stress_pass(n, p, tau, L, rho, eta_s, b, b_shear, s, R, has_tension):
     """s = sigma / rho^2 (eq. 3) and R (eq. 14) for particles 0..n-1; both (N, 6).
 
     has_tension[i]: some component of R_i is non-zero (lets the momentum pass skip f_ij^n).
@@ -331,7 +331,7 @@ def stress_pass(n, p, tau, L, rho, eta_s, b, s, R, has_tension):
         sg = total_stress(p[i], tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
                           eta_s, L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
                           L[i, 7], L[i, 8])
-        ra = artificial_stress(sg[0], sg[1], sg[2], sg[3], sg[4], sg[5], rho[i], b)
+        ra = artificial_stress(sg[0], sg[1], sg[2], sg[3], sg[4], sg[5], rho[i], b, b_shear)
         inv_rho2 = like(eta_s, 1.0) / (rho[i] * rho[i])
         any_r = False
         for a in range(6):

@@ -410,14 +410,14 @@ if cuda is not None:
                 L[i, a] = L[j, a]
 
     @cuda.jit
-    def stress_pass(n, p, tau, L, rho, eta_s, b, s, R, has_tension):
+    def stress_pass(n, p, tau, L, rho, eta_s, b, b_shear, s, R, has_tension):
         """cpu.stress_pass."""
         i = cuda.grid(1)
         if i < n:
             sg = total_stress(p[i], tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4],
                               tau[i, 5], eta_s, L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4],
                               L[i, 5], L[i, 6], L[i, 7], L[i, 8])
-            ra = artificial_stress(sg[0], sg[1], sg[2], sg[3], sg[4], sg[5], rho[i], b)
+            ra = artificial_stress(sg[0], sg[1], sg[2], sg[3], sg[4], sg[5], rho[i], b, b_shear)
             z = like(eta_s, 0.0)
             inv_rho2 = like(eta_s, 1.0) / (rho[i] * rho[i])
             s[i, 0] = sg[0] * inv_rho2; s[i, 1] = sg[1] * inv_rho2; s[i, 2] = sg[2] * inv_rho2
@@ -691,7 +691,8 @@ class CudaBackend:
         if n_out:
             copy_wall_out[_blocks(n_out), THREADS](n_out, nr, self.link, d["p"], d["tau"], d["L"])
         stress_pass[_blocks(N), THREADS](N, d["p"], d["tau"], d["L"], d["rho"],
-                                         t(sim.eta_solvent), t(n.artificial_stress_b), d["s"],
+                                         t(sim.eta_solvent), t(n.artificial_stress_b),
+                                         t(sim.b_shear), d["s"],
                                          d["R"], d["has_tension"])
         t0 = self._time("stress", t0)
         g = sim.gravity

@@ -120,12 +120,17 @@ def _tensile_part(s, b, inv_rho2):
 
 
 @register_jitable
-def artificial_stress(sxx, syy, szz, sxy, sxz, syz, rho, b):
-    """Simplified artificial stress tensor R (eq. 14), component by component, in m^2/s^2 * kg/m^3 / (kg/m^3)^2."""
+def artificial_stress(sxx, syy, szz, sxy, sxz, syz, rho, b, b_shear):
+    """Simplified artificial stress tensor R (eq. 14), component by component, in m^2/s^2 * kg/m^3 / (kg/m^3)^2.
+
+    b for the normal components xx, yy, zz; b_shear for xy, xz, yz: b_shear = b is eq. 14
+    (numerics.artificial_stress_components = "all"), b_shear = 0 leaves the shear stress alone
+    ("normal").
+    """
     inv_rho2 = like(rho, 1.0) / (rho * rho)
     return (_tensile_part(sxx, b, inv_rho2), _tensile_part(syy, b, inv_rho2),
-            _tensile_part(szz, b, inv_rho2), _tensile_part(sxy, b, inv_rho2),
-            _tensile_part(sxz, b, inv_rho2), _tensile_part(syz, b, inv_rho2))
+            _tensile_part(szz, b, inv_rho2), _tensile_part(sxy, b_shear, inv_rho2),
+            _tensile_part(sxz, b_shear, inv_rho2), _tensile_part(syz, b_shear, inv_rho2))
 
 
 @register_jitable

@@ -105,6 +105,8 @@ class Simulation:
         self.n_exp = (kernel_w(0.0, self.h) / self.w_dx if n.artificial_stress_n == "paper"
                       else float(n.artificial_stress_n))
         self.gravity = np.asarray(n.gravity, dtype=ft)
+        # b of the shear components of R (eq. 14): numerics.artificial_stress_components
+        self.b_shear = n.artificial_stress_b if n.artificial_stress_components == "all" else 0.0
         self.step_count = 0
         self.t = 0.0
         self._start = None
@@ -216,7 +218,7 @@ class Simulation:
         if not self.fang:
             cpu.copy_wall_out(self.n_rows, self.layout.link, self.p, self.tau, self.L)
         cpu.stress_pass(self.x.shape[0], self.p, self.tau, self.L, self.rho, t(self.eta_solvent),
-                        t(n.artificial_stress_b), self.s, self.R, self.has_tension)
+                        t(n.artificial_stress_b), t(self.b_shear), self.s, self.R, self.has_tension)
         cpu.momentum_pass(self.n_fluid, self._start, self._nbr, self.x, self.period, self.v, self.rho,
                           self.p, self.tau, self.L, self.s, self.R, self.has_tension, t(self.mass),
                           t(self.h), t(self.w_dx), t(self.n_exp), n.artificial_stress_b > 0.0,

@@ -198,6 +198,16 @@ COMMAND = "python -m vesph.validation.poiseuille"
 # [numerics] of the channel runs: the simplified artificial stress is component-wise, so in a
 # parallel shear flow it acts on the shear stress itself: b = 0 (measured, docs/validation_cases_3_4.md).
 CHANNEL_NUMERICS = {"artificial_stress_b": 0.0}
+# the set-ups of the runs (further [numerics] keys on top of CHANNEL_NUMERICS):
+# "consistent": the improved wall with the two options that make it consistent in shear
+# (docs/walls.md, tests/test_wall_mirror.py) and the artificial stress on the normal components
+# only (b = 0.5): without it the runs go unstable near the walls after about 1.2 s, and eq. 14 on
+# all components acts on the shear stress itself (docs/validation.md, case 3);
+# "paper-wall": the paper's wall (v = 0 on every wall particle, Shepard tau on the wall-on layer)
+# with b = 0, the set-up of the first runs.
+SETUPS = {"consistent": {"wall_velocity": "mirror", "wall_polymer_stress": "constitutive",
+                         "artificial_stress_b": 0.5, "artificial_stress_components": "normal"},
+          "paper-wall": {}}
 T_END = {"newtonian": 0.6, "oldroyd-b": 2.0}     # s: Newtonian steady within 0.3% by 0.6 s;
                                                   # Oldroyd-B: the overshoot and the first minimum
 
@@ -225,7 +235,7 @@ def run_config(model: str, n_cells: int, alpha: float, cache=None, extra: dict |
     return result
 
 
-def _plots(results: dict, out) -> None:
+def _plots(results: dict, out, suffix: str = "") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -246,7 +256,7 @@ def _plots(results: dict, out) -> None:
         ax.set(xlabel="t (s)", ylabel="u(H/2, t) / U0", title=f"{model}: centreline start-up")
         ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "poiseuille_centre.png", dpi=110)
+    fig.savefig(out / f"poiseuille_centre{suffix}.png", dpi=110)
     plt.close(fig)
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
@@ -267,7 +277,7 @@ def _plots(results: dict, out) -> None:
                title=f"{model}, H/dx = {key[1]}: profiles (lines: series, o: vesph)")
         ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "poiseuille_profiles.png", dpi=110)
+    fig.savefig(out / f"poiseuille_profiles{suffix}.png", dpi=110)
     plt.close(fig)
 
 
@@ -300,12 +310,17 @@ def main(argv=None) -> None:
     ap.add_argument("--resolutions", nargs="+", type=int, default=[10, 20, 40], help="H / dx")
     ap.add_argument("--alphas", nargs="+", type=float, default=[0.2, 0.0],
                     help="artificial viscosity values")
+    ap.add_argument("--setup", choices=sorted(SETUPS), default="consistent",
+                    help="'consistent' (default): the improved wall with numerics.wall_velocity = "
+                    "'mirror', wall_polymer_stress = 'constitutive' and the artificial stress on "
+                    "the normal components; 'paper-wall': the paper's wall, b = 0 (plots named "
+                    "poiseuille_*_paper-wall.png)")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="further [numerics] keys of the runs, e.g. density=summation")
     ap.add_argument("--cached-only", action="store_true",
                     help="plot and tabulate only the runs already in --cache (run nothing)")
     a = ap.parse_args(argv)
-    extra = {}
+    extra = dict(SETUPS[a.setup])
     for item in a.set:
         key, _, value = item.partition("=")
         extra[key] = float(value) if value[:1].isdigit() else value
@@ -320,7 +335,7 @@ def main(argv=None) -> None:
                 print(f"done {model} H/dx = {n} alpha = {alpha:g} {extra}", flush=True)
     out = Path(a.out) / "validation"
     out.mkdir(parents=True, exist_ok=True)
-    _plots(results, out)
+    _plots(results, out, "" if a.setup == "consistent" else f"_{a.setup}")
     print(table(results))
 
 
