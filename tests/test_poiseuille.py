@@ -81,13 +81,29 @@ def test_newtonian_channel_follows_the_series_at_coarse_dx():
     assert r["n_below_wall"] == 0 and r["max_abs_w"] < 0.05 * P.U0
 
 
+def test_oldroyd_b_channel_overshoot_with_the_consistent_set_up_at_coarse_dx():
+    # H / dx = 10 to t = 0.6 s (1000 steps of 576 fluid particles): the start-up overshoot of
+    # Waters & King (2.22 U0 at 0.396 s) with the consistent set-up (P.SETUPS, docs/validation.md
+    # case 3). Measured: centreline L2 0.103 U0, profile L2 0.091 U0, peak 2.079 U0 at 0.416 s,
+    # |w| <= 0.031 U0; with the paper's wall (b = 0) the same run gives 0.167 and 0.336 U0 and
+    # overshoots to 2.363 U0. The bounds are the measured values plus 25%.
+    case = P.channel_case("oldroyd-b", 10, 0.6, {**P.CHANNEL_NUMERICS, "artificial_viscosity": 0.2,
+                                                 **P.SETUPS["consistent"]})
+    r = P.run_channel(case, samples=30)
+    e = P.errors(r, "oldroyd-b")
+    assert e["centre_l2"] < 0.13 and e["profile_l2"] < 0.12
+    assert abs(e["peak"] - e["ref_peak"]) < 0.2 and abs(e["peak_t"] - e["ref_peak_t"]) < 0.05
+    u = r["u"][-1]
+    assert np.abs(u - u[::-1]).max() < 1e-6 * P.U0            # the two walls alike
+    assert r["n_below_wall"] == 0 and r["max_abs_w"] < 0.04 * P.U0
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured 0.58 U0 at H/dx = 30: the run leaves the series "
-                   "after 1.4 s (docs/validation_cases_3_4.md)")
 def test_oldroyd_b_startup_at_the_finest_resolution():
-    """The must-show: Oldroyd-B centreline within 5% (L2 over time, of U0) at H / dx = 30, the
-    finest run (docs/validation_cases_3_4.md: missed)."""
-    r = P.run_config("oldroyd-b", 30, 0.2)
+    """The must-show: Oldroyd-B centreline within 5% (L2 over 0-2 s, of U0) at H / dx = 30, the
+    finest run, with the consistent set-up (measured 0.040; 0.047 at H/dx = 20, 0.069 at 10;
+    the paper's wall gave 0.58 at 30, docs/validation.md case 3)."""
+    r = P.run_config("oldroyd-b", 30, 0.2, extra=P.SETUPS["consistent"])
     assert P.errors(r, "oldroyd-b")["centre_l2"] < 0.05
 
 
