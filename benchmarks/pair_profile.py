@@ -4,7 +4,9 @@ of each pass with parts of it switched off, and ns per listed pair.
     NUMBA_NUM_THREADS=1 python benchmarks/pair_profile.py DX SETTLE_STEPS REPEATS   # e.g. 5e-4 40 5
 
 drop-ptt, started just above the wall (vesph.bench.bench_case) and advanced SETTLE_STEPS steps;
-the minimum over REPEATS interleaved calls. Never gates CI.
+the minimum over REPEATS interleaved calls of the CPU time of all threads (and the medians of
+CPU and wall-clock time). ns per listed pair: per pair of the
+full list (the half-pair momentum pass evaluates about half of them). Never gates CI.
 """
 import sys, time
 import numba as nb, numpy as np
@@ -28,16 +30,25 @@ def M(m=cpu.momentum_pass, use_art=n.artificial_stress_b > 0.0, alpha=n.artifici
             s.has_tension, s.mass, s.h, s.w_dx, s.n_exp, use_art,
             n.wall_tension, alpha, n.sound_speed, s.gravity, polymer,
             case.fluid.eta_p, case.fluid.lambda1, case.fluid.epsilon, dv, dtau)
+def H(use_art=n.artificial_stress_b > 0.0, alpha=n.artificial_viscosity, polymer=s.polymer):
+    return lambda: cpu.momentum_pass_half(s.n_fluid, *s._half, s.x, s.period, s.v, s.rho, s.p, s.tau, s.L, s.s,
+            s.R, s.has_tension, s.mass, s.h, s.w_dx, s.n_exp, use_art,
+            n.wall_tension, alpha, n.sound_speed, s.gravity, polymer,
+            case.fluid.eta_p, case.fluid.lambda1, case.fluid.epsilon, dv, dtau)
 V = {"gradient": G(), "gradient no correction": G(correct=False), "gradient no diffusion": G(delta=0.0),
      "momentum": M(), "momentum no art. stress": M(use_art=False), "momentum no art. visc.": M(alpha=0.0),
+     "momentum half-pair": H(), "half-pair no art. stress": H(use_art=False),
+     "half list (from full)": lambda: simulation.half_pair_list(s.n_fluid, s._start, s._nbr,
+                                                               simulation.MOMENTUM_CHUNKS),
      "nbr list": lambda: simulation.build_neighbour_list(s.x, s.kind, s.n_fluid, s.n_rows, 2*s.h+s.skin, 2*s.h+s.skin,
                                                       s.box_origin, s.period)}
 for f in V.values(): f()
-T = {k: [] for k in V}
+T = {k: [] for k in V}; Wall = {k: [] for k in V}
 for _ in range(reps):
     for k, f in V.items():
-        t0 = time.process_time(); f(); T[k].append(time.process_time() - t0)
+        w0 = time.perf_counter(); t0 = time.process_time(); f()
+        T[k].append(time.process_time() - t0); Wall[k].append(time.perf_counter() - w0)
 npairs = s._start[s.n_fluid] - s._start[0]
 print(f"dx {dx}: {s.n_fluid} fluid, {s.x.shape[0]} total, {npairs/s.n_fluid:.0f} listed/fluid, tension share {s.has_tension[:s.n_fluid].mean():.2f}, threads {nb.get_num_threads()}")
 for k, t in T.items():
-    print(f"  {k:<26} {min(t)*1e3:8.2f} ms  {min(t)/npairs*1e9:6.1f} ns/listed pair")
+    print(f"  {k:<26} {min(t)*1e3:8.2f} ms  {min(t)/npairs*1e9:6.1f} ns/listed pair  (CPU median {np.median(t)*1e3:7.2f}, wall median {np.median(Wall[k])*1e3:7.2f} ms)")

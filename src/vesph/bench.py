@@ -26,9 +26,11 @@ from .case import load_case
 
 # (label, module, attribute) of the functions timed as phases of a step
 PHASES = (("neighbour list", simulation, "build_neighbour_list"),
+          ("neighbour list", simulation, "half_pair_list"),
           ("gradient pass", cpu, "gradient_pass"),
           ("stress pass", cpu, "stress_pass"),
           ("momentum pass", cpu, "momentum_pass"),
+          ("momentum pass", cpu, "momentum_pass_half"),
           ("pressure", cpu, "fluid_pressure"),
           ("wall-out copy", cpu, "copy_wall_out"),
           ("kernel sums", cpu, "kernel_sums"),

@@ -270,16 +270,58 @@ def stress_pass(n, p, tau, L, rho, eta_s, b, s, R, has_tension):
         has_tension[i] = any_r
 
 
+@nb.njit(inline="always")
+def _pair_acceleration(i, j, dx, dy, dz, r, n_fluid, v, rho, p, s, R, has_tension, mass, h, w_dx,
+                       n_exp, use_art, wall_tension, alpha, c):
+    """The j-term of dv_i/dt (eq. 15) for the pair at x_ij = (dx, dy, dz), r < 2h; m/s^2.
+
+    For two fluid particles the term of j is minus that of i (A_ij, f_ij^n and Pi_ij are
+    symmetric in i, j, grad_j W_ji = -grad_i W_ij, and all masses are ``mass``), which
+    :func:`momentum_pass_half` uses. One function for both passes, so that they add the same terms.
+    """
+    z = like(h, 0.0)
+    gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+    fn = z
+    if use_art and (has_tension[i] or has_tension[j]):
+        fn = artificial_stress_factor(kernel_w(r, h), w_dx, n_exp)
+    # s holds -p/rho^2 on its diagonal; replacing p by max(p, 0) adds min(p, 0)/rho^2
+    dp = z
+    if not wall_tension and j >= n_fluid:
+        dp = min(p[i], z) / (rho[i] * rho[i]) + min(p[j], z) / (rho[j] * rho[j])
+    if alpha > 0.0:
+        # -m Pi grad W is the pressure-like term of an isotropic A = -Pi I
+        dp -= artificial_viscosity_pair(alpha, h, c, rho[i], rho[j], v[i, 0] - v[j, 0],
+                                        v[i, 1] - v[j, 1], v[i, 2] - v[j, 2], dx, dy, dz)
+    return momentum_pair(mass,
+                         pair_stress(s[i, 0], s[j, 0], R[i, 0], R[j, 0], fn) + dp,
+                         pair_stress(s[i, 1], s[j, 1], R[i, 1], R[j, 1], fn) + dp,
+                         pair_stress(s[i, 2], s[j, 2], R[i, 2], R[j, 2], fn) + dp,
+                         pair_stress(s[i, 3], s[j, 3], R[i, 3], R[j, 3], fn),
+                         pair_stress(s[i, 4], s[j, 4], R[i, 4], R[j, 4], fn),
+                         pair_stress(s[i, 5], s[j, 5], R[i, 5], R[j, 5], fn),
+                         gx, gy, gz)
+
+
+@nb.njit(inline="always")
+def _stress_rate_row(i, tau, L, eta_p, lambda1, epsilon, dtau):
+    """d tau_i/dt (eq. 12) into dtau[i]."""
+    t = ptt_stress_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
+                        L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
+                        L[i, 7], L[i, 8], eta_p, lambda1, epsilon)
+    for a in range(6):
+        dtau[i, a] = t[a]
+
+
 @nb.njit(parallel=True, cache=True)
 def momentum_pass(n_fluid, start, nbr, x, period, v, rho, p, tau, L, s, R, has_tension, mass, h, w_dx,
                   n_exp, use_art, wall_tension, alpha, c, gravity, polymer, eta_p, lambda1, epsilon,
                   dv, dtau):
     """dv/dt (eq. 15, m/s^2) and, if ``polymer``, d tau/dt (eq. 12, Pa/s) for fluid rows.
 
-    wall_tension False: in fluid-wall pairs the pressures enter as max(p, 0), so that a wall
-    pushes but never pulls on the fluid (numerics.wall_tension).
+    Every listed pair of a row (the full list); :func:`momentum_pass_half` is the same sum with
+    each fluid-fluid pair evaluated once. wall_tension False: in fluid-wall pairs the pressures
+    enter as max(p, 0), so that a wall pushes but never pulls on the fluid (numerics.wall_tension).
     """
-    z = like(h, 0.0)
     support = like(h, 2.0) * h
     for i in nb.prange(n_fluid):
         ax = gravity[0]
@@ -290,26 +332,8 @@ def momentum_pass(n_fluid, start, nbr, x, period, v, rho, p, tau, L, s, R, has_t
             dx, dy, dz, r = separation(x, i, j, period)
             if r >= support:
                 continue
-            gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
-            fn = z
-            if use_art and (has_tension[i] or has_tension[j]):
-                fn = artificial_stress_factor(kernel_w(r, h), w_dx, n_exp)
-            # s holds -p/rho^2 on its diagonal; replacing p by max(p, 0) adds min(p, 0)/rho^2
-            dp = z
-            if not wall_tension and j >= n_fluid:
-                dp = min(p[i], z) / (rho[i] * rho[i]) + min(p[j], z) / (rho[j] * rho[j])
-            if alpha > 0.0:
-                # -m Pi grad W is the pressure-like term of an isotropic A = -Pi I
-                dp -= artificial_viscosity_pair(alpha, h, c, rho[i], rho[j], v[i, 0] - v[j, 0],
-                                                v[i, 1] - v[j, 1], v[i, 2] - v[j, 2], dx, dy, dz)
-            a = momentum_pair(mass,
-                              pair_stress(s[i, 0], s[j, 0], R[i, 0], R[j, 0], fn) + dp,
-                              pair_stress(s[i, 1], s[j, 1], R[i, 1], R[j, 1], fn) + dp,
-                              pair_stress(s[i, 2], s[j, 2], R[i, 2], R[j, 2], fn) + dp,
-                              pair_stress(s[i, 3], s[j, 3], R[i, 3], R[j, 3], fn),
-                              pair_stress(s[i, 4], s[j, 4], R[i, 4], R[j, 4], fn),
-                              pair_stress(s[i, 5], s[j, 5], R[i, 5], R[j, 5], fn),
-                              gx, gy, gz)
+            a = _pair_acceleration(i, j, dx, dy, dz, r, n_fluid, v, rho, p, s, R, has_tension, mass,
+                                   h, w_dx, n_exp, use_art, wall_tension, alpha, c)
             ax += a[0]
             ay += a[1]
             az += a[2]
@@ -317,11 +341,71 @@ def momentum_pass(n_fluid, start, nbr, x, period, v, rho, p, tau, L, s, R, has_t
         dv[i, 1] = ay
         dv[i, 2] = az
         if polymer:
-            t = ptt_stress_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
-                                L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
-                                L[i, 7], L[i, 8], eta_p, lambda1, epsilon)
-            for a in range(6):
-                dtau[i, a] = t[a]
+            _stress_rate_row(i, tau, L, eta_p, lambda1, epsilon, dtau)
+
+
+@nb.njit(parallel=True, cache=True)
+def momentum_pass_half(n_fluid, hstart, hnbr, bounds, band_off, band_end, buf, x, period, v, rho, p,
+                       tau, L, s, R, has_tension, mass, h, w_dx, n_exp, use_art, wall_tension, alpha,
+                       c, gravity, polymer, eta_p, lambda1, epsilon, dv, dtau):
+    """:func:`momentum_pass` with each fluid-fluid pair evaluated once (half the kernel and f_ij^n
+    evaluations): the same dv and dtau up to round-off (the order of the sums).
+
+    hstart, hnbr, bounds, band_off, band_end: :func:`vesph.neighbours.half_pair_list` (rows list
+    their neighbours j > i: every wall neighbour, which acts on the fluid side only, and the
+    fluid ones after i). The rows are split into the fixed chunks ``bounds`` (not one per thread,
+    so that the sums do not depend on the thread count); chunk ch adds the terms of its pairs to
+    its own band buf[band_off[ch]:band_off[ch + 1]] (rows bounds[ch] .. band_end[ch] - 1, (n, 3)
+    scratch of dv's dtype): +a to row i, -a to row j (Newton's third law, no races between
+    chunks). Then dv_i = g + the bands' entries of i in chunk order.
+    """
+    z = like(h, 0.0)
+    support = like(h, 2.0) * h
+    n_chunks = bounds.shape[0] - 1
+    for ch in nb.prange(n_chunks):
+        off = band_off[ch] - bounds[ch]          # buf row of particle i: off + i
+        for q in range(band_off[ch], band_off[ch + 1]):
+            buf[q, 0] = z
+            buf[q, 1] = z
+            buf[q, 2] = z
+        for i in range(bounds[ch], bounds[ch + 1]):
+            ax = z
+            ay = z
+            az = z
+            for k in range(hstart[i], hstart[i + 1]):
+                j = hnbr[k]
+                dx, dy, dz, r = separation(x, i, j, period)
+                if r >= support:
+                    continue
+                a = _pair_acceleration(i, j, dx, dy, dz, r, n_fluid, v, rho, p, s, R, has_tension,
+                                       mass, h, w_dx, n_exp, use_art, wall_tension, alpha, c)
+                ax += a[0]
+                ay += a[1]
+                az += a[2]
+                if j < n_fluid:
+                    buf[off + j, 0] -= a[0]
+                    buf[off + j, 1] -= a[1]
+                    buf[off + j, 2] -= a[2]
+            buf[off + i, 0] += ax
+            buf[off + i, 1] += ay
+            buf[off + i, 2] += az
+    for i in nb.prange(n_fluid):
+        ax = gravity[0]
+        ay = gravity[1]
+        az = gravity[2]
+        for ch in range(n_chunks):
+            if bounds[ch] > i:
+                break
+            if i < band_end[ch]:
+                q = band_off[ch] - bounds[ch] + i
+                ax += buf[q, 0]
+                ay += buf[q, 1]
+                az += buf[q, 2]
+        dv[i, 0] = ax
+        dv[i, 1] = ay
+        dv[i, 2] = az
+        if polymer:
+            _stress_rate_row(i, tau, L, eta_p, lambda1, epsilon, dtau)
 
 
 @nb.njit(parallel=True, cache=True)

@@ -261,3 +261,61 @@ def build_point_list(points, x, cand, radius):
     for k in nb.prange(n_points):
         _scan_point(k, points, x, radius2, origin, radius, dims, cell_start, order, nbr, start[k])
     return start, nbr
+
+
+@nb.njit(parallel=True, cache=True)
+def half_pair_list(n_fluid, start, nbr, n_chunks):
+    """The half list of the fluid rows of a :func:`build_neighbour_list` list, for
+    :func:`vesph.cpu.momentum_pass_half`: row i keeps the neighbours j > i (every wall neighbour
+    and the fluid ones after i, in the full list's order), so that each fluid-fluid pair is listed once.
+
+    The rows are split into ``n_chunks`` consecutive chunks of about equal numbers of listed
+    pairs; chunk ch (rows bounds[ch] .. bounds[ch + 1] - 1) writes the rows bounds[ch] ..
+    band_end[ch] - 1 (its own and the fluid neighbours after them), rows band_off[ch] ..
+    band_off[ch + 1] - 1 of the scratch array.
+
+    Returns (hstart (n_fluid + 1,) int64, hnbr int32, bounds (n_chunks + 1,) int64,
+    band_off (n_chunks + 1,) int64, band_end (n_chunks,) int64).
+    """
+    counts = np.empty(n_fluid, np.int64)
+    for i in nb.prange(n_fluid):
+        m = 0
+        for k in range(start[i], start[i + 1]):
+            if nbr[k] > i:
+                m += 1
+        counts[i] = m
+    hstart = np.empty(n_fluid + 1, np.int64)
+    hstart[0] = 0
+    for i in range(n_fluid):
+        hstart[i + 1] = hstart[i] + counts[i]
+    hnbr = np.empty(hstart[n_fluid], np.int32)
+    for i in nb.prange(n_fluid):
+        q = hstart[i]
+        for k in range(start[i], start[i + 1]):
+            if nbr[k] > i:
+                hnbr[q] = nbr[k]
+                q += 1
+    # chunk ch starts at the first row with at least ch / n_chunks of the pairs before it
+    bounds = np.empty(n_chunks + 1, np.int64)
+    total = hstart[n_fluid]
+    row = 0
+    for ch in range(n_chunks):
+        target = (total * ch) // n_chunks
+        while row < n_fluid and hstart[row] < target:
+            row += 1
+        bounds[ch] = row
+    bounds[n_chunks] = n_fluid
+    band_end = np.empty(n_chunks, np.int64)
+    for ch in nb.prange(n_chunks):
+        end = bounds[ch + 1]
+        for i in range(bounds[ch], bounds[ch + 1]):
+            for k in range(hstart[i], hstart[i + 1]):
+                j = hnbr[k]
+                if j < n_fluid and j + 1 > end:
+                    end = j + 1
+        band_end[ch] = end
+    band_off = np.empty(n_chunks + 1, np.int64)
+    band_off[0] = 0
+    for ch in range(n_chunks):
+        band_off[ch + 1] = band_off[ch] + band_end[ch] - bounds[ch]
+    return hstart, hnbr, bounds, band_off, band_end

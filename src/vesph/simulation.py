@@ -20,7 +20,7 @@ import numpy as np
 from . import cpu
 from .case import SEARCH_SKIN
 from .geometry import FLUID, build_layout, domain_bounds
-from .neighbours import build_neighbour_list, build_pair_list, build_point_list
+from .neighbours import build_neighbour_list, build_pair_list, build_point_list, half_pair_list
 from .physics import eos_density, kernel_w
 from .stability import choose_dt, likely_cause
 
@@ -51,6 +51,10 @@ class Simulation:
     is of ``dtype`` (numerics.precision: np.float32 or np.float64), and so is every float scalar
     the passes get (``typed``), so that a float32 run computes in float32 throughout.
     """
+
+    # the momentum pass evaluates each fluid-fluid pair once (cpu.momentum_pass_half), not from
+    # both sides (cpu.momentum_pass): the same rates up to round-off, see docs/performance.md
+    half_pairs = True
 
     def __init__(self, case):
         self.case = case
@@ -109,6 +113,7 @@ class Simulation:
         self.t = 0.0
         self._start = None
         self._nbr = None
+        self._half = None           # half_pair_list's arrays and the scratch of momentum_pass_half
         self.skin = SKIN_FRACTION * 2.0 * self.h
         self.x_ref = self.x[: self.n_fluid].copy()
         self.n_neighbour_builds = 0
@@ -193,12 +198,15 @@ class Simulation:
             cpu.copy_wall_out(self.n_rows, self.layout.link, self.p, self.tau, self.L)
         cpu.stress_pass(self.x.shape[0], self.p, self.tau, self.L, self.rho, t(self.eta_solvent),
                         t(n.artificial_stress_b), self.s, self.R, self.has_tension)
-        cpu.momentum_pass(self.n_fluid, self._start, self._nbr, self.x, self.period, self.v, self.rho,
-                          self.p, self.tau, self.L, self.s, self.R, self.has_tension, t(self.mass),
-                          t(self.h), t(self.w_dx), t(self.n_exp), n.artificial_stress_b > 0.0,
-                          n.wall_tension, t(n.artificial_viscosity), t(n.sound_speed),
-                          self.gravity, self.polymer, t(c.fluid.eta_p), t(c.fluid.lambda1),
-                          t(c.fluid.epsilon), self.dv, self.dtau)
+        args = (self.x, self.period, self.v, self.rho, self.p, self.tau, self.L, self.s, self.R,
+                self.has_tension, t(self.mass), t(self.h), t(self.w_dx), t(self.n_exp),
+                n.artificial_stress_b > 0.0, n.wall_tension, t(n.artificial_viscosity),
+                t(n.sound_speed), self.gravity, self.polymer, t(c.fluid.eta_p), t(c.fluid.lambda1),
+                t(c.fluid.epsilon), self.dv, self.dtau)
+        if self.half_pairs:
+            cpu.momentum_pass_half(self.n_fluid, *self._half, *args)
+        else:
+            cpu.momentum_pass(self.n_fluid, self._start, self._nbr, *args)
 
     def update_neighbours(self, force=False):
         """Rebuild the Verlet neighbour list (radius 2h + skin) once a fluid particle has moved skin/2.
@@ -214,6 +222,14 @@ class Simulation:
         radius = 2.0 * self.h + self.skin
         self._start, self._nbr = build_neighbour_list(self.x, self.kind, nf, self._list_rows,
                                                       radius, radius, self.box_origin, self.period)
+        if self.half_pairs:    # each fluid-fluid pair once, for the momentum pass
+            hstart, hnbr, bounds, band_off, band_end = half_pair_list(nf, self._start, self._nbr,
+                                                                      MOMENTUM_CHUNKS)
+            if self._half is None or self._half[-1].shape[0] < band_off[-1]:
+                buf = np.empty((int(band_off[-1] * 1.25) + 64, 3), self.dtype)   # grows rarely
+            else:
+                buf = self._half[-1]
+            self._half = (hstart, hnbr, bounds, band_off, band_end, buf)
         if self.fang:      # the mirror points' fluid neighbours, with the same radius and skin
             self._mstart, self._mnbr = build_point_list(self.mirror, self.x,
                                                         np.arange(nf, dtype=np.int64), radius)
@@ -337,4 +353,6 @@ class Simulation:
 
 SKIN_FRACTION = SEARCH_SKIN   # Verlet skin as a fraction of the support 2h: pairs beyond 2h add nothing, so the skin
                         # changes results only at round-off (the order of the sums)
+MOMENTUM_CHUNKS = 16      # row chunks of cpu.momentum_pass_half: fixed, so that results do not depend on the
+                          # number of threads; more than the threads, for balance
 MAX_DENSITY_ERROR = 0.5   # |rho/rho0 - 1| beyond which a weakly compressible run is taken as failed
