@@ -101,8 +101,9 @@ def state_bytes(sim) -> int:
     seen = {}
     for obj in (sim, sim.layout):
         for v in vars(obj).values():
-            if isinstance(v, np.ndarray):
-                seen[id(v)] = v.nbytes
+            for a in (v if isinstance(v, tuple) else (v,)):     # e.g. Simulation._half
+                if isinstance(a, np.ndarray):
+                    seen[id(a)] = a.nbytes
     return sum(seen.values())
 
 

@@ -1,0 +1,152 @@
+"""The half-pair momentum pass (cpu.momentum_pass_half, neighbours.half_pair_list) against the
+full-list one (cpu.momentum_pass): the same dv and dtau up to round-off, momentum conservation of
+its fluid-fluid part, results independent of the thread count.
+
+The two passes add the same pair terms (one function, cpu._pair_acceleration) in another order, so
+dv agrees to round-off only: sums of ~100 terms with cancellation give ~1e-15 of max |dv - g|
+(measured 5e-16 on the drop below); 1e-12 is round-off only, while a missing, doubled or
+wrong-signed pair gives O(1e-3) or more. dtau is per particle and must be bitwise the same.
+"""
+
+import numba
+import numpy as np
+import pytest
+
+from vesph import cpu
+from vesph import physics as ph
+from vesph.bench import bench_case
+from vesph.geometry import FLUID
+from vesph.neighbours import build_neighbour_list, half_pair_list
+from vesph.simulation import MOMENTUM_CHUNKS, Simulation
+
+DX = 1e-3
+H = 1.5 * DX
+RHO0 = 1000.0
+C = 12.5
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _restore_numba_threads():
+    """Simulation and these tests set numba's thread count process-wide; give it back."""
+    n = numba.get_num_threads()
+    yield
+    numba.set_num_threads(n)
+
+
+def _cloud_rates(seed=5, n_side=8, period=(0.0, 0.0, 0.0), gravity=(0.0, 0.0, 0.0)):
+    """A jittered lattice of fluid particles (random v, rho, tau) through the passes up to the
+    stress pass; returns the arguments of both momentum passes."""
+    rng = np.random.default_rng(seed)
+    g = np.arange(n_side, dtype=np.float64)
+    I, J, K = np.meshgrid(g, g, g, indexing="ij")
+    x = (np.stack([I.ravel(), J.ravel(), K.ravel()], axis=1) + 0.5) * DX
+    x += rng.uniform(-0.2, 0.2, x.shape) * DX
+    n = x.shape[0]
+    period = np.asarray(period, dtype=np.float64)
+    v = rng.normal(0.0, 0.5, (n, 3))
+    rho = RHO0 + rng.uniform(-5.0, 5.0, n)
+    tau = rng.normal(0.0, 50.0, (n, 6))
+    kind = np.full(n, FLUID, np.int8)
+    start, nbr = build_neighbour_list(x, kind, n, n, 2.2 * H, 2.2 * H, np.zeros(3), period)
+    mass = RHO0 * DX ** 3
+    p = np.zeros(n)
+    L = np.zeros((n, 9))
+    drho = np.zeros(n)
+    cpu.fluid_pressure(n, rho, RHO0, C, False, p)
+    cpu.gradient_pass(n, n, start, nbr, x, period, v, rho, p, tau, mass, H, C, 0.0, False, False,
+                      RHO0, np.zeros(n), True, L, drho)
+    s = np.zeros((n, 6))
+    R = np.zeros((n, 6))
+    has_tension = np.zeros(n, np.bool_)
+    cpu.stress_pass(n, p, tau, L, rho, 0.4, 0.5, s, R, has_tension)
+    assert 0 < has_tension.sum() < n            # both branches of the f_ij^n term are taken
+    w_dx = ph.kernel_w(DX, H)
+    args = (x, period, v, rho, p, tau, L, s, R, has_tension, mass, H, w_dx,
+            ph.kernel_w(0.0, H) / w_dx, True, True, 0.1, C, np.asarray(gravity, dtype=np.float64),
+            True, 3.6, 0.02, 0.25)
+    return n, start, nbr, args
+
+
+def _both(n, start, nbr, args, n_chunks=MOMENTUM_CHUNKS):
+    full = (np.zeros((n, 3)), np.zeros((n, 6)))
+    half = (np.zeros((n, 3)), np.zeros((n, 6)))
+    cpu.momentum_pass(n, start, nbr, *args, *full)
+    hs, hn, bounds, band_off, band_end = half_pair_list(n, start, nbr, n_chunks)
+    buf = np.full((band_off[-1], 3), np.nan)       # the pass must clear its scratch itself
+    cpu.momentum_pass_half(n, hs, hn, bounds, band_off, band_end, buf, *args, *half)
+    return full, half
+
+
+@pytest.mark.parametrize("n_chunks", [1, 3, MOMENTUM_CHUNKS])
+def test_half_list_lists_each_fluid_pair_once(n_chunks):
+    n, start, nbr, _ = _cloud_rates()
+    hs, hn, bounds, band_off, band_end = half_pair_list(n, start, nbr, n_chunks)
+    full = {(i, int(j)) for i in range(n) for j in nbr[start[i]:start[i + 1]]}
+    half = [(i, int(j)) for i in range(n) for j in hn[hs[i]:hs[i + 1]]]
+    assert len(half) == len(set(half)) == len(full) // 2
+    assert {(min(p), max(p)) for p in full} == set(half)
+    assert bounds[0] == 0 and bounds[-1] == n and (np.diff(bounds) >= 0).all()
+    assert (band_end >= bounds[1:]).all() and (np.diff(band_off) == band_end - bounds[:-1]).all()
+    for ch in range(n_chunks):       # every j a chunk writes lies in its band
+        rows = range(bounds[ch], bounds[ch + 1])
+        js = [int(j) for i in rows for j in hn[hs[i]:hs[i + 1]]]
+        assert not js or max(js) < band_end[ch]
+
+
+@pytest.mark.parametrize("period", [(0.0, 0.0, 0.0), (8 * DX, 8 * DX, 0.0)])
+def test_half_pass_matches_full_pass_on_a_cloud(period):
+    n, start, nbr, args = _cloud_rates(period=period, gravity=(0.0, 0.0, -9.81))
+    (dv_f, dtau_f), (dv_h, dtau_h) = _both(n, start, nbr, args)
+    scale = np.abs(dv_f - args[18]).max()
+    assert scale > 0.0
+    assert np.abs(dv_h - dv_f).max() < 1e-12 * scale
+    assert np.array_equal(dtau_h, dtau_f)
+
+
+def test_half_pass_conserves_momentum():
+    # no gravity, no wall: the fluid-fluid terms cancel pair by pair (Newton's third law),
+    # here by construction (+a to i, -a to j), so the total force is round-off of the sums
+    n, start, nbr, args = _cloud_rates()
+    (dv_f, _), (dv_h, _) = _both(n, start, nbr, args)
+    force = args[10] * dv_h
+    scale = np.abs(force).sum(axis=0)
+    assert (scale > 0).all()
+    assert (np.abs(force.sum(axis=0)) < 1e-12 * scale).all()
+
+
+def _drop_rates(half, threads=1):
+    # the dx = 2 mm benchmark drop just above the wall, jittered, with random velocities and a
+    # random polymer stress, numerics of drop-ptt (wall_tension false, artificial viscosity on)
+    numba.set_num_threads(threads)
+    case = bench_case("drop-ptt", 2e-3, ["numerics.threads=0"])
+    Simulation.half_pairs = half
+    try:
+        sim = Simulation(case)
+        rng = np.random.default_rng(11)
+        nf = sim.n_fluid
+        sim.x[:nf] += rng.uniform(-0.2, 0.2, (nf, 3)) * case.numerics.dx
+        sim.v[:nf] += rng.normal(0.0, 0.3, (nf, 3))
+        sim.tau[:nf] = rng.normal(0.0, 50.0, (nf, 6))
+        sim.update_neighbours(force=True)
+        sim.compute_rates()
+    finally:
+        Simulation.half_pairs = True
+    return sim
+
+
+def test_half_pass_matches_full_pass_on_a_drop_at_the_wall():
+    full = _drop_rates(False)
+    half = _drop_rates(True)
+    nf = full.n_fluid
+    assert (full._nbr[full._start[0]:full._start[nf]] >= nf).any()     # fluid-wall pairs too
+    assert full.case.numerics.wall_tension is False
+    scale = np.abs(full.dv - full.gravity).max()
+    assert np.abs(half.dv - full.dv).max() < 1e-12 * scale
+    assert np.array_equal(half.dtau, full.dtau)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 numba threads")
+def test_half_pass_does_not_depend_on_the_thread_count():
+    one = _drop_rates(True, threads=1)
+    two = _drop_rates(True, threads=2)
+    assert np.array_equal(one.dv, two.dv)
