@@ -150,3 +150,38 @@ def test_half_pass_does_not_depend_on_the_thread_count():
     one = _drop_rates(True, threads=1)
     two = _drop_rates(True, threads=2)
     assert np.array_equal(one.dv, two.dv)
+
+
+def _drop_gradient(half_gradient):
+    numba.set_num_threads(1)
+    case = bench_case("drop-ptt", 2e-3, ["numerics.threads=0", "numerics.density_diffusion=0.1",
+                                         "numerics.wall_viscous=wall-gradient"])
+    Simulation.half_pairs_gradient = half_gradient
+    try:
+        sim = Simulation(case)
+        rng = np.random.default_rng(12)
+        nf = sim.n_fluid
+        sim.x[:nf] += rng.uniform(-0.2, 0.2, (nf, 3)) * case.numerics.dx
+        sim.v[:nf] += rng.normal(0.0, 0.3, (nf, 3))
+        sim.rho[:nf] += rng.uniform(-3.0, 3.0, nf)
+        sim.update_neighbours(force=True)
+        sim.compute_rates()
+    finally:
+        Simulation.half_pairs_gradient = False
+    return sim
+
+
+def test_half_gradient_pass_matches_full_pass():
+    # cpu.gradient_pass_half (an option, Simulation.half_pairs_gradient): L (corrected), drho with
+    # density diffusion to round-off; the wall rows are the full pass's own loop, bitwise the same
+    full = _drop_gradient(False)
+    half = _drop_gradient(True)
+    nf = full.n_fluid
+    assert full.case.numerics.gradient_correction
+    for name in ("L", "drho"):
+        a, b = getattr(full, name)[:nf], getattr(half, name)[:nf]
+        assert np.abs(a).max() > 0.0
+        assert np.abs(a - b).max() < 1e-12 * np.abs(a).max(), name
+    for name in ("p", "tau"):
+        assert np.array_equal(getattr(full, name)[nf:], getattr(half, name)[nf:]), name
+    assert np.array_equal(full.L[nf:full.n_rows], half.L[nf:half.n_rows])

@@ -28,6 +28,7 @@ from .case import load_case
 PHASES = (("neighbour list", simulation, "build_neighbour_list"),
           ("neighbour list", simulation, "half_pair_list"),
           ("gradient pass", cpu, "gradient_pass"),
+          ("gradient pass", cpu, "gradient_pass_half"),
           ("stress pass", cpu, "stress_pass"),
           ("momentum pass", cpu, "momentum_pass"),
           ("momentum pass", cpu, "momentum_pass_half"),

@@ -132,6 +132,104 @@ def gradient_pass(n_fluid, n_rows, start, nbr, x, period, v, rho, p, tau, mass, 
                       wall_compression, rho0, rho_wall_static, correct, L, drho)
 
 
+GRADIENT_COLUMNS = 19     # gradient_pass_half's scratch: L (9), M (9), d rho/dt (1) of a row
+
+
+@nb.njit(parallel=True, cache=True)
+def gradient_pass_half(n_fluid, n_rows, start, nbr, hstart, hnbr, bounds, band_off, band_end, buf, x,
+                       period, v, rho, p, tau, mass, h, c, delta, wall_gradient, wall_compression,
+                       rho0, rho_wall_static, correct, L, drho):
+    """:func:`gradient_pass` with each fluid-fluid pair evaluated once: the same L, drho (and the
+    wall rows' p, tau, L) up to round-off (the order of the sums).
+
+    hstart .. band_end: :func:`vesph.neighbours.half_pair_list` as in :func:`momentum_pass_half`;
+    buf: (n, GRADIENT_COLUMNS) scratch. For the pair (i, j), j > i, both fluid, with x_ij, v_ij
+    and g = grad_i W_ij = -grad_j W_ji:
+      continuity (eq. 9)   m v_ij . g for both i and j (v_ji . grad_j W_ji = v_ij . g);
+      diffusion            density_diffusion_pair with (rho_i, rho_j, V_j) for i, (rho_j, rho_i, V_i) for j;
+      L (eq. 11), M        V_j (v_j - v_i) x g for i and V_i (v_i - v_j) x (-g) = V_i (v_j - v_i) x g
+                           for j (and x in place of v for M), i.e. velocity_gradient_pair with V_i.
+    Wall neighbours (j >= n_fluid) add to the fluid row only, as in gradient_pass; wall-on rows
+    are the unchanged rows of gradient_pass (full list). The correction M^-1 is applied to each
+    row's total after the reduction.
+    """
+    z = like(h, 0.0)
+    support = like(h, 2.0) * h
+    n_chunks = bounds.shape[0] - 1
+    for ch in nb.prange(n_chunks):
+        off = band_off[ch] - bounds[ch]          # buf row of particle i: off + i
+        for q in range(band_off[ch], band_off[ch + 1]):
+            for a in range(GRADIENT_COLUMNS):
+                buf[q, a] = z
+        for i in range(bounds[ch], bounds[ch + 1]):
+            lsum = (z, z, z, z, z, z, z, z, z)
+            msum = lsum
+            d = z
+            vol_i = mass / rho[i]
+            for k in range(hstart[i], hstart[i + 1]):
+                j = hnbr[k]
+                dx, dy, dz, r = separation(x, i, j, period)
+                if r >= support:
+                    continue
+                gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+                vx = v[i, 0] - v[j, 0]
+                vy = v[i, 1] - v[j, 1]
+                vz = v[i, 2] - v[j, 2]
+                dc = continuity_pair(mass, vx, vy, vz, gx, gy, gz)
+                d += dc
+                vol = mass / rho[j]
+                fluid_j = j < n_fluid
+                dwdr = z
+                if delta > 0.0 and fluid_j:
+                    dwdr = kernel_dwdr(r, h)
+                    d += density_diffusion_pair(delta, h, c, rho[i], rho[j], vol, r, dwdr)
+                lsum = add9(lsum, velocity_gradient_pair(vol, -vx, -vy, -vz, gx, gy, gz))
+                if correct:
+                    msum = add9(msum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
+                if fluid_j:
+                    q = off + j
+                    dj = dc
+                    if delta > 0.0:
+                        dj += density_diffusion_pair(delta, h, c, rho[j], rho[i], vol_i, r, dwdr)
+                    buf[q, 18] += dj
+                    lj = velocity_gradient_pair(vol_i, -vx, -vy, -vz, gx, gy, gz)
+                    for a in range(9):
+                        buf[q, a] += lj[a]
+                    if correct:
+                        mj = velocity_gradient_pair(vol_i, -dx, -dy, -dz, gx, gy, gz)
+                        for a in range(9):
+                            buf[q, 9 + a] += mj[a]
+            q = off + i
+            for a in range(9):
+                buf[q, a] += lsum[a]
+                buf[q, 9 + a] += msum[a]
+            buf[q, 18] += d
+    for i in nb.prange(n_fluid, n_rows):
+        _gradient_row(i, n_fluid, start, nbr, x, period, v, rho, p, tau, mass, h, c, delta, wall_gradient,
+                      wall_compression, rho0, rho_wall_static, correct, L, drho)
+    for i in nb.prange(n_fluid):
+        lsum = (z, z, z, z, z, z, z, z, z)
+        msum = lsum
+        d = z
+        for ch in range(n_chunks):
+            if bounds[ch] > i:
+                break
+            if i < band_end[ch]:
+                q = band_off[ch] - bounds[ch] + i
+                lsum = add9(lsum, (buf[q, 0], buf[q, 1], buf[q, 2], buf[q, 3], buf[q, 4], buf[q, 5],
+                                   buf[q, 6], buf[q, 7], buf[q, 8]))
+                msum = add9(msum, (buf[q, 9], buf[q, 10], buf[q, 11], buf[q, 12], buf[q, 13],
+                                   buf[q, 14], buf[q, 15], buf[q, 16], buf[q, 17]))
+                d += buf[q, 18]
+        if correct:
+            lsum = corrected_gradient(lsum[0], lsum[1], lsum[2], lsum[3], lsum[4], lsum[5], lsum[6],
+                                      lsum[7], lsum[8], msum[0], msum[1], msum[2], msum[3], msum[4],
+                                      msum[5], msum[6], msum[7], msum[8], CORRECTION_DET_MIN)
+        for a in range(9):
+            L[i, a] = lsum[a]
+        drho[i] = d
+
+
 @nb.njit(parallel=True, cache=True)
 def copy_wall_out(first_out, link, p, tau, L):
     """Wall-out particle first_out + k copies p, tau and L of wall-on particle link[k] (homogeneous Neumann)."""

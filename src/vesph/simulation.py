@@ -55,6 +55,9 @@ class Simulation:
     # the momentum pass evaluates each fluid-fluid pair once (cpu.momentum_pass_half), not from
     # both sides (cpu.momentum_pass): the same rates up to round-off, see docs/performance.md
     half_pairs = True
+    # the same for the gradient pass (cpu.gradient_pass_half, needs half_pairs): off by default,
+    # as it gains too little (docs/performance.md)
+    half_pairs_gradient = False
 
     def __init__(self, case):
         self.case = case
@@ -114,6 +117,7 @@ class Simulation:
         self._start = None
         self._nbr = None
         self._half = None           # half_pair_list's arrays and the scratch of momentum_pass_half
+        self._gbuf = None           # the scratch of gradient_pass_half
         self.skin = SKIN_FRACTION * 2.0 * self.h
         self.x_ref = self.x[: self.n_fluid].copy()
         self.n_neighbour_builds = 0
@@ -189,11 +193,15 @@ class Simulation:
                                t(n.sound_speed), t(c.fluid.rho0), self.rho_mirror_static,
                                n.wall_pressure == "shepard-compression",
                                n.wall_viscous == "wall-gradient", n.gradient_correction, self.L)
-        cpu.gradient_pass(self.n_fluid, self._list_rows, self._start, self._nbr, self.x, self.period,
-                          self.v, self.rho, self.p, self.tau, t(self.mass), t(self.h), t(n.sound_speed),
-                          t(n.density_diffusion), n.wall_viscous == "wall-gradient",
-                          n.wall_pressure == "shepard-compression", t(c.fluid.rho0),
-                          self.rho_wall_static, n.gradient_correction, self.L, self.drho)
+        gargs = (self.x, self.period, self.v, self.rho, self.p, self.tau, t(self.mass), t(self.h),
+                 t(n.sound_speed), t(n.density_diffusion), n.wall_viscous == "wall-gradient",
+                 n.wall_pressure == "shepard-compression", t(c.fluid.rho0), self.rho_wall_static,
+                 n.gradient_correction, self.L, self.drho)
+        if self.half_pairs and self.half_pairs_gradient:
+            cpu.gradient_pass_half(self.n_fluid, self._list_rows, self._start, self._nbr,
+                                   *self._half[:5], self._gradient_scratch(), *gargs)
+        else:
+            cpu.gradient_pass(self.n_fluid, self._list_rows, self._start, self._nbr, *gargs)
         if not self.fang:
             cpu.copy_wall_out(self.n_rows, self.layout.link, self.p, self.tau, self.L)
         cpu.stress_pass(self.x.shape[0], self.p, self.tau, self.L, self.rho, t(self.eta_solvent),
@@ -207,6 +215,13 @@ class Simulation:
             cpu.momentum_pass_half(self.n_fluid, *self._half, *args)
         else:
             cpu.momentum_pass(self.n_fluid, self._start, self._nbr, *args)
+
+    def _gradient_scratch(self):
+        """The (n, cpu.GRADIENT_COLUMNS) scratch of cpu.gradient_pass_half for the current half list."""
+        need = int(self._half[3][-1])
+        if self._gbuf is None or self._gbuf.shape[0] < need:
+            self._gbuf = np.empty((int(need * 1.25) + 64, cpu.GRADIENT_COLUMNS), self.dtype)
+        return self._gbuf
 
     def update_neighbours(self, force=False):
         """Rebuild the Verlet neighbour list (radius 2h + skin) once a fluid particle has moved skin/2.
