@@ -47,7 +47,10 @@ V = {"gradient": G(), "gradient half-pair": GH(), "gradient no correction": G(co
      "half list (from full)": lambda: simulation.half_pair_list(s.n_fluid, s._start, s._nbr,
                                                                simulation.MOMENTUM_CHUNKS),
      "nbr list": lambda: simulation.build_neighbour_list(s.x, s.kind, s.n_fluid, s.n_rows, 2*s.h+s.skin, 2*s.h+s.skin,
-                                                      s.box_origin, s.period)}
+                                                      s.box_origin, s.period),
+     "nbr list, one scan (hint)": lambda: simulation.build_neighbour_list(s.x, s.kind, s.n_fluid, s.n_rows,
+                                                      2*s.h+s.skin, 2*s.h+s.skin, s.box_origin, s.period,
+                                                      np.diff(s._start))}
 for f in V.values(): f()
 T = {k: [] for k in V}; Wall = {k: [] for k in V}
 for _ in range(reps):

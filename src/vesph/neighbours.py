@@ -93,8 +93,10 @@ def _adjacent(c, dims, periodic):
 
 
 @nb.njit(cache=True)
-def _scan_row(i, x, period, kind, fluid_only, radius2, dims, cell_start, order, cell_of, out, offset):
-    """Count (out is None-like: size 0) or write the neighbours of particle i; returns the count."""
+def _scan_row(i, x, period, kind, fluid_only, radius2, dims, cell_start, order, cell_of, out, offset,
+              limit):
+    """Count the neighbours of particle i and write the first ``limit`` of them to
+    out[offset:offset + limit] (limit 0: count only); returns the count."""
     c = cell_of[i]
     if c < 0:
         return 0
@@ -105,7 +107,6 @@ def _scan_row(i, x, period, kind, fluid_only, radius2, dims, cell_start, order, 
     y0, ny = _adjacent(cy, dims[1], period[1] > 0.0)
     z0, nz = _adjacent(cz, dims[2], period[2] > 0.0)
     count = 0
-    write = out.shape[0] > 0
     for oa in range(nx):
         ax = (x0 + oa) % dims[0]
         for ob in range(ny):
@@ -119,7 +120,7 @@ def _scan_row(i, x, period, kind, fluid_only, radius2, dims, cell_start, order, 
                         continue
                     dx, dy, dz, _ = separation(x, i, j, period)
                     if dx * dx + dy * dy + dz * dz < radius2:
-                        if write:
+                        if count < limit:
                             out[offset + count] = j
                         count += 1
     return count
@@ -157,35 +158,116 @@ def active_particles(x, kind, n_fluid, margin):
     return out
 
 
+# row chunks of the one-scan build (each of the fluid rows and of the wall rows): fixed, so that
+# the work split does not depend on the thread count (the list itself never does)
+LIST_CHUNKS = 32
+
+
 @nb.njit(parallel=True, cache=True)
-def build_neighbour_list(x, kind, n_fluid, n_rows, radius, cell_size, origin, period):
+def build_neighbour_list(x, kind, n_fluid, n_rows, radius, cell_size, origin, period, hint=None):
     """Compressed neighbour list of rows 0..n_rows-1 within ``radius`` (m); origin, period (3,) m:
     the periodic box (period 0 on a non-periodic axis, see the module docstring).
 
     Returns (start (n_rows + 1,) int64, nbr (n_pairs,) int32): the neighbours of row i are
     ``nbr[start[i]:start[i+1]]``. Rows whose kind is not FLUID list FLUID neighbours only; rows of
     idle wall particles (farther than ``radius`` from the fluid's bounding box) are empty.
+
+    hint (n_rows,) int64, optional: the expected count of each row (e.g. the previous build's).
+    Without it the cells are scanned twice (count, then write); with it once, into scratch regions
+    of LIST_CHUNKS row chunks sized from the hint, then copied (a chunk whose region was too small
+    is scanned again). The list is the same either way, element for element.
     """
     cand = active_particles(x, kind, n_fluid, radius)
     dims, cell_start, order, cell_of = build_cells(x, cand, cell_size, origin, period)
     radius2 = radius * radius
     empty = np.empty(0, np.int32)
     counts = np.empty(n_rows, np.int64)
-    # fluid rows and wall rows in separate loops, so that each is split evenly between threads
-    for i in nb.prange(n_fluid):
-        counts[i] = _scan_row(i, x, period, kind, False, radius2, dims, cell_start, order, cell_of, empty, 0)
-    for i in nb.prange(n_fluid, n_rows):
-        counts[i] = _scan_row(i, x, period, kind, True, radius2, dims, cell_start, order, cell_of, empty, 0)
     start = np.empty(n_rows + 1, np.int64)
     start[0] = 0
+    if hint is None:
+        # fluid rows and wall rows in separate loops, so that each is split evenly between threads
+        for i in nb.prange(n_fluid):
+            counts[i] = _scan_row(i, x, period, kind, False, radius2, dims, cell_start, order, cell_of,
+                                  empty, 0, 0)
+        for i in nb.prange(n_fluid, n_rows):
+            counts[i] = _scan_row(i, x, period, kind, True, radius2, dims, cell_start, order, cell_of,
+                                  empty, 0, 0)
+        for i in range(n_rows):
+            start[i + 1] = start[i] + counts[i]
+        nbr = np.empty(start[n_rows], np.int32)
+        for i in nb.prange(n_fluid):
+            _scan_row(i, x, period, kind, False, radius2, dims, cell_start, order, cell_of, nbr, start[i],
+                      counts[i])
+        for i in nb.prange(n_fluid, n_rows):
+            _scan_row(i, x, period, kind, True, radius2, dims, cell_start, order, cell_of, nbr, start[i],
+                      counts[i])
+        return start, nbr
+    # one scan: chunks 0 .. LIST_CHUNKS-1 of the fluid rows, then as many of the wall rows
+    nc = 2 * LIST_CHUNKS
+    lo = np.empty(nc, np.int64)
+    hi = np.empty(nc, np.int64)
+    for ch in range(LIST_CHUNKS):
+        lo[ch] = (n_fluid * ch) // LIST_CHUNKS
+        hi[ch] = (n_fluid * (ch + 1)) // LIST_CHUNKS
+        lo[LIST_CHUNKS + ch] = n_fluid + ((n_rows - n_fluid) * ch) // LIST_CHUNKS
+        hi[LIST_CHUNKS + ch] = n_fluid + ((n_rows - n_fluid) * (ch + 1)) // LIST_CHUNKS
+    cap = np.empty(nc, np.int64)
+    off = np.empty(nc + 1, np.int64)
+    off[0] = 0
+    for ch in range(nc):
+        expected = 0
+        for i in range(lo[ch], hi[ch]):
+            expected += hint[i]
+        cap[ch] = expected + expected // 8 + 256            # room for the list to grow by 12%
+        off[ch + 1] = off[ch] + cap[ch]
+    scratch = np.empty(off[nc], np.int32)
+    used = np.empty(nc, np.int64)
+    # the fluid chunks and the wall chunks in separate loops, so that each is split evenly
+    for ch in nb.prange(LIST_CHUNKS):
+        used[ch] = _scan_chunk(lo[ch], hi[ch], False, x, period, kind, radius2, dims, cell_start,
+                               order, cell_of, scratch, off[ch], cap[ch], counts)
+    for ch in nb.prange(LIST_CHUNKS, nc):
+        used[ch] = _scan_chunk(lo[ch], hi[ch], True, x, period, kind, radius2, dims, cell_start,
+                               order, cell_of, scratch, off[ch], cap[ch], counts)
     for i in range(n_rows):
         start[i + 1] = start[i] + counts[i]
     nbr = np.empty(start[n_rows], np.int32)
-    for i in nb.prange(n_fluid):
-        _scan_row(i, x, period, kind, False, radius2, dims, cell_start, order, cell_of, nbr, start[i])
-    for i in nb.prange(n_fluid, n_rows):
-        _scan_row(i, x, period, kind, True, radius2, dims, cell_start, order, cell_of, nbr, start[i])
+    for ch in nb.prange(LIST_CHUNKS):
+        _place_chunk(lo[ch], hi[ch], False, x, period, kind, radius2, dims, cell_start, order,
+                     cell_of, scratch, off[ch], cap[ch], used[ch], counts, start, nbr)
+    for ch in nb.prange(LIST_CHUNKS, nc):
+        _place_chunk(lo[ch], hi[ch], True, x, period, kind, radius2, dims, cell_start, order,
+                     cell_of, scratch, off[ch], cap[ch], used[ch], counts, start, nbr)
     return start, nbr
+
+
+@nb.njit(cache=True)
+def _scan_chunk(lo, hi, fluid_only, x, period, kind, radius2, dims, cell_start, order, cell_of,
+                scratch, off, cap, counts):
+    """Rows lo..hi-1 of the one-scan build: counts[i], and their neighbours written one after the
+    other to scratch[off:off + cap] as far as they fit; returns how many there are."""
+    pos = 0
+    for i in range(lo, hi):
+        m = _scan_row(i, x, period, kind, fluid_only, radius2, dims, cell_start, order, cell_of,
+                      scratch, off + pos, max(cap - pos, 0))
+        counts[i] = m
+        pos += m
+    return pos
+
+
+@nb.njit(cache=True)
+def _place_chunk(lo, hi, fluid_only, x, period, kind, radius2, dims, cell_start, order, cell_of,
+                 scratch, off, cap, used, counts, start, nbr):
+    """Copy the rows lo..hi-1 of :func:`_scan_chunk` to their place in nbr (consecutive rows, so
+    one block), or scan them again, writing, where they did not fit."""
+    if used <= cap:
+        base = start[lo]
+        for q in range(used):
+            nbr[base + q] = scratch[off + q]
+    else:
+        for i in range(lo, hi):
+            _scan_row(i, x, period, kind, fluid_only, radius2, dims, cell_start, order, cell_of, nbr,
+                      start[i], counts[i])
 
 
 @nb.njit(cache=True)
@@ -202,10 +284,11 @@ def build_pair_list(x, kind, rows, cand, radius, origin, period):
     start = np.zeros(rows.shape[0] + 1, np.int64)
     for k in range(rows.shape[0]):
         start[k + 1] = start[k] + _scan_row(rows[k], x, period, kind, False, radius2, dims, cell_start,
-                                            order, cell_of, empty, 0)
+                                            order, cell_of, empty, 0, 0)
     nbr = np.empty(start[rows.shape[0]], np.int32)
     for k in range(rows.shape[0]):
-        _scan_row(rows[k], x, period, kind, False, radius2, dims, cell_start, order, cell_of, nbr, start[k])
+        _scan_row(rows[k], x, period, kind, False, radius2, dims, cell_start, order, cell_of, nbr, start[k],
+                  start[k + 1] - start[k])
     return start, nbr
 
 

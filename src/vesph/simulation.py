@@ -235,8 +235,13 @@ class Simulation:
             return
         self.x_ref[:] = self.x[:nf]
         radius = 2.0 * self.h + self.skin
-        self._start, self._nbr = build_neighbour_list(self.x, self.kind, nf, self._list_rows,
-                                                      radius, radius, self.box_origin, self.period)
+        if self._start is None:
+            self._start, self._nbr = build_neighbour_list(self.x, self.kind, nf, self._list_rows,
+                                                          radius, radius, self.box_origin, self.period)
+        else:       # one scan of the cells, into room sized from the last list's rows
+            self._start, self._nbr = build_neighbour_list(self.x, self.kind, nf, self._list_rows,
+                                                          radius, radius, self.box_origin, self.period,
+                                                          np.diff(self._start))
         if self.half_pairs:    # each fluid-fluid pair once, for the momentum pass
             hstart, hnbr, bounds, band_off, band_end = half_pair_list(nf, self._start, self._nbr,
                                                                       MOMENTUM_CHUNKS)
