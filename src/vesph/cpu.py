@@ -8,7 +8,8 @@ between them), see :meth:`vesph.simulation.Simulation.compute_rates`:
                            wall-on rows: Shepard p and tau (eq. 16) and, optionally, L (SPEC section 4).
 3. ``copy_wall_out``       wall-out particles take p, tau (and L) of their linked wall-on particle.
 4. ``stress_pass``         every particle: s = sigma / rho^2 (eq. 3) and R (eq. 14).
-5. ``momentum_pass``       fluid rows: dv/dt (eq. 15) and d tau/dt (eq. 12).
+5. ``momentum_pass_half``  fluid rows: dv/dt (eq. 15) and d tau/dt (eq. 12), each fluid-fluid pair
+                           once (``momentum_pass``: the same from the full list, both sides).
 
 Precision: the passes take arrays and float scalars of one type (numerics.precision); their
 constants and accumulators are ``like(h, ...)`` of that type, so float32 runs add in float32 as

@@ -8,6 +8,8 @@ the box must be at least twice the search radius long, so that one image at most
 indices ``0 .. n_rows-1``), the indices of all particles within 2h, in a fixed order (cell by cell,
 then by index), so that every sum over neighbours is deterministic whatever the thread count.
 Rows of wall-on particles list fluid neighbours only: nothing else enters their sums.
+:func:`half_pair_list` derives from it the half list of the fluid rows (each fluid-fluid pair
+once) for the half-pair passes of :mod:`vesph.cpu`.
 """
 
 import math
