@@ -26,9 +26,12 @@ from .case import load_case
 
 # (label, module, attribute) of the functions timed as phases of a step
 PHASES = (("neighbour list", simulation, "build_neighbour_list"),
+          ("neighbour list", simulation, "half_pair_list"),
           ("gradient pass", cpu, "gradient_pass"),
+          ("gradient pass", cpu, "gradient_pass_half"),
           ("stress pass", cpu, "stress_pass"),
           ("momentum pass", cpu, "momentum_pass"),
+          ("momentum pass", cpu, "momentum_pass_half"),
           ("pressure", cpu, "fluid_pressure"),
           ("wall-out copy", cpu, "copy_wall_out"),
           ("kernel sums", cpu, "kernel_sums"),
@@ -99,8 +102,9 @@ def state_bytes(sim) -> int:
     seen = {}
     for obj in (sim, sim.layout):
         for v in vars(obj).values():
-            if isinstance(v, np.ndarray):
-                seen[id(v)] = v.nbytes
+            for a in (v if isinstance(v, tuple) else (v,)):     # e.g. Simulation._half
+                if isinstance(a, np.ndarray):
+                    seen[id(a)] = a.nbytes
     return sum(seen.values())
 
 

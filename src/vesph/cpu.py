@@ -8,7 +8,8 @@ between them), see :meth:`vesph.simulation.Simulation.compute_rates`:
                            wall-on rows: Shepard p and tau (eq. 16) and, optionally, L (SPEC section 4).
 3. ``copy_wall_out``       wall-out particles take p, tau (and L) of their linked wall-on particle.
 4. ``stress_pass``         every particle: s = sigma / rho^2 (eq. 3) and R (eq. 14).
-5. ``momentum_pass``       fluid rows: dv/dt (eq. 15) and d tau/dt (eq. 12).
+5. ``momentum_pass_half``  fluid rows: dv/dt (eq. 15) and d tau/dt (eq. 12), each fluid-fluid pair
+                           once (``momentum_pass``: the same from the full list, both sides).
 
 Precision: the passes take arrays and float scalars of one type (numerics.precision); their
 constants and accumulators are ``like(h, ...)`` of that type, so float32 runs add in float32 as
@@ -130,6 +131,104 @@ def gradient_pass(n_fluid, n_rows, start, nbr, x, period, v, rho, p, tau, mass, 
     for i in nb.prange(n_fluid, n_rows):
         _gradient_row(i, n_fluid, start, nbr, x, period, v, rho, p, tau, mass, h, c, delta, wall_gradient,
                       wall_compression, rho0, rho_wall_static, correct, L, drho)
+
+
+GRADIENT_COLUMNS = 19     # gradient_pass_half's scratch: L (9), M (9), d rho/dt (1) of a row
+
+
+@nb.njit(parallel=True, cache=True)
+def gradient_pass_half(n_fluid, n_rows, start, nbr, hstart, hnbr, bounds, band_off, band_end, buf, x,
+                       period, v, rho, p, tau, mass, h, c, delta, wall_gradient, wall_compression,
+                       rho0, rho_wall_static, correct, L, drho):
+    """:func:`gradient_pass` with each fluid-fluid pair evaluated once: the same L, drho (and the
+    wall rows' p, tau, L) up to round-off (the order of the sums).
+
+    hstart .. band_end: :func:`vesph.neighbours.half_pair_list` as in :func:`momentum_pass_half`;
+    buf: (n, GRADIENT_COLUMNS) scratch. For the pair (i, j), j > i, both fluid, with x_ij, v_ij
+    and g = grad_i W_ij = -grad_j W_ji:
+      continuity (eq. 9)   m v_ij . g for both i and j (v_ji . grad_j W_ji = v_ij . g);
+      diffusion            density_diffusion_pair with (rho_i, rho_j, V_j) for i, (rho_j, rho_i, V_i) for j;
+      L (eq. 11), M        V_j (v_j - v_i) x g for i and V_i (v_i - v_j) x (-g) = V_i (v_j - v_i) x g
+                           for j (and x in place of v for M), i.e. velocity_gradient_pair with V_i.
+    Wall neighbours (j >= n_fluid) add to the fluid row only, as in gradient_pass; wall-on rows
+    are the unchanged rows of gradient_pass (full list). The correction M^-1 is applied to each
+    row's total after the reduction.
+    """
+    z = like(h, 0.0)
+    support = like(h, 2.0) * h
+    n_chunks = bounds.shape[0] - 1
+    for ch in nb.prange(n_chunks):
+        off = band_off[ch] - bounds[ch]          # buf row of particle i: off + i
+        for q in range(band_off[ch], band_off[ch + 1]):
+            for a in range(GRADIENT_COLUMNS):
+                buf[q, a] = z
+        for i in range(bounds[ch], bounds[ch + 1]):
+            lsum = (z, z, z, z, z, z, z, z, z)
+            msum = lsum
+            d = z
+            vol_i = mass / rho[i]
+            for k in range(hstart[i], hstart[i + 1]):
+                j = hnbr[k]
+                dx, dy, dz, r = separation(x, i, j, period)
+                if r >= support:
+                    continue
+                gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+                vx = v[i, 0] - v[j, 0]
+                vy = v[i, 1] - v[j, 1]
+                vz = v[i, 2] - v[j, 2]
+                dc = continuity_pair(mass, vx, vy, vz, gx, gy, gz)
+                d += dc
+                vol = mass / rho[j]
+                fluid_j = j < n_fluid
+                dwdr = z
+                if delta > 0.0 and fluid_j:
+                    dwdr = kernel_dwdr(r, h)
+                    d += density_diffusion_pair(delta, h, c, rho[i], rho[j], vol, r, dwdr)
+                lsum = add9(lsum, velocity_gradient_pair(vol, -vx, -vy, -vz, gx, gy, gz))
+                if correct:
+                    msum = add9(msum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
+                if fluid_j:
+                    q = off + j
+                    dj = dc
+                    if delta > 0.0:
+                        dj += density_diffusion_pair(delta, h, c, rho[j], rho[i], vol_i, r, dwdr)
+                    buf[q, 18] += dj
+                    lj = velocity_gradient_pair(vol_i, -vx, -vy, -vz, gx, gy, gz)
+                    for a in range(9):
+                        buf[q, a] += lj[a]
+                    if correct:
+                        mj = velocity_gradient_pair(vol_i, -dx, -dy, -dz, gx, gy, gz)
+                        for a in range(9):
+                            buf[q, 9 + a] += mj[a]
+            q = off + i
+            for a in range(9):
+                buf[q, a] += lsum[a]
+                buf[q, 9 + a] += msum[a]
+            buf[q, 18] += d
+    for i in nb.prange(n_fluid, n_rows):
+        _gradient_row(i, n_fluid, start, nbr, x, period, v, rho, p, tau, mass, h, c, delta, wall_gradient,
+                      wall_compression, rho0, rho_wall_static, correct, L, drho)
+    for i in nb.prange(n_fluid):
+        lsum = (z, z, z, z, z, z, z, z, z)
+        msum = lsum
+        d = z
+        for ch in range(n_chunks):
+            if bounds[ch] > i:
+                break
+            if i < band_end[ch]:
+                q = band_off[ch] - bounds[ch] + i
+                lsum = add9(lsum, (buf[q, 0], buf[q, 1], buf[q, 2], buf[q, 3], buf[q, 4], buf[q, 5],
+                                   buf[q, 6], buf[q, 7], buf[q, 8]))
+                msum = add9(msum, (buf[q, 9], buf[q, 10], buf[q, 11], buf[q, 12], buf[q, 13],
+                                   buf[q, 14], buf[q, 15], buf[q, 16], buf[q, 17]))
+                d += buf[q, 18]
+        if correct:
+            lsum = corrected_gradient(lsum[0], lsum[1], lsum[2], lsum[3], lsum[4], lsum[5], lsum[6],
+                                      lsum[7], lsum[8], msum[0], msum[1], msum[2], msum[3], msum[4],
+                                      msum[5], msum[6], msum[7], msum[8], CORRECTION_DET_MIN)
+        for a in range(9):
+            L[i, a] = lsum[a]
+        drho[i] = d
 
 
 @nb.njit(parallel=True, cache=True)
@@ -341,16 +440,58 @@ def stress_pass(n, p, tau, L, rho, eta_s, b, b_shear, s, R, has_tension):
         has_tension[i] = any_r
 
 
+@nb.njit(inline="always")
+def _pair_acceleration(i, j, dx, dy, dz, r, n_fluid, v, rho, p, s, R, has_tension, mass, h, w_dx,
+                       n_exp, use_art, wall_tension, alpha, c):
+    """The j-term of dv_i/dt (eq. 15) for the pair at x_ij = (dx, dy, dz), r < 2h; m/s^2.
+
+    For two fluid particles the term of j is minus that of i (A_ij, f_ij^n and Pi_ij are
+    symmetric in i, j, grad_j W_ji = -grad_i W_ij, and all masses are ``mass``), which
+    :func:`momentum_pass_half` uses. One function for both passes, so that they add the same terms.
+    """
+    z = like(h, 0.0)
+    gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+    fn = z
+    if use_art and (has_tension[i] or has_tension[j]):
+        fn = artificial_stress_factor(kernel_w(r, h), w_dx, n_exp)
+    # s holds -p/rho^2 on its diagonal; replacing p by max(p, 0) adds min(p, 0)/rho^2
+    dp = z
+    if not wall_tension and j >= n_fluid:
+        dp = min(p[i], z) / (rho[i] * rho[i]) + min(p[j], z) / (rho[j] * rho[j])
+    if alpha > 0.0:
+        # -m Pi grad W is the pressure-like term of an isotropic A = -Pi I
+        dp -= artificial_viscosity_pair(alpha, h, c, rho[i], rho[j], v[i, 0] - v[j, 0],
+                                        v[i, 1] - v[j, 1], v[i, 2] - v[j, 2], dx, dy, dz)
+    return momentum_pair(mass,
+                         pair_stress(s[i, 0], s[j, 0], R[i, 0], R[j, 0], fn) + dp,
+                         pair_stress(s[i, 1], s[j, 1], R[i, 1], R[j, 1], fn) + dp,
+                         pair_stress(s[i, 2], s[j, 2], R[i, 2], R[j, 2], fn) + dp,
+                         pair_stress(s[i, 3], s[j, 3], R[i, 3], R[j, 3], fn),
+                         pair_stress(s[i, 4], s[j, 4], R[i, 4], R[j, 4], fn),
+                         pair_stress(s[i, 5], s[j, 5], R[i, 5], R[j, 5], fn),
+                         gx, gy, gz)
+
+
+@nb.njit(inline="always")
+def _stress_rate_row(i, tau, L, eta_p, lambda1, epsilon, dtau):
+    """d tau_i/dt (eq. 12) into dtau[i]."""
+    t = ptt_stress_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
+                        L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
+                        L[i, 7], L[i, 8], eta_p, lambda1, epsilon)
+    for a in range(6):
+        dtau[i, a] = t[a]
+
+
 @nb.njit(parallel=True, cache=True)
 def momentum_pass(n_fluid, start, nbr, x, period, v, rho, p, tau, L, s, R, has_tension, mass, h, w_dx,
                   n_exp, use_art, wall_tension, alpha, c, gravity, polymer, eta_p, lambda1, epsilon,
                   dv, dtau):
     """dv/dt (eq. 15, m/s^2) and, if ``polymer``, d tau/dt (eq. 12, Pa/s) for fluid rows.
 
-    wall_tension False: in fluid-wall pairs the pressures enter as max(p, 0), so that a wall
-    pushes but never pulls on the fluid (numerics.wall_tension).
+    Every listed pair of a row (the full list); :func:`momentum_pass_half` is the same sum with
+    each fluid-fluid pair evaluated once. wall_tension False: in fluid-wall pairs the pressures
+    enter as max(p, 0), so that a wall pushes but never pulls on the fluid (numerics.wall_tension).
     """
-    z = like(h, 0.0)
     support = like(h, 2.0) * h
     for i in nb.prange(n_fluid):
         ax = gravity[0]
@@ -361,26 +502,8 @@ def momentum_pass(n_fluid, start, nbr, x, period, v, rho, p, tau, L, s, R, has_t
             dx, dy, dz, r = separation(x, i, j, period)
             if r >= support:
                 continue
-            gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
-            fn = z
-            if use_art and (has_tension[i] or has_tension[j]):
-                fn = artificial_stress_factor(kernel_w(r, h), w_dx, n_exp)
-            # s holds -p/rho^2 on its diagonal; replacing p by max(p, 0) adds min(p, 0)/rho^2
-            dp = z
-            if not wall_tension and j >= n_fluid:
-                dp = min(p[i], z) / (rho[i] * rho[i]) + min(p[j], z) / (rho[j] * rho[j])
-            if alpha > 0.0:
-                # -m Pi grad W is the pressure-like term of an isotropic A = -Pi I
-                dp -= artificial_viscosity_pair(alpha, h, c, rho[i], rho[j], v[i, 0] - v[j, 0],
-                                                v[i, 1] - v[j, 1], v[i, 2] - v[j, 2], dx, dy, dz)
-            a = momentum_pair(mass,
-                              pair_stress(s[i, 0], s[j, 0], R[i, 0], R[j, 0], fn) + dp,
-                              pair_stress(s[i, 1], s[j, 1], R[i, 1], R[j, 1], fn) + dp,
-                              pair_stress(s[i, 2], s[j, 2], R[i, 2], R[j, 2], fn) + dp,
-                              pair_stress(s[i, 3], s[j, 3], R[i, 3], R[j, 3], fn),
-                              pair_stress(s[i, 4], s[j, 4], R[i, 4], R[j, 4], fn),
-                              pair_stress(s[i, 5], s[j, 5], R[i, 5], R[j, 5], fn),
-                              gx, gy, gz)
+            a = _pair_acceleration(i, j, dx, dy, dz, r, n_fluid, v, rho, p, s, R, has_tension, mass,
+                                   h, w_dx, n_exp, use_art, wall_tension, alpha, c)
             ax += a[0]
             ay += a[1]
             az += a[2]
@@ -388,11 +511,71 @@ def momentum_pass(n_fluid, start, nbr, x, period, v, rho, p, tau, L, s, R, has_t
         dv[i, 1] = ay
         dv[i, 2] = az
         if polymer:
-            t = ptt_stress_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
-                                L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
-                                L[i, 7], L[i, 8], eta_p, lambda1, epsilon)
-            for a in range(6):
-                dtau[i, a] = t[a]
+            _stress_rate_row(i, tau, L, eta_p, lambda1, epsilon, dtau)
+
+
+@nb.njit(parallel=True, cache=True)
+def momentum_pass_half(n_fluid, hstart, hnbr, bounds, band_off, band_end, buf, x, period, v, rho, p,
+                       tau, L, s, R, has_tension, mass, h, w_dx, n_exp, use_art, wall_tension, alpha,
+                       c, gravity, polymer, eta_p, lambda1, epsilon, dv, dtau):
+    """:func:`momentum_pass` with each fluid-fluid pair evaluated once (half the kernel and f_ij^n
+    evaluations): the same dv and dtau up to round-off (the order of the sums).
+
+    hstart, hnbr, bounds, band_off, band_end: :func:`vesph.neighbours.half_pair_list` (rows list
+    their neighbours j > i: every wall neighbour, which acts on the fluid side only, and the
+    fluid ones after i). The rows are split into the fixed chunks ``bounds`` (not one per thread,
+    so that the sums do not depend on the thread count); chunk ch adds the terms of its pairs to
+    its own band buf[band_off[ch]:band_off[ch + 1]] (rows bounds[ch] .. band_end[ch] - 1, (n, 3)
+    scratch of dv's dtype): +a to row i, -a to row j (Newton's third law, no races between
+    chunks). Then dv_i = g + the bands' entries of i in chunk order.
+    """
+    z = like(h, 0.0)
+    support = like(h, 2.0) * h
+    n_chunks = bounds.shape[0] - 1
+    for ch in nb.prange(n_chunks):
+        off = band_off[ch] - bounds[ch]          # buf row of particle i: off + i
+        for q in range(band_off[ch], band_off[ch + 1]):
+            buf[q, 0] = z
+            buf[q, 1] = z
+            buf[q, 2] = z
+        for i in range(bounds[ch], bounds[ch + 1]):
+            ax = z
+            ay = z
+            az = z
+            for k in range(hstart[i], hstart[i + 1]):
+                j = hnbr[k]
+                dx, dy, dz, r = separation(x, i, j, period)
+                if r >= support:
+                    continue
+                a = _pair_acceleration(i, j, dx, dy, dz, r, n_fluid, v, rho, p, s, R, has_tension,
+                                       mass, h, w_dx, n_exp, use_art, wall_tension, alpha, c)
+                ax += a[0]
+                ay += a[1]
+                az += a[2]
+                if j < n_fluid:
+                    buf[off + j, 0] -= a[0]
+                    buf[off + j, 1] -= a[1]
+                    buf[off + j, 2] -= a[2]
+            buf[off + i, 0] += ax
+            buf[off + i, 1] += ay
+            buf[off + i, 2] += az
+    for i in nb.prange(n_fluid):
+        ax = gravity[0]
+        ay = gravity[1]
+        az = gravity[2]
+        for ch in range(n_chunks):
+            if bounds[ch] > i:
+                break
+            if i < band_end[ch]:
+                q = band_off[ch] - bounds[ch] + i
+                ax += buf[q, 0]
+                ay += buf[q, 1]
+                az += buf[q, 2]
+        dv[i, 0] = ax
+        dv[i, 1] = ay
+        dv[i, 2] = az
+        if polymer:
+            _stress_rate_row(i, tau, L, eta_p, lambda1, epsilon, dtau)
 
 
 @nb.njit(parallel=True, cache=True)

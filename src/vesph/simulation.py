@@ -20,7 +20,7 @@ import numpy as np
 from . import cpu
 from .case import SEARCH_SKIN
 from .geometry import FLUID, build_layout, domain_bounds
-from .neighbours import build_neighbour_list, build_pair_list, build_point_list
+from .neighbours import build_neighbour_list, build_pair_list, build_point_list, half_pair_list
 from .physics import eos_density, kernel_w
 from .stability import choose_dt, likely_cause
 
@@ -51,6 +51,13 @@ class Simulation:
     is of ``dtype`` (numerics.precision: np.float32 or np.float64), and so is every float scalar
     the passes get (``typed``), so that a float32 run computes in float32 throughout.
     """
+
+    # the momentum pass evaluates each fluid-fluid pair once (cpu.momentum_pass_half), not from
+    # both sides (cpu.momentum_pass): the same rates up to round-off, see docs/performance.md
+    half_pairs = True
+    # the same for the gradient pass (cpu.gradient_pass_half, needs half_pairs): off by default,
+    # as it gains too little (docs/performance.md)
+    half_pairs_gradient = False
 
     def __init__(self, case):
         self.case = case
@@ -111,6 +118,8 @@ class Simulation:
         self.t = 0.0
         self._start = None
         self._nbr = None
+        self._half = None           # half_pair_list's arrays and the scratch of momentum_pass_half
+        self._gbuf = None           # the scratch of gradient_pass_half
         self.skin = SKIN_FRACTION * 2.0 * self.h
         self.x_ref = self.x[: self.n_fluid].copy()
         self.n_neighbour_builds = 0
@@ -204,11 +213,15 @@ class Simulation:
         if self.wall_mirror:     # before the fluid's L, which sums over the wall-out velocities
             cpu.mirror_velocity_pass(self.n_rows, self._ostart, self._onbr, self.out_mirror, self.x,
                                      self.period, self.v, self.rho, t(self.mass), t(self.h))
-        cpu.gradient_pass(self.n_fluid, self._list_rows, self._start, self._nbr, self.x, self.period,
-                          self.v, self.rho, self.p, self.tau, t(self.mass), t(self.h), t(n.sound_speed),
-                          t(n.density_diffusion), n.wall_viscous == "wall-gradient",
-                          n.wall_pressure == "shepard-compression", t(c.fluid.rho0),
-                          self.rho_wall_static, n.gradient_correction, self.L, self.drho)
+        gargs = (self.x, self.period, self.v, self.rho, self.p, self.tau, t(self.mass), t(self.h),
+                 t(n.sound_speed), t(n.density_diffusion), n.wall_viscous == "wall-gradient",
+                 n.wall_pressure == "shepard-compression", t(c.fluid.rho0), self.rho_wall_static,
+                 n.gradient_correction, self.L, self.drho)
+        if self.half_pairs and self.half_pairs_gradient:
+            cpu.gradient_pass_half(self.n_fluid, self._list_rows, self._start, self._nbr,
+                                   *self._half[:5], self._gradient_scratch(), *gargs)
+        else:
+            cpu.gradient_pass(self.n_fluid, self._list_rows, self._start, self._nbr, *gargs)
         if self.wall_mirror and n.wall_viscous == "wall-gradient":   # replaces the wall-on rows' L
             cpu.wall_on_gradient(self.n_fluid, self._start, self._nbr, self._wstart, self._wnbr,
                                  self.x, self.period, self.v, self.rho, t(self.mass), t(self.h),
@@ -219,15 +232,25 @@ class Simulation:
             cpu.copy_wall_out(self.n_rows, self.layout.link, self.p, self.tau, self.L)
         cpu.stress_pass(self.x.shape[0], self.p, self.tau, self.L, self.rho, t(self.eta_solvent),
                         t(n.artificial_stress_b), t(self.b_shear), self.s, self.R, self.has_tension)
-        cpu.momentum_pass(self.n_fluid, self._start, self._nbr, self.x, self.period, self.v, self.rho,
-                          self.p, self.tau, self.L, self.s, self.R, self.has_tension, t(self.mass),
-                          t(self.h), t(self.w_dx), t(self.n_exp), n.artificial_stress_b > 0.0,
-                          n.wall_tension, t(n.artificial_viscosity), t(n.sound_speed),
-                          self.gravity, self.polymer, t(c.fluid.eta_p), t(c.fluid.lambda1),
-                          t(c.fluid.epsilon), self.dv, self.dtau)
+        args = (self.x, self.period, self.v, self.rho, self.p, self.tau, self.L, self.s, self.R,
+                self.has_tension, t(self.mass), t(self.h), t(self.w_dx), t(self.n_exp),
+                n.artificial_stress_b > 0.0, n.wall_tension, t(n.artificial_viscosity),
+                t(n.sound_speed), self.gravity, self.polymer, t(c.fluid.eta_p), t(c.fluid.lambda1),
+                t(c.fluid.epsilon), self.dv, self.dtau)
+        if self.half_pairs:
+            cpu.momentum_pass_half(self.n_fluid, *self._half, *args)
+        else:
+            cpu.momentum_pass(self.n_fluid, self._start, self._nbr, *args)
         if self.wall_tau:
             cpu.wall_stress_rate(self.n_fluid, self.tau, self.L, t(c.fluid.eta_p), t(c.fluid.lambda1),
                                  t(c.fluid.epsilon), self.dtau_wall)
+
+    def _gradient_scratch(self):
+        """The (n, cpu.GRADIENT_COLUMNS) scratch of cpu.gradient_pass_half for the current half list."""
+        need = int(self._half[3][-1])
+        if self._gbuf is None or self._gbuf.shape[0] < need:
+            self._gbuf = np.empty((int(need * 1.25) + 64, cpu.GRADIENT_COLUMNS), self.dtype)
+        return self._gbuf
 
     def update_neighbours(self, force=False):
         """Rebuild the Verlet neighbour list (radius 2h + skin) once a fluid particle has moved skin/2.
@@ -241,8 +264,21 @@ class Simulation:
             return
         self.x_ref[:] = self.x[:nf]
         radius = 2.0 * self.h + self.skin
-        self._start, self._nbr = build_neighbour_list(self.x, self.kind, nf, self._list_rows,
-                                                      radius, radius, self.box_origin, self.period)
+        if self._start is None:
+            self._start, self._nbr = build_neighbour_list(self.x, self.kind, nf, self._list_rows,
+                                                          radius, radius, self.box_origin, self.period)
+        else:       # one scan of the cells, into room sized from the last list's rows
+            self._start, self._nbr = build_neighbour_list(self.x, self.kind, nf, self._list_rows,
+                                                          radius, radius, self.box_origin, self.period,
+                                                          np.diff(self._start))
+        if self.half_pairs:    # each fluid-fluid pair once, for the momentum pass
+            hstart, hnbr, bounds, band_off, band_end = half_pair_list(nf, self._start, self._nbr,
+                                                                      MOMENTUM_CHUNKS)
+            if self._half is None or self._half[-1].shape[0] < band_off[-1]:
+                buf = np.empty((int(band_off[-1] * 1.25) + 64, 3), self.dtype)   # grows rarely
+            else:
+                buf = self._half[-1]
+            self._half = (hstart, hnbr, bounds, band_off, band_end, buf)
         if self.fang:      # the mirror points' fluid neighbours, with the same radius and skin
             self._mstart, self._mnbr = build_point_list(self.mirror, self.x,
                                                         np.arange(nf, dtype=np.int64), radius,
@@ -380,4 +416,6 @@ class Simulation:
 
 SKIN_FRACTION = SEARCH_SKIN   # Verlet skin as a fraction of the support 2h: pairs beyond 2h add nothing, so the skin
                         # changes results only at round-off (the order of the sums)
+MOMENTUM_CHUNKS = 16      # row chunks of cpu.momentum_pass_half: fixed, so that results do not depend on the
+                          # number of threads; more than the threads, for balance
 MAX_DENSITY_ERROR = 0.5   # |rho/rho0 - 1| beyond which a weakly compressible run is taken as failed
