@@ -58,7 +58,7 @@ def _cloud_rates(seed=5, n_side=8, period=(0.0, 0.0, 0.0), gravity=(0.0, 0.0, 0.
     s = np.zeros((n, 6))
     R = np.zeros((n, 6))
     has_tension = np.zeros(n, np.bool_)
-    cpu.stress_pass(n, p, tau, L, rho, 0.4, 0.5, s, R, has_tension)
+    cpu.stress_pass(n, p, tau, L, rho, 0.4, 0.5, 0.5, s, R, has_tension)
     assert 0 < has_tension.sum() < n            # both branches of the f_ij^n term are taken
     w_dx = ph.kernel_w(DX, H)
     args = (x, period, v, rho, p, tau, L, s, R, has_tension, mass, H, w_dx,

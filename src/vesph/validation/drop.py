@@ -38,19 +38,29 @@ def extrema(T, w, t_impact=1.3):
     return Ta[imax], wa[imax], Ta[imax + imin], tail[imin]
 
 
+def wall_label(numerics) -> str:
+    """'paper wall', 'consistent wall' (numerics.wall_velocity = "mirror" and wall_polymer_stress =
+    "constitutive", docs/walls.md) or the two keys' values."""
+    key = (numerics.wall_velocity, numerics.wall_polymer_stress)
+    names = {("zero", "shepard"): "paper wall", ("mirror", "constitutive"): "consistent wall"}
+    return names.get(key, f"wall_velocity {key[0]}, wall_polymer_stress {key[1]}")
+
+
 def compare(run_dir, diameter=0.02, dx=None, window=(1.5, 5.0)):
     """Metrics of a run against the reference: dict with extrema and the error over ``window``.
 
     dx: particle spacing (m), read from the run's case.toml when None.
     """
-    if dx is None:
-        from ..case import load_case
-        from pathlib import Path
+    from pathlib import Path
 
-        dx = load_case(Path(run_dir) / "case.toml").numerics.dx
+    from ..case import load_case
+
+    num = load_case(Path(run_dir) / "case.toml").numerics
+    if dx is None:
+        dx = num.dx
     h = read_history(run_dir)
     T = h["T"]
-    out = {"dx": dx, "T_end": float(T[-1])}
+    out = {"dx": dx, "T_end": float(T[-1]), "wall": wall_label(num)}
     Tr, wr = reference_width()
     for label, w in (("centre", h["width_x"] / diameter), ("continuum", (h["width_x"] + dx) / diameter)):
         ex = extrema(T, w)

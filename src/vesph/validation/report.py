@@ -1,10 +1,12 @@
-"""Write docs/validation.md and its plots for the fast validation cases.
+"""Regenerate the generated parts of docs/validation.md and their plots.
 
-    python -m vesph.validation.report [--out docs]
+    python -m vesph.validation.report [--out docs] [--drop-runs RUN_DIR ...]
 
-Cases 1 (constitutive model) and 2 (SPH operators) run here in about a minute; the long cases
-(Poiseuille, hydrostatic column, the drop against Figueiredo et al. 2016, convergence) are
-listed with their status.
+Cases 1 (constitutive model) and 2 (SPH operators) run here in about a minute; with
+``--drop-runs`` the plot and table of case 5 (the Oldroyd-B drop against Figueiredo et al. 2016)
+are made from those run folders. Each generated part replaces the text between its markers
+``<!-- BEGIN generated: NAME -->`` and ``<!-- END generated: NAME -->`` in validation.md; the rest
+of the file (cases 3, 4, 6 and the discussion, with their own commands) is left as it is.
 """
 
 import argparse
@@ -104,7 +106,8 @@ def _drop_section(img, run_dirs):
     for d in run_dirs:
         r = dp.compare(d)
         h = read_history(d)
-        ax.plot(h["T"], (h["width_x"] + r["dx"]) / 0.02, label=f"vesph dx = {r['dx']:g} m (width + dx)")
+        ax.plot(h["T"], (h["width_x"] + r["dx"]) / 0.02,
+                label=f"vesph dx = {r['dx']:g} m, {r['wall']} (width + dx)")
         rows.append(r)
     ax.set(xlabel="T = t V / D", ylabel="width / D", title="Oldroyd-B drop: Re = 5, Wi = 1, beta = 0.1")
     ax.legend()
@@ -119,8 +122,8 @@ def _drop_section(img, run_dirs):
         tmax, wmax, tmin, wmin = ex
         return (f"{wmax:.3f} | {tmax:.2f} | " + (f"{wmin:.3f} | {tmin:.2f}" if wmin is not None else "none | -"))
 
-    lines = ["## 5. The Oldroyd-B drop against Figueiredo et al. (2016)", "",
-             "`vesph run drop-oldroyd-b --set numerics.dx=DX --set run.t_end=0.1 --set run.snapshot_every=0.01`,",
+    lines = ["`vesph run drop-oldroyd-b --set numerics.dx=DX --set run.t_end=0.1 --set run.snapshot_every=0.01`",
+             "(the consistent wall: add `--set numerics.wall_velocity=mirror --set numerics.wall_polymer_stress=constitutive`),",
              f"then `{COMMAND} --drop-runs RUN_DIR ...`. vesph's history holds particle-centre extents; a particle",
              "stands for a cube of side dx, so the continuum width compared is `width_x + dx` (the centre width is",
              "given too). At T = 0 the centre width is exactly D (the lattice points at +-D/2 lie on the sphere),",
@@ -133,19 +136,8 @@ def _drop_section(img, run_dirs):
     for r in rows:
         for label in ("continuum", "centre"):
             m = r[label]
-            lines.append(f"| dx = {r['dx']:g} m (to T = {r['T_end']:.1f}) | {label} | {fmt(m['extrema'])} | "
-                         f"{m['max_abs_error']:.3f} | {m['rms_error']:.3f} |")
-    lines += ["", "The drop spreads, contracts and spreads again as in the reference, at about the right times",
-              "(maximum 0.16-0.21 T late), but it spreads 7-11% too far and contracts to a minimum 12-17% too wide.",
-              "From dx = 7e-4 to 5e-4 the extrema no longer move (centre widths 1.841 -> 1.836 and 1.630 -> 1.633):",
-              "the remaining gap is not resolution, and not the artificial viscosity of the default scheme either",
-              "(it shrinks by 30% between those two runs, docs/numerics.md). vesph misses the reference by more than a",
-              "reviewer would accept. Suspects left: the no-slip of the improved wall (wall-on/wall-out velocity 0",
-              "instead of a mirrored velocity; tested at dx = 1e-3 with `wall.boundary = \"fang2006\"`, whose wall",
-              "particles take the mirrored no-slip velocity: the drop spreads further, 2.098 D at T = 2.50, and",
-              "contracts to 1.934 D at 3.70, docs/walls.md), the weak compressibility (c = 12.5 m/s, Mach about 0.1, a density",
-              "spike at first contact) and the other remedies of the scheme; each can be switched in the case file.",
-              "A run at 4e-4 (about an hour on 2 cores) is still to be made.", ""]
+            lines.append(f"| dx = {r['dx']:g} m, {r['wall']} (to T = {r['T_end']:.2f}) | {label} | "
+                         f"{fmt(m['extrema'])} | {m['max_abs_error']:.3f} | {m['rms_error']:.3f} |")
     return lines
 
 
@@ -161,18 +153,7 @@ def write_report(out: Path, drop_runs=()):
     op_rows = op.convergence_table(spacings)
     _operator_plot(img / "operators.png", op_rows, spacings)
 
-    lines = ["# Validation", "",
-             "Each case checks one layer of vesph against a reference that vesph did not write, through the",
-             "solver's own functions. Regenerate cases 1-2 (plots and tables) with",
-             f"`{COMMAND}`; their fast versions run in the default `pytest` (tests/test_validation_fast.py).", "",
-             "| case | status |", "|---|---|",
-             "| 1. constitutive model in homogeneous flow | done, below |",
-             "| 2. SPH operators on a particle block | done, below |",
-             "| 3. start-up Poiseuille (Newtonian series, Waters & King 1970) | not yet: needs periodic boundaries and a channel geometry |",
-             "| 4. hydrostatic column | not yet: needs a column geometry |",
-             "| 5. Oldroyd-B drop against Figueiredo et al. (2016) | dx = 1e-3, 7e-4 and 5e-4, below (4e-4 not yet) |",
-             "| 6. convergence study of the drop | not yet (runs of 30 min to hours on 2 cores) |", "",
-             "## 1. Constitutive model in homogeneous flow", "",
+    lines = ["## 1. Constitutive model in homogeneous flow", "",
              "`vesph.physics.ptt_stress_rate` driven by a constant velocity gradient, integrated with the",
              "solver's kick (`vesph.cpu.kick`) in the order of `Simulation.step` (eta_p = 3.6 Pa s, lambda1 = 0.02 s,",
              "dt = 1e-5 s). References: closed-form Oldroyd-B start-up (Bird, Armstrong & Hassager 1987), and",
@@ -211,9 +192,26 @@ def write_report(out: Path, drop_runs=()):
               "  quadratic fields on the symmetric lattice, and converges at about first order on jittered particles.",
               "- The divergence of eq. 9 (`-drho/rho`) is the trace of the raw eq. 11 when rho is uniform, and has",
               "  the same non-converging lattice error.", ""]
+    parts = {"cases 1-2": lines}
     if drop_runs:
-        lines += _drop_section(img, drop_runs)
-    (out / "validation.md").write_text("\n".join(lines))
+        parts["case 5"] = _drop_section(img, drop_runs)
+    path = out / "validation.md"
+    text = path.read_text() if path.is_file() else ""
+    for name, body in parts.items():
+        text = replace_generated(text, name, "\n".join(body), path)
+    path.write_text(text)
+
+
+def replace_generated(text: str, name: str, body: str, path="validation.md") -> str:
+    """``text`` with the lines between ``<!-- BEGIN generated: name -->`` and ``<!-- END
+    generated: name -->`` replaced by ``body``; ValueError naming the file and the markers if
+    either is missing."""
+    begin, end = f"<!-- BEGIN generated: {name} -->", f"<!-- END generated: {name} -->"
+    i, j = text.find(begin), text.find(end)
+    if i < 0 or j < i:
+        raise ValueError(f"{path}: no '{begin}' ... '{end}' markers; put them around the part of "
+                         f"the report that {COMMAND} should regenerate")
+    return text[:i + len(begin)] + "\n" + body.rstrip("\n") + "\n" + text[j:]
 
 
 def main():
