@@ -79,7 +79,7 @@ def _rates(cloud, b=0.5, gravity=(0.0, 0.0, 0.0)):
         correct=True,    # the corrected eq. 11 (momentum conservation below holds with any L)
         clip_negative=False, wall_tension=True,
         alpha=0.1,       # artificial viscosity on: its pair term is antisymmetric too
-        eta_s=0.4, b=b, w_dx=w_dx, n_exp=ph.kernel_w(0.0, H) / w_dx, use_art=b > 0.0,
+        eta_s=0.4, b=b, b_shear=b, w_dx=w_dx, n_exp=ph.kernel_w(0.0, H) / w_dx, use_art=b > 0.0,
         gravity=np.asarray(gravity, dtype=np.float64), polymer=True, eta_p=3.6, lambda1=0.02,
         epsilon=0.25,
     )
