@@ -407,24 +407,22 @@ class Case(_Model):
     @model_validator(mode="after")
     def _check_consistency(self) -> Case:
         self._check_domain()
-        if self.numerics.wall_polymer_stress == "constitutive":
-            if self.wall.boundary != "improved" or self.numerics.wall_viscous != "wall-gradient":
-                _fail("numerics", "wall_polymer_stress", "constitutive",
-                      "needs the wall-on velocity gradient: wall.boundary = 'improved' and "
-                      "numerics.wall_viscous = 'wall-gradient'; or set it to 'shepard'")
-            if self.numerics.device != "cpu":
-                _fail("numerics", "wall_polymer_stress", "constitutive",
-                      "runs on device = 'cpu' only; set numerics.device = 'cpu' or "
-                      "wall_polymer_stress = 'shepard'")
-        if self.numerics.wall_velocity == "mirror":
-            if self.wall.boundary != "improved":
-                _fail("numerics", "wall_velocity", "mirror",
-                      "is an option of wall.boundary = 'improved' (the fang2006 wall sets the "
-                      "velocity of every wall particle itself); set it to 'zero'")
-            if self.numerics.device != "cpu":
-                _fail("numerics", "wall_velocity", "mirror",
-                      "runs on device = 'cpu' only; set numerics.device = 'cpu' or "
-                      "wall_velocity = 'zero'")
+        n = self.numerics
+        if n.wall_polymer_stress == "constitutive" and (self.wall.boundary != "improved"
+                                                        or n.wall_viscous != "wall-gradient"):
+            _fail("numerics", "wall_polymer_stress", "constitutive",
+                  "needs the wall-on velocity gradient: wall.boundary = 'improved' and "
+                  "numerics.wall_viscous = 'wall-gradient'; or set it to 'shepard'")
+        if n.wall_velocity == "mirror" and self.wall.boundary != "improved":
+            _fail("numerics", "wall_velocity", "mirror",
+                  "is an option of wall.boundary = 'improved' (the fang2006 wall sets the "
+                  "velocity of every wall particle itself); set it to 'zero'")
+        # the consistent wall's passes exist on the CPU only (docs/walls.md)
+        for key, on, off in (("wall_polymer_stress", "constitutive", "shepard"),
+                             ("wall_velocity", "mirror", "zero")):
+            if getattr(n, key) == on and n.device != "cpu":
+                _fail("numerics", key, on, f"runs on device = 'cpu' only; set numerics.device = "
+                      f"'cpu' or {key} = '{off}'")
         if self.geometry.kind != "drop":
             self._check_dt()
             return self
