@@ -129,3 +129,23 @@ def test_consistent_wall_options_refuse_what_they_cannot_do(numerics, wall, word
     with pytest.raises(CaseError) as err:
         case_from_dict(data, origin="test")
     assert words in str(err.value)
+
+
+def test_no_slip_gradient_keeps_only_the_tangential_velocity_derivative_along_the_normal():
+    from vesph.physics import no_slip_gradient
+
+    rng = np.random.default_rng(5)
+    L = rng.normal(size=(3, 3))
+    for n in (np.array([0.0, 0.0, 1.0]), rng.normal(size=3)):
+        n = n / np.linalg.norm(n)
+        Lw = np.array(no_slip_gradient(*L.ravel(), *n)).reshape(3, 3)
+        t = np.cross(n, rng.normal(size=3))              # a direction along the wall
+        assert np.allclose(Lw @ t, 0.0, atol=1e-14)      # no derivative along the wall
+        assert abs(n @ Lw @ n) < 1e-14                   # d(v.n)/dn = 0: impermeable
+        g = L @ n
+        assert np.allclose(Lw @ n, g - (n @ g) * n, atol=1e-14)   # the shear rate is kept
+    # the plane wall z = 0: only L_xz and L_yz survive
+    Lw = np.array(no_slip_gradient(*L.ravel(), 0.0, 0.0, 1.0)).reshape(3, 3)
+    want = np.zeros((3, 3))
+    want[0, 2], want[1, 2] = L[0, 2], L[1, 2]
+    assert np.array_equal(Lw, want)

@@ -26,7 +26,7 @@ import numpy as np
 from .physics import (add9, artificial_stress, artificial_stress_factor, artificial_viscosity_pair,
                       continuity_pair, corrected_gradient, density_diffusion_pair, eos_pressure,
                       kernel_dwdr, kernel_gradient, kernel_w, like, minimum_image, mirror_gradient,
-                      mirror_point, momentum_pair, no_slip_velocity, pair_stress, ptt_stress_rate,
+                      mirror_point, momentum_pair, no_slip_gradient, no_slip_velocity, pair_stress, ptt_stress_rate,
                       separation, separation_to, shepard_weight, total_stress, wall_shepard_pressure,
                       velocity_gradient_pair)
 
@@ -610,15 +610,20 @@ def kick(n_fluid, half_dt, v, dv, rho, drho, kick_rho, tau, dtau, polymer):
 
 
 @nb.njit(parallel=True, cache=True)
-def wall_stress_rate(n_fluid, tau, L, eta_p, lambda1, epsilon, dtau_wall):
+def wall_stress_rate(n_fluid, tau, L, normal, eta_p, lambda1, epsilon, dtau_wall):
     """numerics.wall_polymer_stress = "constitutive": d tau/dt (eq. 12, Pa/s) of wall-on particle
-    n_fluid + k into dtau_wall[k] (n_wall_on, 6), from its tau and L. A wall particle does not
-    move, so its material derivative is the partial one."""
+    n_fluid + k into dtau_wall[k] (n_wall_on, 6), from its tau and the no-slip part
+    (physics.no_slip_gradient, normal[k] the unit normal into the fluid) of its L. A wall particle
+    does not move, so its material derivative is the partial one. The full SPH L of the wall-on
+    particle also holds d(v.n)/dn of the mirrored normal velocity, which stretched tau_nn into a
+    tension that pulled fluid into the wall (measured: the drop at dx = 5e-4)."""
     for k in nb.prange(dtau_wall.shape[0]):
         i = n_fluid + k
+        lw = no_slip_gradient(L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
+                              L[i, 7], L[i, 8], normal[k, 0], normal[k, 1], normal[k, 2])
         t = ptt_stress_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
-                            L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
-                            L[i, 7], L[i, 8], eta_p, lambda1, epsilon)
+                            lw[0], lw[1], lw[2], lw[3], lw[4], lw[5], lw[6], lw[7], lw[8],
+                            eta_p, lambda1, epsilon)
         for a in range(6):
             dtau_wall[k, a] = t[a]
 

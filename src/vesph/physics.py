@@ -288,6 +288,22 @@ def corrected_gradient(lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
 
 
 @register_jitable
+def no_slip_gradient(lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz, nx, ny, nz):
+    """The velocity gradient (1/s, row by row) at a no-slip, impermeable wall of unit normal n:
+    L_w = t n^T with t = (I - n n^T) L n, the tangential velocity's derivative along n. On such a
+    wall v = 0, so every derivative along the wall vanishes, and so does d(v.n)/dn (the fluid
+    cannot enter); what an SPH sum gives beyond that is noise of the wall's discretisation."""
+    gx = lxx * nx + lxy * ny + lxz * nz            # (L n)
+    gy = lyx * nx + lyy * ny + lyz * nz
+    gz = lzx * nx + lzy * ny + lzz * nz
+    gn = gx * nx + gy * ny + gz * nz
+    tx = gx - gn * nx
+    ty = gy - gn * ny
+    tz = gz - gn * nz
+    return (tx * nx, tx * ny, tx * nz, ty * nx, ty * ny, ty * nz, tz * nx, tz * ny, tz * nz)
+
+
+@register_jitable
 def add9(a, b):
     """Component-wise sum of two 9-tuples: accumulates a velocity gradient over neighbours."""
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5],

@@ -131,6 +131,14 @@ class Simulation:
         self.wall_tau = self.polymer and n.wall_polymer_stress == "constitutive"
         self.tau_wall = np.zeros((lay.n_wall_on if self.wall_tau else 0, 6), ft)
         self.dtau_wall = np.zeros_like(self.tau_wall)
+        # the wall-on particles' unit normals into the fluid, (n_wall_on, 6) -> from their first
+        # linked wall-out particle: n = (x_on - x_out) / |x_on - x_out|
+        self.wall_normal = np.zeros((self.tau_wall.shape[0], 3), ft)
+        if self.wall_tau:
+            k_on = lay.link - self.n_fluid                  # wall-on index of each wall-out particle
+            first = np.unique(k_on, return_index=True)[1]   # the first wall-out of each wall-on
+            d = lay.x[lay.link[first]] - lay.x[self.n_rows + first]
+            self.wall_normal[np.unique(k_on)] = (d / np.linalg.norm(d, axis=1)[:, None]).astype(ft)
         self.wall_mirror = n.wall_velocity == "mirror"
         if self.wall_mirror:
             out = lay.x[self.n_rows:]
@@ -242,8 +250,8 @@ class Simulation:
         else:
             cpu.momentum_pass(self.n_fluid, self._start, self._nbr, *args)
         if self.wall_tau:
-            cpu.wall_stress_rate(self.n_fluid, self.tau, self.L, t(c.fluid.eta_p), t(c.fluid.lambda1),
-                                 t(c.fluid.epsilon), self.dtau_wall)
+            cpu.wall_stress_rate(self.n_fluid, self.tau, self.L, self.wall_normal, t(c.fluid.eta_p),
+                                 t(c.fluid.lambda1), t(c.fluid.epsilon), self.dtau_wall)
 
     def _gradient_scratch(self):
         """The (n, cpu.GRADIENT_COLUMNS) scratch of cpu.gradient_pass_half for the current half list."""

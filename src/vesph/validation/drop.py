@@ -40,10 +40,14 @@ def extrema(T, w, t_impact=1.3):
 
 def wall_label(numerics) -> str:
     """'paper wall', 'consistent wall' (numerics.wall_velocity = "mirror" and wall_polymer_stress =
-    "constitutive", docs/walls.md) or the two keys' values."""
+    "constitutive", docs/walls.md) or the two keys' values; the artificial stress's components
+    when not "all"."""
     key = (numerics.wall_velocity, numerics.wall_polymer_stress)
     names = {("zero", "shepard"): "paper wall", ("mirror", "constitutive"): "consistent wall"}
-    return names.get(key, f"wall_velocity {key[0]}, wall_polymer_stress {key[1]}")
+    label = names.get(key, f"wall_velocity {key[0]}, wall_polymer_stress {key[1]}")
+    if numerics.artificial_stress_components != "all":
+        label += f", artificial stress on the {numerics.artificial_stress_components} components"
+    return label
 
 
 def compare(run_dir, diameter=0.02, dx=None, window=(1.5, 5.0)):
