@@ -435,3 +435,14 @@ def test_float32_run_resumes_as_float32(tmp_path):
     assert r.exit_code == 0, r.output
     _assert_same_run(out, ref)
     assert read_checkpoint(out / CHECKPOINT_FILE).arrays["x"].dtype == np.float32
+
+
+def test_particle_far_outside_stops_at_the_list_rebuild_with_the_blow_up_message():
+    # measured: a drop that blew up sent a particle so far that the cell grid of the next list
+    # build did not fit in memory ("internal error MemoryError"); the rebuild now checks first
+    case = load_case("drop-oldroyd-b", RUN)
+    sim = vesph.Simulation(case)
+    sim.x[0, 2] = -1.0e9
+    with pytest.raises(vesph.BlowUpError, match="left the domain") as err:
+        sim.update_neighbours(force=True)
+    assert "particle 0" in str(err.value) and "Likely cause" in str(err.value)

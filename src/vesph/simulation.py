@@ -270,6 +270,11 @@ class Simulation:
         if (not force and self._nbr is not None
                 and cpu.max_displacement(nf, self.x, self.x_ref, self.period) < 0.5 * self.skin):
             return
+        if self._nbr is not None:
+            # a particle far outside would make the cell grid of the list build absurdly large
+            # (an allocation error, not a message): stop with the health check's message first
+            self._check_inside(f"at step {self.step_count}, t = {self.t:.6g} s",
+                               likely_cause(self.case, self.dt))
         self.x_ref[:] = self.x[:nf]
         radius = 2.0 * self.h + self.skin
         if self._start is None:
@@ -411,9 +416,13 @@ class Simulation:
             raise BlowUpError(f"numerical blow-up {where}: density error max |rho/rho0 - 1| = "
                               f"{diag['max_density_error']:.3g} exceeds {MAX_DENSITY_ERROR}. "
                               f"Likely cause: {cause}")
+        self._check_inside(where, cause)
+
+    def _check_inside(self, where, cause):
+        """Raise BlowUpError if a fluid particle is outside the domain (or not finite)."""
         xf = self.x[: self.n_fluid]
-        lo, hi = domain_bounds(c)
-        out = ((xf < lo) | (xf > hi)).any(axis=1)
+        lo, hi = domain_bounds(self.case)
+        out = ~((xf >= lo) & (xf <= hi)).all(axis=1)
         if out.any():
             k = int(np.argmax(out))
             box = ", ".join(f"{lo[a]:.4g} <= {'xyz'[a]} <= {hi[a]:.4g}" for a in range(3))
