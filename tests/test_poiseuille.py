@@ -84,9 +84,9 @@ def test_newtonian_channel_follows_the_series_at_coarse_dx():
 def test_oldroyd_b_channel_overshoot_with_the_consistent_set_up_at_coarse_dx():
     # H / dx = 10 to t = 0.6 s (1000 steps of 576 fluid particles): the start-up overshoot of
     # Waters & King (2.22 U0 at 0.396 s) with the consistent set-up (P.SETUPS, docs/validation.md
-    # case 3). Measured: centreline L2 0.103 U0, profile L2 0.091 U0, peak 2.079 U0 at 0.416 s,
+    # case 3). Measured: centreline L2 0.098 U0, profile L2 0.093 U0, peak 2.086 U0 at 0.416 s,
     # |w| <= 0.031 U0; with the paper's wall (b = 0) the same run gives 0.167 and 0.336 U0 and
-    # overshoots to 2.363 U0. The bounds are the measured values plus 25%.
+    # overshoots to 2.363 U0. The bounds are the measured values plus about 30%.
     case = P.channel_case("oldroyd-b", 10, 0.6, {**P.CHANNEL_NUMERICS, "artificial_viscosity": 0.2,
                                                  **P.SETUPS["consistent"]})
     r = P.run_channel(case, samples=30)
@@ -101,7 +101,7 @@ def test_oldroyd_b_channel_overshoot_with_the_consistent_set_up_at_coarse_dx():
 @pytest.mark.slow
 def test_oldroyd_b_startup_at_the_finest_resolution():
     """The must-show: Oldroyd-B centreline within 5% (L2 over 0-2 s, of U0) at H / dx = 30, the
-    finest run, with the consistent set-up (measured 0.040; 0.047 at H/dx = 20, 0.069 at 10;
+    finest run, with the consistent set-up (measured 0.038; 0.045 at H/dx = 20, 0.067 at 10;
     the paper's wall gave 0.58 at 30, docs/validation.md case 3)."""
     r = P.run_config("oldroyd-b", 30, 0.2, extra=P.SETUPS["consistent"])
     assert P.errors(r, "oldroyd-b")["centre_l2"] < 0.05
