@@ -131,7 +131,7 @@ class Simulation:
         self.wall_tau = self.polymer and n.wall_polymer_stress == "constitutive"
         self.tau_wall = np.zeros((lay.n_wall_on if self.wall_tau else 0, 6), ft)
         self.dtau_wall = np.zeros_like(self.tau_wall)
-        # the wall-on particles' unit normals into the fluid, (n_wall_on, 6) -> from their first
+        # the wall-on particles' unit normals into the fluid, (n_wall_on, 3), from their first
         # linked wall-out particle: n = (x_on - x_out) / |x_on - x_out|
         self.wall_normal = np.zeros((self.tau_wall.shape[0], 3), ft)
         if self.wall_tau:
