@@ -152,13 +152,15 @@ def test_sigkill_at_random_moments_then_resume(tmp_path, reference):
     out = tmp_path / "run"
     cmd = _cli_run_cmd(out)
     kills = []
-    for attempt in range(4):
+    for attempt in range(6):
         proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         before = _checkpoint_step(out)
         # wait until this process made progress (a new checkpoint), then a random moment more:
-        # the kill lands anywhere, in a step, a history row, a snapshot or a checkpoint write
+        # the kill lands anywhere, in a step, a history row, a snapshot or a checkpoint write.
+        # The moment is short: on a quiet machine the 300 steps take well under a second, and
+        # with up to 0.4 s the run once finished after two kills
         if _wait_for(lambda: _checkpoint_step(out) > max(before, 0), proc=proc):
-            time.sleep(rng.uniform(0.0, 0.4))
+            time.sleep(rng.uniform(0.0, 0.05))
         proc.kill()
         rc = proc.wait()
         if rc != -signal.SIGKILL:           # it finished before the kill
