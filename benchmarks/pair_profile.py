@@ -24,7 +24,7 @@ def G(g=cpu.gradient_pass, correct=n.gradient_correction, delta=n.density_diffus
     return lambda: g(s.n_fluid, s.n_rows, s._start, s._nbr, s.x, s.period, s.v, s.rho, p, tau, s.mass, s.h,
             n.sound_speed, delta, n.wall_viscous == "wall-gradient",
             n.wall_pressure == "shepard-compression", case.fluid.rho0, s.rho_wall_static,
-            correct, L, drho)
+            *s._wall_list, not s.wall_tau, correct, L, drho)
 def M(m=cpu.momentum_pass, use_art=n.artificial_stress_b > 0.0, alpha=n.artificial_viscosity, polymer=s.polymer):
     return lambda: m(s.n_fluid, s._start, s._nbr, s.x, s.period, s.v, s.rho, s.p, s.tau, s.L, s.s, s.R,
             s.has_tension, s.mass, s.h, s.w_dx, s.n_exp, use_art,
@@ -39,8 +39,8 @@ gbuf = np.empty((s._half[3][-1], cpu.GRADIENT_COLUMNS))
 def GH():
     return lambda: cpu.gradient_pass_half(s.n_fluid, s.n_rows, s._start, s._nbr, *s._half[:5], gbuf, s.x, s.period,
             s.v, s.rho, p, tau, s.mass, s.h, n.sound_speed, n.density_diffusion, n.wall_viscous == "wall-gradient",
-            n.wall_pressure == "shepard-compression", case.fluid.rho0, s.rho_wall_static, n.gradient_correction,
-            L, drho)
+            n.wall_pressure == "shepard-compression", case.fluid.rho0, s.rho_wall_static, *s._wall_list,
+            not s.wall_tau, n.gradient_correction, L, drho)
 V = {"gradient": G(), "gradient half-pair": GH(), "gradient no correction": G(correct=False), "gradient no diffusion": G(delta=0.0),
      "momentum": M(), "momentum no art. stress": M(use_art=False), "momentum no art. visc.": M(alpha=0.0),
      "momentum half-pair": H(), "half-pair no art. stress": H(use_art=False),

@@ -51,7 +51,7 @@ def main():
             s.n_fluid, s.n_rows, s._start, s._nbr, s.x, s.period, s.v, s.rho, s.p, s.tau, s.mass, s.h,
             n.sound_speed, n.density_diffusion, n.wall_viscous == "wall-gradient",
             n.wall_pressure == "shepard-compression", case.fluid.rho0, s.rho_wall_static,
-            n.gradient_correction, s.L, s.drho),
+            *s._wall_list, not s.wall_tau, n.gradient_correction, s.L, s.drho),
         "stress pass": lambda: cpu.stress_pass(s.x.shape[0], s.p, s.tau, s.L, s.rho,
                                                s.eta_solvent, n.artificial_stress_b, s.b_shear,
                                                s.s, s.R,

@@ -76,6 +76,7 @@ def _rates(cloud, b=0.5, gravity=(0.0, 0.0, 0.0)):
         dv=np.zeros((n, 3)), dtau=np.zeros((n, 6)),
         # numerics: no density diffusion; the wall options are irrelevant without wall rows
         delta=0.0, wall_gradient=False, wall_compression=False, rho_wall_static=np.zeros(n),
+        wstart=np.zeros(1, np.int64), wnbr=np.empty(0, np.int32), shepard_tau=True,
         correct=True,    # the corrected eq. 11 (momentum conservation below holds with any L)
         clip_negative=False, wall_tension=True,
         alpha=0.1,       # artificial viscosity on: its pair term is antisymmetric too

@@ -54,7 +54,8 @@ def _cloud_rates(seed=5, n_side=8, period=(0.0, 0.0, 0.0), gravity=(0.0, 0.0, 0.
     drho = np.zeros(n)
     cpu.fluid_pressure(n, rho, RHO0, C, False, p)
     cpu.gradient_pass(n, n, start, nbr, x, period, v, rho, p, tau, mass, H, C, 0.0, False, False,
-                      RHO0, np.zeros(n), True, L, drho)
+                      RHO0, np.zeros(n), np.zeros(1, np.int64), np.empty(0, np.int32), True, True, L,
+                      drho)
     s = np.zeros((n, 6))
     R = np.zeros((n, 6))
     has_tension = np.zeros(n, np.bool_)

@@ -45,8 +45,20 @@ def fluid_pressure(n_fluid, rho, rho0, c, clip_negative, p):
 
 
 @nb.njit(cache=True)
+def _wall_gradient_term(dx, dy, dz, r, h, vol, vx, vy, vz, correct, lsum, msum):
+    """lsum (eq. 11) and msum (correction matrix) of a wall-on row, whose own v is 0, with the
+    term of a neighbour at x_ij = (dx, dy, dz), |x_ij| = r, of volume vol and velocity v added."""
+    gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+    lsum = add9(lsum, velocity_gradient_pair(vol, vx, vy, vz, gx, gy, gz))
+    if correct:
+        msum = add9(msum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
+    return lsum, msum
+
+
+@nb.njit(cache=True)
 def _gradient_row(i, n_fluid, start, nbr, x, period, v, rho, p, tau, mass, h, c, delta, wall_gradient,
-                  wall_compression, rho0, rho_wall_static, correct, L, drho):
+                  wall_compression, rho0, rho_wall_static, wstart, wnbr, shepard_tau, correct, L,
+                  drho):
     """One row of :func:`gradient_pass`."""
     z = like(h, 0.0)
     support = like(h, 2.0) * h
@@ -88,23 +100,35 @@ def _gradient_row(i, n_fluid, start, nbr, x, period, v, rho, p, tau, mass, h, c,
             rho_sum += mass * wk
             wsum += w
             ps += w * p[j]
-            t0 += w * tau[j, 0]; t1 += w * tau[j, 1]; t2 += w * tau[j, 2]
-            t3 += w * tau[j, 3]; t4 += w * tau[j, 4]; t5 += w * tau[j, 5]
+            if shepard_tau:
+                t0 += w * tau[j, 0]; t1 += w * tau[j, 1]; t2 += w * tau[j, 2]
+                t3 += w * tau[j, 3]; t4 += w * tau[j, 4]; t5 += w * tau[j, 5]
             if wall_gradient:
-                gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
-                vol = mass / rho[j]
-                lsum = add9(lsum, velocity_gradient_pair(vol, v[j, 0], v[j, 1], v[j, 2], gx, gy, gz))
-                if correct:
-                    msum = add9(msum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
+                lsum, msum = _wall_gradient_term(dx, dy, dz, r, h, mass / rho[j], v[j, 0], v[j, 1],
+                                                 v[j, 2], correct, lsum, msum)
+        if wall_gradient:
+            # the wall's own particles within 2h, whose wall-out members move with the mirror
+            # velocity (numerics.wall_velocity = "mirror"; an empty list otherwise), so that the
+            # correction matrix has a full support
+            row = i - n_fluid
+            for k in range(wstart[row], wstart[row + 1]):
+                j = wnbr[k]
+                dx, dy, dz, r = separation(x, i, j, period)
+                if r >= support:
+                    continue
+                lsum, msum = _wall_gradient_term(dx, dy, dz, r, h, mass / rho[j], v[j, 0], v[j, 1],
+                                                 v[j, 2], correct, lsum, msum)
         if wsum > 0.0:
             inv = like(h, 1.0) / wsum
             p[i] = wall_shepard_pressure(ps, inv, rho_sum, rho0, c, wall_compression)
-            tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
-            tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
+            if shepard_tau:
+                tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
+                tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
         else:
             p[i] = 0.0
-            for a in range(6):
-                tau[i, a] = 0.0
+            if shepard_tau:
+                for a in range(6):
+                    tau[i, a] = 0.0
     if correct:
         lsum = corrected_gradient(lsum[0], lsum[1], lsum[2], lsum[3], lsum[4], lsum[5], lsum[6],
                                   lsum[7], lsum[8], msum[0], msum[1], msum[2], msum[3], msum[4],
@@ -115,22 +139,29 @@ def _gradient_row(i, n_fluid, start, nbr, x, period, v, rho, p, tau, mass, h, c,
 
 @nb.njit(parallel=True, cache=True)
 def gradient_pass(n_fluid, n_rows, start, nbr, x, period, v, rho, p, tau, mass, h, c, delta,
-                  wall_gradient, wall_compression, rho0, rho_wall_static, correct, L, drho):
+                  wall_gradient, wall_compression, rho0, rho_wall_static, wstart, wnbr, shepard_tau,
+                  correct, L, drho):
     """Velocity gradient and continuity for fluid rows; Shepard p, tau (and L) for wall-on rows.
 
     L: (N, 9) 1/s, drho: (N,) kg/m^3/s, written for rows; p (Pa) and tau (N, 6) Pa written for wall-on rows.
     wall_compression: a wall-on particle's pressure is at least the EOS pressure of its summation
     density (rho_wall_static, the wall's own part, plus the fluid's), see numerics.wall_pressure.
+    wstart, wnbr: wall particles whose terms the wall-on rows' L adds after its fluid neighbours'
+    (row k = wall-on particle n_fluid + k; numerics.wall_velocity = "mirror": those within 2h,
+    else an empty list). shepard_tau False: the wall-on tau is state of its own
+    (numerics.wall_polymer_stress = "constitutive") and is left alone.
     correct: apply the kernel gradient correction to L (numerics.gradient_correction).
     """
     # fluid rows and wall-on rows in separate loops: each is split evenly between the threads
     # (one loop over both gave one thread all the fluid and the other the mostly idle wall)
     for i in nb.prange(n_fluid):
         _gradient_row(i, n_fluid, start, nbr, x, period, v, rho, p, tau, mass, h, c, delta, wall_gradient,
-                      wall_compression, rho0, rho_wall_static, correct, L, drho)
+                      wall_compression, rho0, rho_wall_static, wstart, wnbr, shepard_tau, correct, L,
+                      drho)
     for i in nb.prange(n_fluid, n_rows):
         _gradient_row(i, n_fluid, start, nbr, x, period, v, rho, p, tau, mass, h, c, delta, wall_gradient,
-                      wall_compression, rho0, rho_wall_static, correct, L, drho)
+                      wall_compression, rho0, rho_wall_static, wstart, wnbr, shepard_tau, correct, L,
+                      drho)
 
 
 GRADIENT_COLUMNS = 19     # gradient_pass_half's scratch: L (9), M (9), d rho/dt (1) of a row
@@ -139,7 +170,7 @@ GRADIENT_COLUMNS = 19     # gradient_pass_half's scratch: L (9), M (9), d rho/dt
 @nb.njit(parallel=True, cache=True)
 def gradient_pass_half(n_fluid, n_rows, start, nbr, hstart, hnbr, bounds, band_off, band_end, buf, x,
                        period, v, rho, p, tau, mass, h, c, delta, wall_gradient, wall_compression,
-                       rho0, rho_wall_static, correct, L, drho):
+                       rho0, rho_wall_static, wstart, wnbr, shepard_tau, correct, L, drho):
     """:func:`gradient_pass` with each fluid-fluid pair evaluated once: the same L, drho (and the
     wall rows' p, tau, L) up to round-off (the order of the sums).
 
@@ -207,7 +238,8 @@ def gradient_pass_half(n_fluid, n_rows, start, nbr, hstart, hnbr, bounds, band_o
             buf[q, 18] += d
     for i in nb.prange(n_fluid, n_rows):
         _gradient_row(i, n_fluid, start, nbr, x, period, v, rho, p, tau, mass, h, c, delta, wall_gradient,
-                      wall_compression, rho0, rho_wall_static, correct, L, drho)
+                      wall_compression, rho0, rho_wall_static, wstart, wnbr, shepard_tau, correct, L,
+                      drho)
     for i in nb.prange(n_fluid):
         lsum = (z, z, z, z, z, z, z, z, z)
         msum = lsum
@@ -272,47 +304,6 @@ def mirror_velocity_pass(first_out, start, nbr, points, x, period, v, rho, mass,
             inv = like(h, 1.0) / wsum
             vw = no_slip_velocity(u0 * inv, u1 * inv, u2 * inv)
         v[i, 0] = vw[0]; v[i, 1] = vw[1]; v[i, 2] = vw[2]
-
-
-@nb.njit(cache=True)
-def _wall_on_term(i, j, x, period, v, rho, mass, h, support, correct, lsum, msum):
-    """lsum, msum of :func:`wall_on_gradient` with neighbour j added (v_i = 0)."""
-    dx, dy, dz, r = separation(x, i, j, period)
-    if r >= support:   # a pair of the Verlet skin, outside the support
-        return lsum, msum
-    gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
-    vol = mass / rho[j]
-    lsum = add9(lsum, velocity_gradient_pair(vol, v[j, 0], v[j, 1], v[j, 2], gx, gy, gz))
-    if correct:
-        msum = add9(msum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
-    return lsum, msum
-
-
-@nb.njit(parallel=True, cache=True)
-def wall_on_gradient(n_fluid, start, nbr, wstart, wnbr, x, period, v, rho, mass, h, correct, L):
-    """numerics.wall_velocity = "mirror": L (eq. 11, 1/s) of wall-on row i = n_fluid + k summed
-    over its fluid neighbours (start, nbr: the Verlet list) and over the wall particles within 2h
-    (wstart, wnbr: the static list of row k), whose wall-out members carry the mirror velocity
-    (:func:`mirror_velocity_pass`); with ``correct`` the correction matrix then has a full
-    support, so L is exact for a velocity linear through the wall. The wall-on particle has v = 0."""
-    for k in nb.prange(wstart.shape[0] - 1):
-        i = n_fluid + k
-        z = like(h, 0.0)
-        support = like(h, 2.0) * h
-        lsum = (z, z, z, z, z, z, z, z, z)
-        msum = lsum
-        for q in range(start[i], start[i + 1]):
-            lsum, msum = _wall_on_term(i, nbr[q], x, period, v, rho, mass, h, support, correct,
-                                       lsum, msum)
-        for q in range(wstart[k], wstart[k + 1]):
-            lsum, msum = _wall_on_term(i, wnbr[q], x, period, v, rho, mass, h, support, correct,
-                                       lsum, msum)
-        if correct:
-            lsum = corrected_gradient(lsum[0], lsum[1], lsum[2], lsum[3], lsum[4], lsum[5], lsum[6],
-                                      lsum[7], lsum[8], msum[0], msum[1], msum[2], msum[3], msum[4],
-                                      msum[5], msum[6], msum[7], msum[8], CORRECTION_DET_MIN)
-        for a in range(9):
-            L[i, a] = lsum[a]
 
 
 @nb.njit(parallel=True, cache=True)

@@ -124,26 +124,30 @@ class Simulation:
         self.x_ref = self.x[: self.n_fluid].copy()
         self.n_neighbour_builds = 0
         self.rho_wall_static = self._wall_static_density()
-        # numerics.wall_velocity = "mirror": each wall-out particle's mirror point through its
-        # linked wall-on particle (n_wall_out, 3) m, and the fluid neighbours of those points
-        # numerics.wall_polymer_stress = "constitutive": the wall-on particles' tau (n_wall_on, 6) Pa
-        # is state, kicked with its eq. 12 rate like the fluid's
+        # numerics.wall_polymer_stress = "constitutive": the wall-on particles' tau is state,
+        # kicked with its eq. 12 rate like the fluid's; tau_wall is that part of tau, (n_wall_on, 6) Pa
         self.wall_tau = self.polymer and n.wall_polymer_stress == "constitutive"
-        self.tau_wall = np.zeros((lay.n_wall_on if self.wall_tau else 0, 6), ft)
+        self.tau_wall = self.tau[self.n_fluid:self.n_rows] if self.wall_tau else np.zeros((0, 6), ft)
         self.dtau_wall = np.zeros_like(self.tau_wall)
         # the wall-on particles' unit normals into the fluid, (n_wall_on, 3), from their first
         # linked wall-out particle: n = (x_on - x_out) / |x_on - x_out|
         self.wall_normal = np.zeros((self.tau_wall.shape[0], 3), ft)
         if self.wall_tau:
             k_on = lay.link - self.n_fluid                  # wall-on index of each wall-out particle
-            first = np.unique(k_on, return_index=True)[1]   # the first wall-out of each wall-on
+            on, first = np.unique(k_on, return_index=True)  # the first wall-out of each wall-on
             d = lay.x[lay.link[first]] - lay.x[self.n_rows + first]
-            self.wall_normal[np.unique(k_on)] = (d / np.linalg.norm(d, axis=1)[:, None]).astype(ft)
+            self.wall_normal[on] = (d / np.linalg.norm(d, axis=1)[:, None]).astype(ft)
+        # numerics.wall_velocity = "mirror": each wall-out particle's mirror point through its
+        # linked wall-on particle (n_wall_out, 3) m, and the fluid neighbours of those points
         self.wall_mirror = n.wall_velocity == "mirror"
         if self.wall_mirror:
             out = lay.x[self.n_rows:]
             self.out_mirror = (2.0 * lay.x[lay.link] - out).astype(ft)
             self._ostart = self._onbr = None
+        # the wall neighbours that gradient_pass adds to the wall-on rows' L: the static wall-wall
+        # list with numerics.wall_velocity = "mirror", else none
+        self._wall_list = ((self._wstart, self._wnbr) if self.wall_mirror
+                           else (np.zeros(lay.n_wall_on + 1, np.int64), np.empty(0, np.int32)))
         self.fang = case.wall.boundary == "fang2006"
         # rows of the Verlet list: the fang2006 wall takes nothing from wall-on rows
         self._list_rows = self.n_fluid if self.fang else self.n_rows
@@ -177,7 +181,7 @@ class Simulation:
         out = np.zeros(x.shape[0])
         rows = np.arange(self.n_fluid, self.n_rows, dtype=np.int64)
         cand = np.arange(self.n_fluid, x.shape[0], dtype=np.int64)
-        # the static wall-wall list of the wall-on rows: numerics.wall_velocity = "mirror" sums L over it
+        # the static wall-wall list of the wall-on rows (also gradient_pass's wall list, see __init__)
         self._wstart, self._wnbr = np.zeros(rows.size + 1, np.int64), np.empty(0, np.int32)
         if rows.size:
             start, nbr = build_pair_list(x, self.kind, rows, cand, 2.0 * self.h, self._origin64,
@@ -224,18 +228,12 @@ class Simulation:
         gargs = (self.x, self.period, self.v, self.rho, self.p, self.tau, t(self.mass), t(self.h),
                  t(n.sound_speed), t(n.density_diffusion), n.wall_viscous == "wall-gradient",
                  n.wall_pressure == "shepard-compression", t(c.fluid.rho0), self.rho_wall_static,
-                 n.gradient_correction, self.L, self.drho)
+                 *self._wall_list, not self.wall_tau, n.gradient_correction, self.L, self.drho)
         if self.half_pairs and self.half_pairs_gradient:
             cpu.gradient_pass_half(self.n_fluid, self._list_rows, self._start, self._nbr,
                                    *self._half[:5], self._gradient_scratch(), *gargs)
         else:
             cpu.gradient_pass(self.n_fluid, self._list_rows, self._start, self._nbr, *gargs)
-        if self.wall_mirror and n.wall_viscous == "wall-gradient":   # replaces the wall-on rows' L
-            cpu.wall_on_gradient(self.n_fluid, self._start, self._nbr, self._wstart, self._wnbr,
-                                 self.x, self.period, self.v, self.rho, t(self.mass), t(self.h),
-                                 n.gradient_correction, self.L)
-        if self.wall_tau:        # the wall-on tau is the integrated one, not the Shepard average
-            self.tau[self.n_fluid:self.n_rows] = self.tau_wall
         if not self.fang:
             cpu.copy_wall_out(self.n_rows, self.layout.link, self.p, self.tau, self.L)
         cpu.stress_pass(self.x.shape[0], self.p, self.tau, self.L, self.rho, t(self.eta_solvent),

@@ -60,7 +60,8 @@ def gradient_errors(dx, kind, correct, jitter=0.0):
     L = np.zeros((n, 9))
     drho = np.zeros(n)
     cpu.gradient_pass(n, n, start, nbr, x, no_box, v, rho, p, tau, RHO0 * dx ** 3, h, 12.5, 0.0, False,
-                      False, RHO0, np.zeros(n), correct, L, drho)
+                      False, RHO0, np.zeros(n), np.zeros(1, np.int64), np.empty(0, np.int32), True,
+                      correct, L, drho)
     inner = np.all((x > 2 * h + x.min(0)) & (x < x.max(0) - 2 * h), axis=1)
     Lm = L.reshape(n, 3, 3)[inner]
     ex = exact[inner]
