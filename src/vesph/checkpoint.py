@@ -13,8 +13,11 @@
   ``drho`` (n_rows,), ``dtau`` (n_fluid, 6), ``x_ref`` (n_fluid, 3) (the positions the Verlet list
   was last built from) and ``p`` (N,) (for a snapshot or diagnostics right after a restore).
 
-Wall particles never move and their p, tau and L (and, for the fang2006 wall, v) are re-derived
-from the fluid at every rate evaluation, so the fluid arrays above are the whole state. A file is written to
+Wall particles never move and their p, tau and L (and, for the fang2006 wall or
+numerics.wall_velocity = "mirror", v) are re-derived from the fluid at every rate evaluation, so
+the fluid arrays above are the whole state; the one exception, numerics.wall_polymer_stress =
+"constitutive", adds the wall-on tau and its rate (``tau_wall``, ``dtau_wall``, (n_rows - n_fluid,
+6), OPTIONAL_DATASETS). A file is written to
 ``.checkpoint.h5.tmp``, flushed, fsync'ed and moved over ``checkpoint.h5`` with :func:`os.replace`:
 ``checkpoint.h5`` is always the last complete checkpoint, whatever moment a run is killed at.
 """
@@ -221,7 +224,7 @@ def check_against(ckpt: Checkpoint, sim) -> None:
             raise CheckpointError(
                 f"{where}: dataset '{name}' has shape {ckpt.arrays[name].shape} but its case has "
                 f"{want} (n_fluid = {nf}, n_rows = {nr}, N = {n}): not this run's checkpoint")
-    wall_tau = bool(getattr(sim, "wall_tau", False))
+    wall_tau = sim.wall_tau
     for name in OPTIONAL_DATASETS:
         if (name in ckpt.arrays) != wall_tau:
             raise CheckpointError(
