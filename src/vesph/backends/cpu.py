@@ -1,0 +1,417 @@
+"""CPU backend: numba ``prange`` loops over the rows of :mod:`vesph.rows`, on the host arrays.
+
+Nothing here computes physics: each pass loops over its rows and calls the one row body of
+:mod:`vesph.rows` that the CUDA backend calls too. What is the CPU's own: the Verlet neighbour
+list of :mod:`vesph.neighbours` (radius 2h + skin, rebuilt when a particle has moved skin / 2),
+and the half-pair passes, which evaluate each fluid-fluid pair once and add its term to both
+rows (Newton's third law) through fixed row chunks' scratch bands, so that the sums do not
+depend on the thread count. Arguments are the named tuples of :mod:`vesph.params`.
+"""
+
+import numba as nb
+import numpy as np
+
+from .. import rows
+from ..params import Neighbours
+from ..physics import (add9, density_diffusion_pair, kernel_dwdr, like, separation,
+                       velocity_gradient_pair)
+
+# The options this backend runs (see vesph.backends.SUPPORTED): all of them.
+SUPPORTS = {"periodic": True, "fang2006": True, "wall_velocity=mirror": True,
+            "wall_polymer_stress=constitutive": True, "half_pairs": True}
+
+
+@nb.njit(parallel=True, cache=True)
+def pressure_pass(n_fluid, st, mat, opt):
+    """rows.pressure_row for the fluid."""
+    for i in nb.prange(n_fluid):
+        rows.pressure_row(i, st, mat, opt)
+
+
+@nb.njit(parallel=True, cache=True)
+def kernel_sums_pass(n_fluid, nl, x, period, rho, ker, mass_sum, volume_sum):
+    """rows.kernel_sums_row for the fluid, into mass_sum and volume_sum (n_fluid,)."""
+    for i in nb.prange(n_fluid):
+        num, den = rows.kernel_sums_row(i, nl, x, period, rho, ker)
+        mass_sum[i] = num
+        volume_sum[i] = den
+
+
+@nb.njit(parallel=True, cache=True)
+def fang_wall_pass(first_wall, pl, st, geo, wl, ker, mat, opt):
+    """rows.fang_row for every wall particle (pl: the mirror points' fluid neighbours)."""
+    for k in nb.prange(wl.fang_mirror.shape[0]):
+        rows.fang_row(k, first_wall, pl, st, geo, wl, ker, mat, opt)
+
+
+@nb.njit(parallel=True, cache=True)
+def mirror_velocity_pass(first_out, pl, st, geo, wl, ker):
+    """rows.mirror_velocity_row for every wall-out particle (pl: its mirror point's fluid neighbours)."""
+    for k in nb.prange(wl.out_mirror.shape[0]):
+        rows.mirror_velocity_row(k, first_out, pl, wl.out_mirror, st, geo, ker)
+
+
+@nb.njit(parallel=True, cache=True)
+def gradient_pass(n_fluid, n_rows, nl, st, rt, geo, wl, ker, mat, opt):
+    """rows.fluid_gradient_row for the fluid rows and rows.wall_on_row for rows n_fluid .. n_rows-1."""
+    # two loops: each is split evenly between the threads (one loop over both gave one thread
+    # all the fluid and the other the mostly idle wall)
+    for i in nb.prange(n_fluid):
+        rows.fluid_gradient_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt)
+    for i in nb.prange(n_fluid, n_rows):
+        rows.wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt)
+
+
+@nb.njit(parallel=True, cache=True)
+def copy_wall_out_pass(first_out, link, st):
+    """rows.copy_wall_out_row for every wall-out particle."""
+    for k in nb.prange(link.shape[0]):
+        rows.copy_wall_out_row(k, first_out, link, st)
+
+
+@nb.njit(parallel=True, cache=True)
+def stress_pass(n, st, mat, opt):
+    """rows.stress_row for particles 0 .. n-1."""
+    for i in nb.prange(n):
+        rows.stress_row(i, st, mat, opt)
+
+
+@nb.njit(parallel=True, cache=True)
+def momentum_pass(n_fluid, nl, st, rt, geo, ker, mat, opt):
+    """rows.momentum_row for the fluid (every listed pair, from both sides)."""
+    for i in nb.prange(n_fluid):
+        rows.momentum_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt)
+
+
+@nb.njit(parallel=True, cache=True)
+def wall_stress_rate_pass(n_fluid, st, rt, wl, mat):
+    """rows.wall_stress_rate_row for every wall-on particle (constitutive wall-on stress)."""
+    for k in nb.prange(rt.dtau_wall.shape[0]):
+        rows.wall_stress_rate_row(k, n_fluid, st, rt, wl, mat)
+
+
+@nb.njit(parallel=True, cache=True)
+def kick_pass(n_fluid, half_dt, st, rt, opt):
+    """rows.kick_row for the fluid and rows.wall_kick_row for the constitutive wall-on stress."""
+    for i in nb.prange(n_fluid):
+        rows.kick_row(i, half_dt, st, rt, opt)
+    for k in nb.prange(rt.dtau_wall.shape[0]):
+        rows.wall_kick_row(k, n_fluid, half_dt, st, rt)
+
+
+@nb.njit(parallel=True, cache=True)
+def drift_pass(n_fluid, dt, st, geo, periodic):
+    """rows.drift_row, then (periodic) rows.wrap_row, for the fluid."""
+    for i in nb.prange(n_fluid):
+        rows.drift_row(i, dt, st)
+    if periodic:
+        for i in nb.prange(n_fluid):
+            rows.wrap_row(i, st.x, geo)
+
+
+@nb.njit(parallel=True, cache=True)
+def max_displacement(n_fluid, x, x_ref, period):
+    """Largest |x_i - x_ref_i| over the fluid, m (nearest image along periodic axes)."""
+    d2 = 0.0
+    for i in nb.prange(n_fluid):
+        d2 = max(d2, rows.displacement2_row(i, x, x_ref, period))
+    return np.sqrt(d2)
+
+
+# --------------------------------------------------------------------------------------------
+# Half-pair passes: each fluid-fluid pair once (CPU only; on the GPU a pair's two terms would
+# race, and one thread per row needs no scratch)
+# --------------------------------------------------------------------------------------------
+
+GRADIENT_COLUMNS = 19     # gradient_pass_half's scratch: L (9), M (9), d rho/dt (1) of a row
+
+
+@nb.njit(parallel=True, cache=True)
+def momentum_pass_half(n_fluid, hl, st, rt, geo, ker, mat, opt):
+    """:func:`momentum_pass` with each fluid-fluid pair evaluated once: the same dv and dtau up to
+    round-off (the order of the sums).
+
+    hl = (hstart, hnbr, bounds, band_off, band_end, buf): :func:`vesph.neighbours.half_pair_list`
+    and the (n, 3) scratch. Chunk ch of the fixed row chunks ``bounds`` adds its pairs' terms to
+    its band buf[band_off[ch]:band_off[ch + 1]] (rows bounds[ch] .. band_end[ch] - 1): +a to row
+    i, -a to row j; then dv_i = g + the bands' entries of i in chunk order.
+    """
+    hstart, hnbr, bounds, band_off, band_end, buf = hl
+    dv = rt.dv      # a setitem on rt.dv inside prange itself was lost (numba 0.6x parfors)
+    h = ker.h
+    z = like(h, 0.0)
+    support = like(h, 2.0) * h
+    n_chunks = bounds.shape[0] - 1
+    for ch in nb.prange(n_chunks):
+        off = band_off[ch] - bounds[ch]          # buf row of particle i: off + i
+        for q in range(band_off[ch], band_off[ch + 1]):
+            buf[q, 0] = z
+            buf[q, 1] = z
+            buf[q, 2] = z
+        for i in range(bounds[ch], bounds[ch + 1]):
+            ax = z
+            ay = z
+            az = z
+            for k in range(hstart[i], hstart[i + 1]):
+                j = hnbr[k]
+                dx, dy, dz, r = separation(st.x, i, j, geo.period)
+                if r >= support:
+                    continue
+                a = rows.pair_acceleration(i, j, dx, dy, dz, r, n_fluid, st, ker, mat, opt)
+                ax += a[0]
+                ay += a[1]
+                az += a[2]
+                if j < n_fluid:
+                    buf[off + j, 0] -= a[0]
+                    buf[off + j, 1] -= a[1]
+                    buf[off + j, 2] -= a[2]
+            buf[off + i, 0] += ax
+            buf[off + i, 1] += ay
+            buf[off + i, 2] += az
+    for i in nb.prange(n_fluid):
+        ax = geo.gravity[0]
+        ay = geo.gravity[1]
+        az = geo.gravity[2]
+        for ch in range(n_chunks):
+            if bounds[ch] > i:
+                break
+            if i < band_end[ch]:
+                q = band_off[ch] - bounds[ch] + i
+                ax += buf[q, 0]
+                ay += buf[q, 1]
+                az += buf[q, 2]
+        dv[i, 0] = ax
+        dv[i, 1] = ay
+        dv[i, 2] = az
+        if opt.polymer:
+            rows.stress_rate_row(i, st, rt, mat)
+
+
+@nb.njit(parallel=True, cache=True)
+def gradient_pass_half(n_fluid, n_rows, nl, hl, gbuf, st, rt, geo, wl, ker, mat, opt):
+    """:func:`gradient_pass` with each fluid-fluid pair evaluated once: the same L, drho (and
+    wall-on rows) up to round-off. hl as in :func:`momentum_pass_half`; gbuf (n,
+    GRADIENT_COLUMNS) scratch. For the pair (i, j), j > i, both fluid, with g = grad_i W_ij:
+    continuity m v_ij . g for both; diffusion with (rho_i, rho_j, V_j) for i and (rho_j, rho_i,
+    V_i) for j; L and M: velocity_gradient_pair with V_i for j. Wall neighbours add to the fluid
+    row only; the correction is applied to each row's total after the reduction.
+    """
+    hstart, hnbr, bounds, band_off, band_end, _ = hl
+    buf = gbuf
+    L = st.L        # as in momentum_pass_half: no setitem on a tuple's array inside prange
+    drho = rt.drho
+    h = ker.h
+    mass = ker.mass
+    rho = st.rho
+    z = like(h, 0.0)
+    support = like(h, 2.0) * h
+    n_chunks = bounds.shape[0] - 1
+    for ch in nb.prange(n_chunks):
+        off = band_off[ch] - bounds[ch]
+        for q in range(band_off[ch], band_off[ch + 1]):
+            for a in range(GRADIENT_COLUMNS):
+                buf[q, a] = z
+        for i in range(bounds[ch], bounds[ch + 1]):
+            lsum = (z, z, z, z, z, z, z, z, z)
+            msum = lsum
+            d = z
+            vol_i = mass / rho[i]
+            for k in range(hstart[i], hstart[i + 1]):
+                j = hnbr[k]
+                dx, dy, dz, r = separation(st.x, i, j, geo.period)
+                if r >= support:
+                    continue
+                dc, lt, mt, gx, gy, gz, vx, vy, vz = rows.gradient_pair(i, j, dx, dy, dz, r, st,
+                                                                        ker, opt)
+                d += dc
+                vol = mass / rho[j]
+                fluid_j = j < n_fluid
+                dwdr = z
+                if opt.delta > z and fluid_j:
+                    dwdr = kernel_dwdr(r, h)
+                    d += density_diffusion_pair(opt.delta, h, mat.c, rho[i], rho[j], vol, r, dwdr)
+                lsum = add9(lsum, lt)
+                if opt.correct:
+                    msum = add9(msum, mt)
+                if fluid_j:
+                    q = off + j
+                    dj = dc
+                    if opt.delta > z:
+                        dj += density_diffusion_pair(opt.delta, h, mat.c, rho[j], rho[i], vol_i, r,
+                                                     dwdr)
+                    buf[q, 18] += dj
+                    lj = velocity_gradient_pair(vol_i, -vx, -vy, -vz, gx, gy, gz)
+                    for a in range(9):
+                        buf[q, a] += lj[a]
+                    if opt.correct:
+                        mj = velocity_gradient_pair(vol_i, -dx, -dy, -dz, gx, gy, gz)
+                        for a in range(9):
+                            buf[q, 9 + a] += mj[a]
+            q = off + i
+            for a in range(9):
+                buf[q, a] += lsum[a]
+                buf[q, 9 + a] += msum[a]
+            buf[q, 18] += d
+    for i in nb.prange(n_fluid, n_rows):
+        rows.wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt)
+    for i in nb.prange(n_fluid):
+        lsum = (z, z, z, z, z, z, z, z, z)
+        msum = lsum
+        d = z
+        for ch in range(n_chunks):
+            if bounds[ch] > i:
+                break
+            if i < band_end[ch]:
+                q = band_off[ch] - bounds[ch] + i
+                lsum = add9(lsum, (buf[q, 0], buf[q, 1], buf[q, 2], buf[q, 3], buf[q, 4], buf[q, 5],
+                                   buf[q, 6], buf[q, 7], buf[q, 8]))
+                msum = add9(msum, (buf[q, 9], buf[q, 10], buf[q, 11], buf[q, 12], buf[q, 13],
+                                   buf[q, 14], buf[q, 15], buf[q, 16], buf[q, 17]))
+                d += buf[q, 18]
+        rows._store_gradient(i, lsum, msum, opt.correct, opt.det_min, L)
+        drho[i] = d
+
+
+# --------------------------------------------------------------------------------------------
+# The backend object: the passes of vesph.scheme on the host arrays of a Simulation
+# --------------------------------------------------------------------------------------------
+
+MOMENTUM_CHUNKS = 16      # row chunks of the half-pair passes: fixed, so that results do not
+                          # depend on the number of threads; more than the threads, for balance
+
+
+class CpuBackend:
+    """Runs the passes of :func:`vesph.scheme.rate_passes` on the CPU.
+
+    The state is the Simulation's host arrays (its ``st``, ``rt`` tuples); this object holds the
+    Verlet lists: ``nl`` (fluid and wall-on rows), ``pl_fang`` / ``pl_out`` (the fluid neighbours
+    of the fang2006 and wall-out mirror points), ``hl`` (the half list of the fluid rows).
+    ``timings`` (s per pass) is filled when ``profile`` is true.
+    """
+
+    name = "cpu"
+
+    def __init__(self, sim, profile=False):
+        self.sim = sim
+        self.profile = profile
+        self.timings = {}
+        self.nl = None
+        self.hl = None
+        self.pl_fang = self.pl_out = None
+        self._gbuf = None
+        nf = sim.n_fluid
+        self._mass_sum = np.zeros(nf, sim.dtype)
+        self._volume_sum = np.zeros(nf, sim.dtype)
+
+    # -- memory: the host arrays are the state -----------------------------------------------
+    def upload(self, names=None):
+        """Nothing to do: the Simulation's arrays are the state."""
+
+    def download(self, names=None):
+        """Nothing to do: the Simulation's arrays are the state."""
+
+    # -- the passes of vesph.scheme -----------------------------------------------------------
+    def neighbours(self, force=False):
+        """Rebuild the Verlet lists (radius 2h + skin) once a fluid particle has moved skin / 2."""
+        s = self.sim
+        if (not force and self.nl is not None
+                and max_displacement(s.n_fluid, s.x, s.x_ref, s.period) < 0.5 * s.skin):
+            return
+        s.before_rebuild()
+        from ..neighbours import build_neighbour_list, build_point_list, half_pair_list
+
+        nf = s.n_fluid
+        s.x_ref[:] = s.x[:nf]
+        radius = 2.0 * s.h + s.skin
+        hint = None if self.nl is None else np.diff(self.nl.start)
+        start, nbr = build_neighbour_list(s.x, s.kind, nf, s.list_rows, radius, radius,
+                                          s.box_origin, s.period, hint)
+        self.nl = Neighbours(start, nbr)
+        if s.half_momentum:     # each fluid-fluid pair once
+            hstart, hnbr, bounds, band_off, band_end = half_pair_list(nf, start, nbr,
+                                                                      MOMENTUM_CHUNKS)
+            if self.hl is None or self.hl[-1].shape[0] < band_off[-1]:
+                buf = np.empty((int(band_off[-1] * 1.25) + 64, 3), s.dtype)   # grows rarely
+            else:
+                buf = self.hl[-1]
+            self.hl = (hstart, hnbr, bounds, band_off, band_end, buf)
+        fluid = np.arange(nf, dtype=np.int64)
+        if s.fang:      # the mirror points' fluid neighbours, with the same radius and skin
+            self.pl_fang = Neighbours(*build_point_list(s.wl.fang_mirror, s.x, fluid, radius,
+                                                        s.box_origin, s.period))
+        if s.wall_mirror:
+            self.pl_out = Neighbours(*build_point_list(s.wl.out_mirror, s.x, fluid, radius,
+                                                       s.box_origin, s.period))
+        s.n_neighbour_builds += 1
+
+    def kernel_sums(self):
+        s = self.sim
+        kernel_sums_pass(s.n_fluid, self.nl, s.x, s.period, s.rho, s.ker, self._mass_sum,
+                         self._volume_sum)
+        return self._mass_sum, self._volume_sum
+
+    def summation_density(self):
+        s = self.sim
+        num, _ = self.kernel_sums()
+        s.rho[: s.n_fluid] = num * s.typed(s.summation_scale)
+
+    def pressure(self):
+        s = self.sim
+        pressure_pass(s.n_fluid, s.st, s.mat, s.opt)
+
+    def fang_wall(self):
+        s = self.sim
+        fang_wall_pass(s.n_fluid, self.pl_fang, s.st, s.geo, s.wl, s.ker, s.mat, s.opt)
+
+    def mirror_velocity(self):
+        s = self.sim
+        mirror_velocity_pass(s.n_rows, self.pl_out, s.st, s.geo, s.wl, s.ker)
+
+    def gradient(self):
+        s = self.sim
+        if s.half_gradient:
+            gradient_pass_half(s.n_fluid, s.list_rows, self.nl, self.hl, self._gradient_scratch(),
+                               s.st, s.rt, s.geo, s.wl, s.ker, s.mat, s.opt)
+        else:
+            gradient_pass(s.n_fluid, s.list_rows, self.nl, s.st, s.rt, s.geo, s.wl, s.ker, s.mat,
+                          s.opt)
+
+    def copy_wall_out(self):
+        s = self.sim
+        copy_wall_out_pass(s.n_rows, s.wl.link, s.st)
+
+    def stress(self):
+        s = self.sim
+        stress_pass(s.x.shape[0], s.st, s.mat, s.opt)
+
+    def momentum(self):
+        s = self.sim
+        if s.half_momentum:
+            momentum_pass_half(s.n_fluid, self.hl, s.st, s.rt, s.geo, s.ker, s.mat, s.opt)
+        else:
+            momentum_pass(s.n_fluid, self.nl, s.st, s.rt, s.geo, s.ker, s.mat, s.opt)
+
+    def wall_stress_rate(self):
+        s = self.sim
+        wall_stress_rate_pass(s.n_fluid, s.st, s.rt, s.wl, s.mat)
+
+    # -- the stages of the step ---------------------------------------------------------------
+    def kick(self, half_dt):
+        s = self.sim
+        kick_pass(s.n_fluid, s.typed(half_dt), s.st, s.rt, s.opt)
+
+    def drift(self, dt):
+        s = self.sim
+        drift_pass(s.n_fluid, s.typed(dt), s.st, s.geo, s.periodic)
+
+    def density_filter(self):
+        """Shepard filter: rho_i = sum_j m_j W_ij / sum_j (m_j / rho_j) W_ij."""
+        s = self.sim
+        num, den = self.kernel_sums()
+        s.rho[: s.n_fluid] = num / den
+
+    def _gradient_scratch(self):
+        need = int(self.hl[3][-1])
+        if self._gbuf is None or self._gbuf.shape[0] < need:
+            self._gbuf = np.empty((int(need * 1.25) + 64, GRADIENT_COLUMNS), self.sim.dtype)
+        return self._gbuf

@@ -1,0 +1,152 @@
+"""Named, typed parameters of the passes, resolved once from a case.
+
+The passes of :mod:`vesph.rows` take a handful of these tuples instead of thirty positional
+arguments. They are ``typing.NamedTuple`` classes, which numba types as named tuples on both
+backends (the CPU's njit and the CUDA kernels), so a row reads ``mat.rho0`` or ``st.rho[i]``.
+Float fields hold values of the run's float type (numerics.precision), so that a float32 run
+computes in float32 throughout; flags are Python bools.
+
+Groups:
+
+* :class:`State`  the particle arrays (N rows: fluid, then wall-on, then wall-out).
+* :class:`Rates`  the time derivatives of the fluid (and of the wall-on polymer stress).
+* :class:`Material` the fluid (eqs. 3, 7, 8).
+* :class:`Kernel` the smoothing kernel and the particle mass.
+* :class:`Options` the numerical options of :mod:`vesph.case` ``[numerics]`` as numbers and flags.
+* :class:`Geometry` the periodic box and the body force.
+* :class:`Walls`  the improved wall's fixed arrays (links, normals, static sums).
+* :class:`Neighbours` a compressed neighbour list: row i's neighbours are nbr[start[i]:start[i+1]].
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class State(NamedTuple):
+    """x (N, 3) m, v (N, 3) m/s, rho (N,) kg/m^3, p (N,) Pa, tau (N, 6) Pa (xx, yy, zz, xy, xz, yz),
+    L (N, 9) 1/s (dv_a/dx_b row by row), s (N, 6) sigma/rho^2, R (N, 6) eq. 14, has_tension (N,) bool."""
+    x: np.ndarray
+    v: np.ndarray
+    rho: np.ndarray
+    p: np.ndarray
+    tau: np.ndarray
+    L: np.ndarray
+    s: np.ndarray
+    R: np.ndarray
+    has_tension: np.ndarray
+
+
+class Rates(NamedTuple):
+    """dv (nf, 3) m/s^2, drho (n_rows,) kg/m^3/s, dtau (nf, 6) Pa/s, dtau_wall (n_wall_on or 0, 6) Pa/s."""
+    dv: np.ndarray
+    drho: np.ndarray
+    dtau: np.ndarray
+    dtau_wall: np.ndarray
+
+
+class Material(NamedTuple):
+    """rho0 kg/m^3, c m/s (eq. 8), eta_s Pa s (the solvent viscosity of eq. 3: eta_s + eta_p for a
+    Newtonian fluid), eta_p Pa s, lambda1 s, epsilon (eq. 7)."""
+    rho0: float
+    c: float
+    eta_s: float
+    eta_p: float
+    lambda1: float
+    epsilon: float
+
+
+class Kernel(NamedTuple):
+    """h m, mass kg (every particle), w_dx = W(dx, h) 1/m^3 and n_exp of eq. 13."""
+    h: float
+    mass: float
+    w_dx: float
+    n_exp: float
+
+
+class Options(NamedTuple):
+    """The [numerics] switches as the passes need them.
+
+    delta: density diffusion; alpha: artificial viscosity; b, b_shear: eq. 14 on the normal and
+    shear components; det_min: the gradient correction's threshold; use_art: b > 0;
+    wall_tension: fluid-wall pairs see negative pressures; correct: gradient correction;
+    wall_gradient: wall-on L (wall_viscous = "wall-gradient"); wall_compression: wall_pressure =
+    "shepard-compression"; shepard_tau: the wall-on tau is the Shepard average (else state of
+    its own, wall_polymer_stress = "constitutive"); polymer: a polymer stress (not Newtonian);
+    clip_negative: negative_pressure = "clip"; kick_rho: continuity density.
+    """
+    delta: float
+    alpha: float
+    b: float
+    b_shear: float
+    det_min: float
+    use_art: bool
+    wall_tension: bool
+    correct: bool
+    wall_gradient: bool
+    wall_compression: bool
+    shepard_tau: bool
+    polymer: bool
+    clip_negative: bool
+    kick_rho: bool
+
+
+class Geometry(NamedTuple):
+    """period (3,) m (0 = not periodic), origin (3,) m of the periodic box, gravity (3,) m/s^2."""
+    period: np.ndarray
+    origin: np.ndarray
+    gravity: np.ndarray
+
+
+class Walls(NamedTuple):
+    """The improved wall's fixed arrays.
+
+    link (n_wall_out,): the wall-on particle of each wall-out particle; normal (n_wall_on, 3):
+    unit normals into the fluid; rho_static (N,) kg/m^3: the wall's own part of the summation
+    density of each wall-on particle; start, nbr: the wall particles each wall-on row adds to its
+    L (numerics.wall_velocity = "mirror", else empty rows); out_mirror (n_wall_out, 3) m: the
+    mirror point of each wall-out particle through its wall-on particle; fang_mirror (n_wall, 3) m
+    and fang_rho_static (n_wall,) kg/m^3: the fang2006 wall's mirror points and their static density.
+    """
+    link: np.ndarray
+    normal: np.ndarray
+    rho_static: np.ndarray
+    start: np.ndarray
+    nbr: np.ndarray
+    out_mirror: np.ndarray
+    fang_mirror: np.ndarray
+    fang_rho_static: np.ndarray
+
+
+class Neighbours(NamedTuple):
+    """A compressed list: the neighbours of row i are nbr[start[i]:start[i + 1]]."""
+    start: np.ndarray
+    nbr: np.ndarray
+
+
+CORRECTION_DET_MIN = 0.05   # below this det M a particle has too few neighbours for the correction
+
+
+def options_of(case) -> dict:
+    """The :class:`Options` of a case as a dict of Python values (the float type is applied by the caller)."""
+    n = case.numerics
+    polymer = case.fluid.model != "newtonian"
+    return dict(
+        delta=n.density_diffusion, alpha=n.artificial_viscosity, b=n.artificial_stress_b,
+        b_shear=n.artificial_stress_b if n.artificial_stress_components == "all" else 0.0,
+        det_min=CORRECTION_DET_MIN, use_art=n.artificial_stress_b > 0.0,
+        wall_tension=bool(n.wall_tension), correct=bool(n.gradient_correction),
+        wall_gradient=n.wall_viscous == "wall-gradient",
+        wall_compression=n.wall_pressure == "shepard-compression",
+        shepard_tau=not (polymer and n.wall_polymer_stress == "constitutive"),
+        polymer=polymer, clip_negative=n.negative_pressure == "clip",
+        kick_rho=n.density == "continuity")
+
+
+def typed_tuple(cls, dtype, **values):
+    """A ``cls`` whose float fields are ``dtype`` scalars and bool fields Python bools."""
+    out = {}
+    for name in cls._fields:
+        v = values[name]
+        out[name] = v if isinstance(v, (bool, np.bool_, np.ndarray)) else dtype(v)
+    return cls(**out)

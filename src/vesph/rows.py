@@ -1,0 +1,476 @@
+"""Every per-particle and per-pair body of a time step, written once for both backends.
+
+Each function here updates one row (one particle, or one point of a wall) and is compiled for
+the CPU (inlined into the numba ``prange`` loops of :mod:`vesph.backends.cpu`) and for the GPU
+(as a CUDA device function called by the kernels of :mod:`vesph.backends.cuda`) from this one
+source: they are ``register_jitable`` functions, like the physics of :mod:`vesph.physics` they
+call. A backend only loops over the rows and says where the arrays live.
+
+Arguments are the named tuples of :mod:`vesph.params` (``st`` State, ``rt`` Rates, ``mat``
+Material, ``ker`` Kernel, ``opt`` Options, ``geo`` Geometry, ``wl`` Walls, ``nl`` Neighbours).
+Neighbour lists hold every particle within 2h plus a skin; pairs beyond 2h are skipped, so the
+skin changes nothing but the order in which terms are added. Equation numbers are those of
+Xu, Peng & Deng (2015), see docs/numerics.md.
+"""
+
+import math
+
+from numba.extending import register_jitable
+
+from .physics import (add9, artificial_stress, artificial_stress_factor, artificial_viscosity_pair,
+                      continuity_pair, corrected_gradient, density_diffusion_pair, eos_pressure,
+                      kernel_dwdr, kernel_gradient, kernel_w, like, minimum_image, mirror_gradient,
+                      momentum_pair, no_slip_gradient, no_slip_velocity, pair_stress,
+                      ptt_stress_rate, separation, separation_to, shepard_weight, total_stress,
+                      velocity_gradient_pair, wall_shepard_pressure)
+
+
+@register_jitable
+def _zero9(z):
+    return (z, z, z, z, z, z, z, z, z)
+
+
+@register_jitable
+def _store_gradient(i, lsum, msum, correct, det_min, L):
+    """L[i] = lsum, or lsum M^-1 with the gradient correction (M = msum)."""
+    if correct:
+        lsum = corrected_gradient(lsum[0], lsum[1], lsum[2], lsum[3], lsum[4], lsum[5], lsum[6],
+                                  lsum[7], lsum[8], msum[0], msum[1], msum[2], msum[3], msum[4],
+                                  msum[5], msum[6], msum[7], msum[8], det_min)
+    for a in range(9):
+        L[i, a] = lsum[a]
+
+
+# --------------------------------------------------------------------------------------------
+# Density and pressure
+# --------------------------------------------------------------------------------------------
+
+
+@register_jitable
+def pressure_row(i, st, mat, opt):
+    """p_i = EOS(rho_i) (eq. 8), Pa; max(EOS, 0) with numerics.negative_pressure = "clip"."""
+    st.p[i] = eos_pressure(st.rho[i], mat.rho0, mat.c)
+    if opt.clip_negative and st.p[i] < like(mat.rho0, 0.0):
+        st.p[i] = like(mat.rho0, 0.0)
+
+
+@register_jitable
+def kernel_sums_row(i, nl, x, period, rho, ker):
+    """(sum_j m W_ij kg/m^3, sum_j (m / rho_j) W_ij) over i itself and its listed neighbours: the
+    summation density and the Shepard normaliser."""
+    mass = ker.mass
+    h = ker.h
+    w0 = kernel_w(like(h, 0.0), h)
+    num = mass * w0
+    den = shepard_weight(mass, rho[i], w0)
+    for k in range(nl.start[i], nl.start[i + 1]):
+        j = nl.nbr[k]
+        w = kernel_w(separation(x, i, j, period)[3], h)
+        num += mass * w
+        den += shepard_weight(mass, rho[j], w)
+    return num, den
+
+
+# --------------------------------------------------------------------------------------------
+# Velocity gradient (eq. 11) and continuity (eq. 9); wall-on rows (eq. 16)
+# --------------------------------------------------------------------------------------------
+
+
+@register_jitable
+def gradient_pair(i, j, dx, dy, dz, r, st, ker, opt):
+    """The j-terms of fluid row i for the pair x_ij = (dx, dy, dz), r < 2h: the continuity term
+    of d rho_i/dt (eq. 9), the eq. 11 term of L_i (9), the correction matrix term (9, zeros
+    without opt.correct), then grad_i W_ij (3) and v_ij (3). The j-side terms of a fluid pair follow from these
+    (see :func:`vesph.backends.cpu.gradient_pass_half`)."""
+    h = ker.h
+    mass = ker.mass
+    v = st.v
+    rho = st.rho
+    z = like(h, 0.0)
+    gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+    vx = v[i, 0] - v[j, 0]
+    vy = v[i, 1] - v[j, 1]
+    vz = v[i, 2] - v[j, 2]
+    dc = continuity_pair(mass, vx, vy, vz, gx, gy, gz)
+    vol = mass / rho[j]
+    lt = velocity_gradient_pair(vol, -vx, -vy, -vz, gx, gy, gz)
+    mt = _zero9(z)
+    if opt.correct:
+        mt = velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz)
+    return dc, lt, mt, gx, gy, gz, vx, vy, vz
+
+
+@register_jitable
+def fluid_gradient_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt):
+    """Fluid row i: L_i (eq. 11, corrected if opt.correct) and d rho_i/dt (eq. 9 plus the
+    density diffusion of Molteni & Colagrossi 2009 with opt.delta > 0)."""
+    h = ker.h
+    z = like(h, 0.0)
+    support = like(h, 2.0) * h
+    lsum = _zero9(z)
+    msum = lsum
+    d = z
+    for k in range(nl.start[i], nl.start[i + 1]):
+        j = nl.nbr[k]
+        dx, dy, dz, r = separation(st.x, i, j, geo.period)
+        if r >= support:   # a pair of the Verlet skin, outside the support
+            continue
+        dc, lt, mt, gx, gy, gz, vx, vy, vz = gradient_pair(i, j, dx, dy, dz, r, st, ker, opt)
+        d += dc
+        if opt.delta > z and j < n_fluid:
+            d += density_diffusion_pair(opt.delta, h, mat.c, st.rho[i], st.rho[j],
+                                        ker.mass / st.rho[j], r, kernel_dwdr(r, h))
+        lsum = add9(lsum, lt)
+        if opt.correct:
+            msum = add9(msum, mt)
+    rt.drho[i] = d
+    _store_gradient(i, lsum, msum, opt.correct, opt.det_min, st.L)
+
+
+@register_jitable
+def _wall_gradient_term(dx, dy, dz, r, h, vol, vx, vy, vz, correct, lsum, msum):
+    """lsum (eq. 11) and msum of a wall-on row, whose own v is 0, with the term of a neighbour at
+    x_ij = (dx, dy, dz), |x_ij| = r, of volume vol and velocity v added."""
+    gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+    lsum = add9(lsum, velocity_gradient_pair(vol, vx, vy, vz, gx, gy, gz))
+    if correct:
+        msum = add9(msum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
+    return lsum, msum
+
+
+@register_jitable
+def wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt):
+    """Wall-on row i (the improved wall): the Shepard p (eq. 16, with the compression floor of
+    numerics.wall_pressure) and, with opt.shepard_tau, tau of its fluid neighbours; with
+    opt.wall_gradient its L (eq. 11) over the fluid and the wall particles of wl's list."""
+    h = ker.h
+    mass = ker.mass
+    x = st.x
+    v = st.v
+    rho = st.rho
+    tau = st.tau
+    z = like(h, 0.0)
+    support = like(h, 2.0) * h
+    lsum = _zero9(z)
+    msum = lsum
+    wsum = z
+    ps = z
+    rho_sum = wl.rho_static[i]
+    t0 = t1 = t2 = t3 = t4 = t5 = z
+    for k in range(nl.start[i], nl.start[i + 1]):
+        j = nl.nbr[k]
+        dx, dy, dz, r = separation(x, i, j, geo.period)
+        if r >= support:
+            continue
+        wk = kernel_w(r, h)
+        w = shepard_weight(mass, rho[j], wk)
+        rho_sum += mass * wk
+        wsum += w
+        ps += w * st.p[j]
+        if opt.shepard_tau:
+            t0 += w * tau[j, 0]; t1 += w * tau[j, 1]; t2 += w * tau[j, 2]
+            t3 += w * tau[j, 3]; t4 += w * tau[j, 4]; t5 += w * tau[j, 5]
+        if opt.wall_gradient:
+            lsum, msum = _wall_gradient_term(dx, dy, dz, r, h, mass / rho[j], v[j, 0], v[j, 1],
+                                             v[j, 2], opt.correct, lsum, msum)
+    if opt.wall_gradient:
+        # the wall's own particles within 2h (numerics.wall_velocity = "mirror"; else an empty
+        # row), whose wall-out members move with the mirror velocity: a full support for M
+        row = i - n_fluid
+        for k in range(wl.start[row], wl.start[row + 1]):
+            j = wl.nbr[k]
+            dx, dy, dz, r = separation(x, i, j, geo.period)
+            if r >= support:
+                continue
+            lsum, msum = _wall_gradient_term(dx, dy, dz, r, h, mass / rho[j], v[j, 0], v[j, 1],
+                                             v[j, 2], opt.correct, lsum, msum)
+    if wsum > z:
+        inv = like(h, 1.0) / wsum
+        st.p[i] = wall_shepard_pressure(ps, inv, rho_sum, mat.rho0, mat.c, opt.wall_compression)
+        if opt.shepard_tau:
+            tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
+            tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
+    else:
+        st.p[i] = z
+        if opt.shepard_tau:
+            for a in range(6):
+                tau[i, a] = z
+    _store_gradient(i, lsum, msum, opt.correct, opt.det_min, st.L)
+
+
+@register_jitable
+def copy_wall_out_row(k, first_out, link, st):
+    """Wall-out particle first_out + k takes p, tau and L of its wall-on particle link[k]."""
+    i = first_out + k
+    j = link[k]
+    st.p[i] = st.p[j]
+    for a in range(6):
+        st.tau[i, a] = st.tau[j, a]
+    for a in range(9):
+        st.L[i, a] = st.L[j, a]
+
+
+@register_jitable
+def mirror_velocity_row(k, first_out, pl, points, st, geo, ker):
+    """numerics.wall_velocity = "mirror": wall-out particle first_out + k moves with the no-slip
+    image (physics.no_slip_velocity) of the fluid's Shepard velocity at points[k], its mirror
+    point through its wall-on particle (0 where no fluid is near); pl: the points' fluid neighbours."""
+    i = first_out + k
+    h = ker.h
+    v = st.v
+    z = like(h, 0.0)
+    support = like(h, 2.0) * h
+    wsum = u0 = u1 = u2 = z
+    for q in range(pl.start[k], pl.start[k + 1]):
+        j = pl.nbr[q]
+        r = separation_to(points, k, st.x, j, geo.period)[3]
+        if r >= support:
+            continue
+        w = shepard_weight(ker.mass, st.rho[j], kernel_w(r, h))
+        wsum += w
+        u0 += w * v[j, 0]; u1 += w * v[j, 1]; u2 += w * v[j, 2]
+    vw = (z, z, z)
+    if wsum > z:
+        inv = like(h, 1.0) / wsum
+        vw = no_slip_velocity(u0 * inv, u1 * inv, u2 * inv)
+    v[i, 0] = vw[0]; v[i, 1] = vw[1]; v[i, 2] = vw[2]
+
+
+@register_jitable
+def fang_row(k, first_wall, pl, st, geo, wl, ker, mat, opt):
+    """The fang2006 wall: wall particle first_wall + k takes the Shepard p, tau (eq. 16) and the
+    no-slip velocity -v of the fluid around its mirror point wl.fang_mirror[k] and, with
+    opt.wall_gradient, the image (physics.mirror_gradient) of eq. 11 there (corrected if opt.correct)."""
+    i = first_wall + k
+    h = ker.h
+    mass = ker.mass
+    points = wl.fang_mirror
+    x = st.x
+    v = st.v
+    rho = st.rho
+    tau = st.tau
+    period = geo.period
+    z = like(h, 0.0)
+    support = like(h, 2.0) * h
+    wsum = z
+    ps = z
+    rho_sum = wl.fang_rho_static[k]
+    t0 = t1 = t2 = t3 = t4 = t5 = z
+    u0 = u1 = u2 = z
+    for q in range(pl.start[k], pl.start[k + 1]):
+        j = pl.nbr[q]
+        r = separation_to(points, k, x, j, period)[3]
+        if r >= support:
+            continue
+        wk = kernel_w(r, h)
+        w = shepard_weight(mass, rho[j], wk)
+        rho_sum += mass * wk
+        wsum += w
+        ps += w * st.p[j]
+        t0 += w * tau[j, 0]; t1 += w * tau[j, 1]; t2 += w * tau[j, 2]
+        t3 += w * tau[j, 3]; t4 += w * tau[j, 4]; t5 += w * tau[j, 5]
+        u0 += w * v[j, 0]; u1 += w * v[j, 1]; u2 += w * v[j, 2]
+    lsum = _zero9(z)
+    if wsum > z:
+        inv = like(h, 1.0) / wsum
+        st.p[i] = wall_shepard_pressure(ps, inv, rho_sum, mat.rho0, mat.c, opt.wall_compression)
+        tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
+        tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
+        u0 *= inv; u1 *= inv; u2 *= inv       # the fluid velocity at the mirror point
+        vw = no_slip_velocity(u0, u1, u2)
+        v[i, 0] = vw[0]; v[i, 1] = vw[1]; v[i, 2] = vw[2]
+        if opt.wall_gradient:
+            msum = lsum
+            for q in range(pl.start[k], pl.start[k + 1]):
+                j = pl.nbr[q]
+                dx, dy, dz, r = separation_to(points, k, x, j, period)
+                if r >= support or r == z:   # a particle on the point: grad W(0) = 0
+                    continue
+                gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+                vol = mass / rho[j]
+                lsum = add9(lsum, velocity_gradient_pair(vol, v[j, 0] - u0, v[j, 1] - u1,
+                                                         v[j, 2] - u2, gx, gy, gz))
+                if opt.correct:
+                    msum = add9(msum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
+            if opt.correct:
+                lsum = corrected_gradient(lsum[0], lsum[1], lsum[2], lsum[3], lsum[4], lsum[5],
+                                          lsum[6], lsum[7], lsum[8], msum[0], msum[1], msum[2],
+                                          msum[3], msum[4], msum[5], msum[6], msum[7], msum[8],
+                                          opt.det_min)
+            lsum = mirror_gradient(lsum[0], lsum[1], lsum[2], lsum[3], lsum[4], lsum[5], lsum[6],
+                                   lsum[7], lsum[8])
+    else:
+        st.p[i] = z
+        for a in range(6):
+            tau[i, a] = z
+        for a in range(3):
+            v[i, a] = z
+    for a in range(9):
+        st.L[i, a] = lsum[a]
+
+
+# --------------------------------------------------------------------------------------------
+# Stress (eqs. 3, 14), momentum (eq. 15), stress rate (eq. 12)
+# --------------------------------------------------------------------------------------------
+
+
+@register_jitable
+def stress_row(i, st, mat, opt):
+    """s_i = sigma_i / rho_i^2 (eq. 3) and R_i (eq. 14); has_tension_i: some R_i component is non-zero."""
+    tau = st.tau
+    L = st.L
+    sg = total_stress(st.p[i], tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
+                      mat.eta_s, L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
+                      L[i, 7], L[i, 8])
+    rho = st.rho[i]
+    ra = artificial_stress(sg[0], sg[1], sg[2], sg[3], sg[4], sg[5], rho, opt.b, opt.b_shear)
+    z = like(mat.eta_s, 0.0)
+    inv_rho2 = like(mat.eta_s, 1.0) / (rho * rho)
+    any_r = False
+    for a in range(6):
+        st.s[i, a] = sg[a] * inv_rho2
+        st.R[i, a] = ra[a]
+        any_r = any_r or ra[a] != z
+    st.has_tension[i] = any_r
+
+
+@register_jitable
+def pair_acceleration(i, j, dx, dy, dz, r, n_fluid, st, ker, mat, opt):
+    """The j-term of dv_i/dt (eq. 15) for the pair at x_ij = (dx, dy, dz), r < 2h; m/s^2.
+
+    For two fluid particles the term of j is minus that of i (A_ij, f_ij^n and Pi_ij are
+    symmetric in i, j, grad_j W_ji = -grad_i W_ij, all masses equal), which the half-pair pass uses.
+    """
+    h = ker.h
+    p = st.p
+    rho = st.rho
+    s = st.s
+    R = st.R
+    v = st.v
+    z = like(h, 0.0)
+    gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+    fn = z
+    if opt.use_art and (st.has_tension[i] or st.has_tension[j]):
+        fn = artificial_stress_factor(kernel_w(r, h), ker.w_dx, ker.n_exp)
+    # s holds -p/rho^2 on its diagonal; replacing p by max(p, 0) adds min(p, 0)/rho^2
+    dp = z
+    if not opt.wall_tension and j >= n_fluid:
+        dp = min(p[i], z) / (rho[i] * rho[i]) + min(p[j], z) / (rho[j] * rho[j])
+    if opt.alpha > z:
+        # -m Pi grad W is the pressure-like term of an isotropic A = -Pi I
+        dp -= artificial_viscosity_pair(opt.alpha, h, mat.c, rho[i], rho[j], v[i, 0] - v[j, 0],
+                                        v[i, 1] - v[j, 1], v[i, 2] - v[j, 2], dx, dy, dz)
+    return momentum_pair(ker.mass,
+                         pair_stress(s[i, 0], s[j, 0], R[i, 0], R[j, 0], fn) + dp,
+                         pair_stress(s[i, 1], s[j, 1], R[i, 1], R[j, 1], fn) + dp,
+                         pair_stress(s[i, 2], s[j, 2], R[i, 2], R[j, 2], fn) + dp,
+                         pair_stress(s[i, 3], s[j, 3], R[i, 3], R[j, 3], fn),
+                         pair_stress(s[i, 4], s[j, 4], R[i, 4], R[j, 4], fn),
+                         pair_stress(s[i, 5], s[j, 5], R[i, 5], R[j, 5], fn),
+                         gx, gy, gz)
+
+
+@register_jitable
+def stress_rate_row(i, st, rt, mat):
+    """d tau_i/dt (eq. 12) of fluid particle i into rt.dtau[i], Pa/s."""
+    tau = st.tau
+    L = st.L
+    t = ptt_stress_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
+                        L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
+                        L[i, 7], L[i, 8], mat.eta_p, mat.lambda1, mat.epsilon)
+    for a in range(6):
+        rt.dtau[i, a] = t[a]
+
+
+@register_jitable
+def momentum_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt):
+    """Fluid row i: dv_i/dt (eq. 15 plus gravity) over every listed neighbour and, for a polymer,
+    d tau_i/dt (eq. 12)."""
+    h = ker.h
+    support = like(h, 2.0) * h
+    ax = geo.gravity[0]
+    ay = geo.gravity[1]
+    az = geo.gravity[2]
+    for k in range(nl.start[i], nl.start[i + 1]):
+        j = nl.nbr[k]
+        dx, dy, dz, r = separation(st.x, i, j, geo.period)
+        if r >= support:
+            continue
+        a = pair_acceleration(i, j, dx, dy, dz, r, n_fluid, st, ker, mat, opt)
+        ax += a[0]
+        ay += a[1]
+        az += a[2]
+    rt.dv[i, 0] = ax
+    rt.dv[i, 1] = ay
+    rt.dv[i, 2] = az
+    if opt.polymer:
+        stress_rate_row(i, st, rt, mat)
+
+
+@register_jitable
+def wall_stress_rate_row(k, n_fluid, st, rt, wl, mat):
+    """numerics.wall_polymer_stress = "constitutive": d tau/dt (eq. 12, Pa/s) of wall-on particle
+    n_fluid + k into rt.dtau_wall[k], from its tau and the no-slip part (physics.no_slip_gradient)
+    of its L. A wall particle does not move: its material derivative is the partial one. The
+    full SPH L there also holds d(v.n)/dn of the mirrored normal velocity, which stretched tau_nn
+    into a tension that pulled fluid into the wall (measured: the drop at dx = 5e-4)."""
+    i = n_fluid + k
+    L = st.L
+    tau = st.tau
+    lw = no_slip_gradient(L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
+                          L[i, 7], L[i, 8], wl.normal[k, 0], wl.normal[k, 1], wl.normal[k, 2])
+    t = ptt_stress_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
+                        lw[0], lw[1], lw[2], lw[3], lw[4], lw[5], lw[6], lw[7], lw[8],
+                        mat.eta_p, mat.lambda1, mat.epsilon)
+    for a in range(6):
+        rt.dtau_wall[k, a] = t[a]
+
+
+# --------------------------------------------------------------------------------------------
+# Time integration (kick-drift-kick) and periodic wrap
+# --------------------------------------------------------------------------------------------
+
+
+@register_jitable
+def kick_row(i, half_dt, st, rt, opt):
+    """Half kick of v, rho (continuity density) and tau (a polymer) of fluid particle i."""
+    for a in range(3):
+        st.v[i, a] += half_dt * rt.dv[i, a]
+    if opt.kick_rho:
+        st.rho[i] += half_dt * rt.drho[i]
+    if opt.polymer:
+        for a in range(6):
+            st.tau[i, a] += half_dt * rt.dtau[i, a]
+
+
+@register_jitable
+def wall_kick_row(k, n_fluid, half_dt, st, rt):
+    """Half kick of the wall-on polymer stress of wall-on particle n_fluid + k (constitutive)."""
+    i = n_fluid + k
+    for a in range(6):
+        st.tau[i, a] += half_dt * rt.dtau_wall[k, a]
+
+
+@register_jitable
+def drift_row(i, dt, st):
+    """x_i += dt v_i."""
+    for a in range(3):
+        st.x[i, a] += dt * st.v[i, a]
+
+
+@register_jitable
+def wrap_row(i, x, geo):
+    """Put particle i back into the periodic box [origin, origin + period) along each periodic axis."""
+    for a in range(3):
+        if geo.period[a] > like(geo.period[a], 0.0):
+            x[i, a] -= geo.period[a] * like(x[i, a], math.floor((x[i, a] - geo.origin[a])
+                                                                / geo.period[a]))
+
+
+@register_jitable
+def displacement2_row(i, x, x_ref, period):
+    """|x_i - x_ref_i|^2 (m^2), the nearest image along periodic axes."""
+    dx = minimum_image(x[i, 0] - x_ref[i, 0], period[0])
+    dy = minimum_image(x[i, 1] - x_ref[i, 1], period[1])
+    dz = minimum_image(x[i, 2] - x_ref[i, 2], period[2])
+    return dx * dx + dy * dy + dz * dz

@@ -1,0 +1,56 @@
+"""The scheme as data: the ordered passes of one rate evaluation, and the time step's stages.
+
+Both backends run this list, each pass name being a method of the backend
+(:mod:`vesph.backends.cpu_backend`, :mod:`vesph.backends.cuda`) that loops over the rows of
+:mod:`vesph.rows`. Between two passes every row of the first is done (a sync point).
+
+One rate evaluation (the passes a case gets, in this order):
+
+================== =========================================================================
+neighbours          the neighbour list (rebuilt when a particle has moved half the skin)
+summation_density   numerics.density = "summation": rho = sum m W (scaled to rho0 on a lattice)
+pressure            p = EOS(rho) of the fluid (eq. 8)
+fang_wall           wall.boundary = "fang2006": every wall particle from its mirror point
+mirror_velocity     numerics.wall_velocity = "mirror": wall-out v, the no-slip image
+gradient            fluid: L (eq. 11), d rho/dt (eq. 9); wall-on: p, tau (eq. 16), L
+copy_wall_out       improved wall: wall-out p, tau, L from the linked wall-on particle
+stress              s = sigma / rho^2 (eq. 3), R (eq. 14) of every particle
+momentum            fluid: dv/dt (eq. 15), d tau/dt (eq. 12)
+wall_stress_rate    numerics.wall_polymer_stress = "constitutive": d tau/dt of the wall-on particles
+================== =========================================================================
+
+The step (kick-drift-kick leapfrog, one rate evaluation per step, rho and tau kicked with v):
+``STEP`` below; then, every numerics.density_filter_every steps, the Shepard density filter.
+"""
+
+STEP = (("kick", 0.5), ("drift", 1.0), ("rates", None), ("kick", 0.5))
+"""The stages of one step: (stage, fraction of dt); "rates" runs :func:`rate_passes`."""
+
+
+def rate_passes(case) -> tuple[str, ...]:
+    """The passes of one rate evaluation for ``case``, in order."""
+    n = case.numerics
+    fang = case.wall.boundary == "fang2006"
+    wall_tau = case.fluid.model != "newtonian" and n.wall_polymer_stress == "constitutive"
+    passes = ["neighbours"]
+    if n.density == "summation":
+        passes.append("summation_density")
+    passes.append("pressure")
+    if fang:
+        passes.append("fang_wall")
+    if n.wall_velocity == "mirror":
+        passes.append("mirror_velocity")     # before the fluid's L, which sums over the wall-out v
+    passes.append("gradient")
+    if not fang:
+        passes.append("copy_wall_out")
+    passes += ["stress", "momentum"]
+    if wall_tau:
+        passes.append("wall_stress_rate")
+    return tuple(passes)
+
+
+def filter_due(case, step_count: int) -> bool:
+    """True when the Shepard density filter runs after step ``step_count``."""
+    n = case.numerics
+    every = n.density_filter_every
+    return every > 0 and step_count % every == 0 and n.density == "continuity"
