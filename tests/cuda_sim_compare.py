@@ -37,11 +37,17 @@ CASES = {
         "numerics.artificial_stress_n=4.0"]),
     # the fang2006 wall with every vesph remedy (wall gradient, correction, compression)
     "oldroyd-b-fang-vesph": ("drop-oldroyd-b", TINIER + ["wall.boundary=fang2006"]),
+    # the consistent wall: mirror wall-out velocity and the constitutive wall-on stress
+    "ptt-consistent": ("drop-ptt", TINY + ["numerics.wall_velocity=mirror",
+                                           "numerics.wall_polymer_stress=constitutive"]),
+    # the periodic channel of validation case 3 (H/dx = 6), driven by a body force
+    "channel-consistent": (None, []),
 }
 # (case, precision) pairs: every option in float64; the full vesph scheme and the fang2006 wall
 # also in float32
 RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64", "ptt-vesph-filter@float32",
-        "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32")
+        "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32", "ptt-consistent@float64",
+        "channel-consistent@float64")
 RATES = ("dv", "drho", "dtau", "L", "p", "tau", "s", "R", "v")
 STATE = ("x", "v", "rho", "tau", "p", "dv", "drho", "dtau")
 
@@ -54,7 +60,7 @@ def perturb(sim):
     sim.rho[:nf] *= 1.0 + 0.01 * rng.standard_normal(nf)
     if sim.polymer:
         sim.tau[:nf] = 50.0 * rng.standard_normal((nf, 6))
-    sim.x[:nf] += 1e-4 * rng.standard_normal((nf, 3))
+    sim.x[:nf] += 0.04 * sim.case.numerics.dx * rng.standard_normal((nf, 3))
 
 
 def rel(a, b):
@@ -62,24 +68,43 @@ def rel(a, b):
     return float(np.abs(a - b).max()) / scale if scale > 0 else float(np.abs(b).max())
 
 
+def _case(preset, extra, device):
+    if preset is None:          # the channel
+        from vesph.case import case_from_dict
+
+        dx = 2.5e-4
+        return case_from_dict({
+            "geometry": {"kind": "channel", "depth": 6 * dx},
+            "domain": {"periodic": [True, True, False], "length": [6 * dx, 6 * dx, 0.0]},
+            "fluid": {"model": "oldroyd-b"},
+            "numerics": {"dx": dx, "gravity": [10.0, 0.0, 0.0], "dt": 1e-6,
+                         "wall_velocity": "mirror", "wall_polymer_stress": "constitutive",
+                         "device": device,
+                         **{e.split("=")[0].split(".")[1]: e.split("=")[1] for e in extra}},
+            "run": {"t_end": 1e-5, "output_every": 1e-5, "snapshot_every": 1e-5,
+                    "checkpoint_every": 1e-5}})
+    return vesph.load_case(preset, extra + [f"numerics.device={device}"])
+
+
 def compare(preset, extra, precision, n_steps=3):
     extra = extra + [f"numerics.precision={precision}"]
-    cpu = Simulation(vesph.load_case(preset, extra))
-    gpu = Simulation(vesph.load_case(preset, extra + ["numerics.device=cuda"]))
-    assert cpu.x.dtype == gpu._gpu.d["x"].dtype == gpu.x.dtype == np.dtype(precision)
+    cpu = Simulation(_case(preset, extra, "cpu"))
+    gpu = Simulation(_case(preset, extra, "cuda"))
+    assert cpu.x.dtype == gpu.backend.st.x.dtype == gpu.x.dtype == np.dtype(precision)
     for sim in (cpu, gpu):
         perturb(sim)
     cpu.update_neighbours(force=True)
     cpu.compute_rates()
-    gpu._gpu.upload()
+    gpu.backend.upload()
+    gpu.update_neighbours(force=True)
     gpu.compute_rates()
-    gpu._gpu.download()
+    gpu.sync_host()
     out = {f"rates.{k}": rel(getattr(cpu, k), getattr(gpu, k)) for k in RATES}
     for _ in range(n_steps):
         cpu.step()
         gpu.step()
     dc, dg = cpu.diagnostics(), gpu.diagnostics()
-    gpu._gpu.download()
+    gpu.sync_host()
     out.update({f"step3.{k}": rel(getattr(cpu, k), getattr(gpu, k)) for k in STATE})
     out.update({f"diag.{k}": abs(dc[k] - dg[k]) / max(abs(dc[k]), 1e-300)
                 for k in ("width_x", "height", "kinetic_energy", "max_density_error")})

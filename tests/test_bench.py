@@ -5,8 +5,6 @@ import json
 
 from typer.testing import CliRunner
 
-from vesph import cpu, simulation
-from vesph.bench import PHASES
 from vesph.cli import app
 from vesph.geometry import count_particles
 
@@ -35,7 +33,7 @@ def test_bench_cli_table_and_json(tmp_path):
         < 1e-6 * row["fluid_particle_steps_per_s"]
     # the phases are parts of the step: all positive but "other", which is the rest
     ph = row["phase_ms"]
-    assert ph["gradient pass"] > 0 and ph["momentum pass"] > 0 and ph["stress pass"] > 0
+    assert ph["gradient"] > 0 and ph["momentum"] > 0 and ph["stress"] > 0 and ph["kick"] > 0
     # at least x, v, tau, L, s, R (3+3+6+9+6+6 doubles) for every particle
     assert row["state_bytes_per_particle"] >= 33 * 8
     # and bounded: the state, rates and layout (~300 B) plus 4 B per listed pair; about 450-600 B
@@ -44,19 +42,14 @@ def test_bench_cli_table_and_json(tmp_path):
     assert row["peak_rss_mib"] > 0 and row["neighbours_per_fluid"] > 10
 
 
-def test_bench_csv_and_phase_functions_restored(tmp_path):
-    before = [getattr(m, a) for _, m, a in PHASES]
+def test_bench_csv(tmp_path):
     out = tmp_path / "bench.csv"
     res = CliRunner().invoke(app, ["bench", "--dx", str(DX), "--steps", "2", "--repeat", "1",
                                    "--warmup", "1", "--set", "numerics.threads=1", "--out", str(out)])
     assert res.exit_code == 0, res.output
     rows = list(csv.DictReader(out.open()))
     assert len(rows) == 1 and rows[0]["case"] == "drop-ptt"
-    assert float(rows[0]["momentum pass ms"]) > 0
-    # the timing wrappers are gone after the benchmark
-    assert [getattr(m, a) for _, m, a in PHASES] == before
-    assert simulation.build_neighbour_list.__module__ == "vesph.neighbours"
-    assert hasattr(cpu.momentum_pass, "py_func")
+    assert float(rows[0]["momentum ms"]) > 0
 
 
 def test_bench_bad_case_is_one_line():

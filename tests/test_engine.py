@@ -1,10 +1,9 @@
-"""Tests of the engine: the CPU passes (vesph.cpu), the Simulation step and a short run (vesph.run).
+"""Tests of the engine: the CPU passes (vesph.backends.cpu), the Simulation step and a short run (vesph.run).
 
 Sizes are kept small (a 512-particle cloud, a dx = 2 mm drop of 515 particles) so that the whole
 file runs in seconds once numba's cache is warm.
 """
 
-import inspect
 import json
 import xml.etree.ElementTree as ET
 
@@ -13,25 +12,13 @@ import numpy as np
 import pytest
 
 import vesph
-from vesph import cpu
+from vesph.backends import cpu
+from vesph.params import tuples_of
 from vesph import physics as ph
 from vesph.case import load_case
 from vesph.geometry import FLUID
 from vesph.neighbours import build_neighbour_list
 from vesph.simulation import Simulation
-
-
-def call_by_name(fn, values: dict):
-    """Call a numba pass with the arguments its signature names, taken from ``values``.
-
-    The passes are called by keyword so that this test states which quantity goes where; a
-    parameter this test does not know (a new option of the engine) fails with its name.
-    """
-    names = list(inspect.signature(fn.py_func).parameters)
-    unknown = [n for n in names if n not in values]
-    if unknown:
-        pytest.fail(f"{fn.__name__} has parameters this test does not supply: {unknown}")
-    return fn(**{n: values[n] for n in names})
 
 
 # --------------------------------------------------------------------------------------------
@@ -84,10 +71,11 @@ def _rates(cloud, b=0.5, gravity=(0.0, 0.0, 0.0)):
         gravity=np.asarray(gravity, dtype=np.float64), polymer=True, eta_p=3.6, lambda1=0.02,
         epsilon=0.25,
     )
-    call_by_name(cpu.fluid_pressure, a)
-    call_by_name(cpu.gradient_pass, a)
-    call_by_name(cpu.stress_pass, a)
-    call_by_name(cpu.momentum_pass, a)
+    st, rt, mat, ker, opt, geo, wl, nl = tuples_of(a)
+    cpu.pressure_pass(n, st, mat, opt)
+    cpu.gradient_pass(n, n, nl, st, rt, geo, wl, ker, mat, opt)
+    cpu.stress_pass(n, st, mat, opt)
+    cpu.momentum_pass(n, nl, st, rt, geo, ker, mat, opt)
     return a
 
 

@@ -6,7 +6,9 @@ import numba
 import numpy as np
 import pytest
 
-from vesph import cpu
+from vesph.backends import cpu
+from vesph.params import Neighbours, tuples_of
+from vesph.wall_setup import mirror_points
 from vesph.case import load_case
 from vesph.neighbours import build_point_list
 from vesph.simulation import Simulation
@@ -30,16 +32,16 @@ def test_mirror_points_reflect_every_wall_particle():
     sim = Simulation(load_case("drop-newtonian", CONTACT + ["wall.boundary=fang2006"]))
     lay = sim.layout
     nf, dx = sim.n_fluid, sim.case.numerics.dx
-    assert sim.mirror.shape == (lay.n_wall_on + lay.n_wall_out, 3)
+    assert sim.wl.fang_mirror.shape == (lay.n_wall_on + lay.n_wall_out, 3)
     wall = sim.x[nf:]
     # same x, y (exactly: the reflection does not touch them)
-    assert np.array_equal(sim.mirror[:, :2], wall[:, :2])
+    assert np.array_equal(sim.wl.fang_mirror[:, :2], wall[:, :2])
     on = slice(0, lay.n_wall_on)
     out = slice(lay.n_wall_on, None)
-    assert (sim.mirror[on, 2] == dx).all()                       # wall-on: one dx inside
-    assert np.array_equal(sim.mirror[out, 2], -wall[out, 2])     # wall-out: reflection in z = 0
+    assert (sim.wl.fang_mirror[on, 2] == dx).all()                       # wall-on: one dx inside
+    assert np.array_equal(sim.wl.fang_mirror[out, 2], -wall[out, 2])     # wall-out: reflection in z = 0
     # the layers -dx, -2dx, -3dx map to +dx, +2dx, +3dx, one wall-on count each
-    levels, counts = np.unique(np.round(sim.mirror[out, 2] / dx).astype(int), return_counts=True)
+    levels, counts = np.unique(np.round(sim.wl.fang_mirror[out, 2] / dx).astype(int), return_counts=True)
     assert levels.tolist() == [1, 2, 3] and (counts == lay.n_wall_on).all()
 
 
@@ -55,13 +57,16 @@ def _block_and_wall(z_wall, n_side=9, n_up=9):
 def _interpolate(x, nf, p, tau, v, wall_gradient=False):
     """fang_wall_pass for the single wall particle nf; returns its p, tau, v, L."""
     points = np.empty((1, 3))
-    cpu.mirror_points(x, nf, DX, points)
+    mirror_points(x, nf, DX, points)
     start, nbr = build_point_list(points, x, np.arange(nf, dtype=np.int64), 2.0 * H, np.zeros(3),
                                   np.zeros(3))
     rho = np.full(x.shape[0], RHO0)
     L = np.zeros((x.shape[0], 9))
-    cpu.fang_wall_pass(nf, start, nbr, points, x, np.zeros(3), v, rho, p, tau, MASS, H, 12.5, RHO0,
-                       np.zeros(1), False, wall_gradient, True, L)
+    st, _, mat, ker, opt, geo, wl, _ = tuples_of(dict(
+        x=x, v=v, rho=rho, p=p, tau=tau, L=L, start=None, nbr=None, h=H, mass=MASS, rho0=RHO0,
+        c=12.5, n_fluid=nf, n_rows=nf, fang_mirror=points, fang_rho_static=np.zeros(1),
+        wall_compression=False, wall_gradient=wall_gradient, correct=True))
+    cpu.fang_wall_pass(nf, Neighbours(start, nbr), st, geo, wl, ker, mat, opt)
     return p[nf], tau[nf], v[nf], L[nf], points[0]
 
 

@@ -1,8 +1,8 @@
-"""The half-pair momentum pass (cpu.momentum_pass_half, neighbours.half_pair_list) against the
-full-list one (cpu.momentum_pass): the same dv and dtau up to round-off, momentum conservation of
-its fluid-fluid part, results independent of the thread count.
+"""The half-pair momentum pass (backends.cpu.momentum_pass_half, neighbours.half_pair_list) against
+the full-list one (backends.cpu.momentum_pass): the same dv and dtau up to round-off, momentum
+conservation of its fluid-fluid part, results independent of the thread count.
 
-The two passes add the same pair terms (one function, cpu._pair_acceleration) in another order, so
+The two passes add the same pair terms (one function, rows.pair_acceleration) in another order, so
 dv agrees to round-off only: sums of ~100 terms with cancellation give ~1e-15 of max |dv - g|
 (measured 5e-16 on the drop below); 1e-12 is round-off only, while a missing, doubled or
 wrong-signed pair gives O(1e-3) or more. dtau is per particle and must be bitwise the same.
@@ -12,12 +12,14 @@ import numba
 import numpy as np
 import pytest
 
-from vesph import cpu
 from vesph import physics as ph
+from vesph.backends import cpu
+from vesph.backends.cpu import MOMENTUM_CHUNKS
 from vesph.bench import bench_case
 from vesph.geometry import FLUID
 from vesph.neighbours import build_neighbour_list, half_pair_list
-from vesph.simulation import MOMENTUM_CHUNKS, Simulation
+from vesph.params import tuples_of
+from vesph.simulation import Simulation
 
 DX = 1e-3
 H = 1.5 * DX
@@ -48,39 +50,36 @@ def _cloud_rates(seed=5, n_side=8, period=(0.0, 0.0, 0.0), gravity=(0.0, 0.0, 0.
     tau = rng.normal(0.0, 50.0, (n, 6))
     kind = np.full(n, FLUID, np.int8)
     start, nbr = build_neighbour_list(x, kind, n, n, 2.2 * H, 2.2 * H, np.zeros(3), period)
-    mass = RHO0 * DX ** 3
-    p = np.zeros(n)
-    L = np.zeros((n, 9))
-    drho = np.zeros(n)
-    cpu.fluid_pressure(n, rho, RHO0, C, False, p)
-    cpu.gradient_pass(n, n, start, nbr, x, period, v, rho, p, tau, mass, H, C, 0.0, False, False,
-                      RHO0, np.zeros(n), np.zeros(1, np.int64), np.empty(0, np.int32), True, True, L,
-                      drho)
-    s = np.zeros((n, 6))
-    R = np.zeros((n, 6))
-    has_tension = np.zeros(n, np.bool_)
-    cpu.stress_pass(n, p, tau, L, rho, 0.4, 0.5, 0.5, s, R, has_tension)
-    assert 0 < has_tension.sum() < n            # both branches of the f_ij^n term are taken
     w_dx = ph.kernel_w(DX, H)
-    args = (x, period, v, rho, p, tau, L, s, R, has_tension, mass, H, w_dx,
-            ph.kernel_w(0.0, H) / w_dx, True, True, 0.1, C, np.asarray(gravity, dtype=np.float64),
-            True, 3.6, 0.02, 0.25)
-    return n, start, nbr, args
+    a = dict(x=x, v=v, rho=rho, tau=tau, start=start, nbr=nbr, period=period, mass=RHO0 * DX ** 3,
+             h=H, c=C, rho0=RHO0, eta_s=0.4, b=0.5, w_dx=w_dx, n_exp=ph.kernel_w(0.0, H) / w_dx,
+             wall_tension=True, alpha=0.1, gravity=gravity, eta_p=3.6, lambda1=0.02, epsilon=0.25)
+    st, rt, mat, ker, opt, geo, wl, nl = tuples_of(a)
+    cpu.pressure_pass(n, st, mat, opt)
+    cpu.gradient_pass(n, n, nl, st, rt, geo, wl, ker, mat, opt)
+    cpu.stress_pass(n, st, mat, opt)
+    assert 0 < st.has_tension.sum() < n            # both branches of the f_ij^n term are taken
+    return n, nl, (st, geo, ker, mat, opt)
 
 
-def _both(n, start, nbr, args, n_chunks=MOMENTUM_CHUNKS):
-    full = (np.zeros((n, 3)), np.zeros((n, 6)))
-    half = (np.zeros((n, 3)), np.zeros((n, 6)))
-    cpu.momentum_pass(n, start, nbr, *args, *full)
-    hs, hn, bounds, band_off, band_end = half_pair_list(n, start, nbr, n_chunks)
+def _both(n, nl, args, n_chunks=MOMENTUM_CHUNKS):
+    from vesph.params import Rates
+
+    st, geo, ker, mat, opt = args
+    full = Rates(np.zeros((n, 3)), np.zeros(n), np.zeros((n, 6)), np.zeros((0, 6)))
+    half = Rates(np.zeros((n, 3)), np.zeros(n), np.zeros((n, 6)), np.zeros((0, 6)))
+    cpu.momentum_pass(n, nl, st, full, geo, ker, mat, opt)
+    hs, hn, bounds, band_off, band_end = half_pair_list(n, nl.start, nl.nbr, n_chunks)
     buf = np.full((band_off[-1], 3), np.nan)       # the pass must clear its scratch itself
-    cpu.momentum_pass_half(n, hs, hn, bounds, band_off, band_end, buf, *args, *half)
-    return full, half
+    cpu.momentum_pass_half(n, (hs, hn, bounds, band_off, band_end, buf), st, half, geo, ker, mat,
+                           opt)
+    return (full.dv, full.dtau), (half.dv, half.dtau)
 
 
 @pytest.mark.parametrize("n_chunks", [1, 3, MOMENTUM_CHUNKS])
 def test_half_list_lists_each_fluid_pair_once(n_chunks):
-    n, start, nbr, _ = _cloud_rates()
+    n, nl, _ = _cloud_rates()
+    start, nbr = nl
     hs, hn, bounds, band_off, band_end = half_pair_list(n, start, nbr, n_chunks)
     full = {(i, int(j)) for i in range(n) for j in nbr[start[i]:start[i + 1]]}
     half = [(i, int(j)) for i in range(n) for j in hn[hs[i]:hs[i + 1]]]
@@ -96,9 +95,9 @@ def test_half_list_lists_each_fluid_pair_once(n_chunks):
 
 @pytest.mark.parametrize("period", [(0.0, 0.0, 0.0), (8 * DX, 8 * DX, 0.0)])
 def test_half_pass_matches_full_pass_on_a_cloud(period):
-    n, start, nbr, args = _cloud_rates(period=period, gravity=(0.0, 0.0, -9.81))
-    (dv_f, dtau_f), (dv_h, dtau_h) = _both(n, start, nbr, args)
-    scale = np.abs(dv_f - args[18]).max()
+    n, nl, args = _cloud_rates(period=period, gravity=(0.0, 0.0, -9.81))
+    (dv_f, dtau_f), (dv_h, dtau_h) = _both(n, nl, args)
+    scale = np.abs(dv_f - args[1].gravity).max()
     assert scale > 0.0
     assert np.abs(dv_h - dv_f).max() < 1e-12 * scale
     assert np.array_equal(dtau_h, dtau_f)
@@ -107,9 +106,9 @@ def test_half_pass_matches_full_pass_on_a_cloud(period):
 def test_half_pass_conserves_momentum():
     # no gravity, no wall: the fluid-fluid terms cancel pair by pair (Newton's third law),
     # here by construction (+a to i, -a to j), so the total force is round-off of the sums
-    n, start, nbr, args = _cloud_rates()
-    (dv_f, _), (dv_h, _) = _both(n, start, nbr, args)
-    force = args[10] * dv_h
+    n, nl, args = _cloud_rates()
+    (dv_f, _), (dv_h, _) = _both(n, nl, args)
+    force = args[2].mass * dv_h
     scale = np.abs(force).sum(axis=0)
     assert (scale > 0).all()
     assert (np.abs(force.sum(axis=0)) < 1e-12 * scale).all()
@@ -119,19 +118,16 @@ def _drop_rates(half, threads=1):
     # the dx = 2 mm benchmark drop just above the wall, jittered, with random velocities and a
     # random polymer stress, numerics of drop-ptt (wall_tension false, artificial viscosity on)
     numba.set_num_threads(threads)
-    case = bench_case("drop-ptt", 2e-3, ["numerics.threads=0"])
-    Simulation.half_pairs = half
-    try:
-        sim = Simulation(case)
-        rng = np.random.default_rng(11)
-        nf = sim.n_fluid
-        sim.x[:nf] += rng.uniform(-0.2, 0.2, (nf, 3)) * case.numerics.dx
-        sim.v[:nf] += rng.normal(0.0, 0.3, (nf, 3))
-        sim.tau[:nf] = rng.normal(0.0, 50.0, (nf, 6))
-        sim.update_neighbours(force=True)
-        sim.compute_rates()
-    finally:
-        Simulation.half_pairs = True
+    case = bench_case("drop-ptt", 2e-3, ["numerics.threads=0",
+                                         f"numerics.half_pairs={'momentum' if half else 'none'}"])
+    sim = Simulation(case)
+    rng = np.random.default_rng(11)
+    nf = sim.n_fluid
+    sim.x[:nf] += rng.uniform(-0.2, 0.2, (nf, 3)) * case.numerics.dx
+    sim.v[:nf] += rng.normal(0.0, 0.3, (nf, 3))
+    sim.tau[:nf] = rng.normal(0.0, 50.0, (nf, 6))
+    sim.update_neighbours(force=True)
+    sim.compute_rates()
     return sim
 
 
@@ -139,7 +135,8 @@ def test_half_pass_matches_full_pass_on_a_drop_at_the_wall():
     full = _drop_rates(False)
     half = _drop_rates(True)
     nf = full.n_fluid
-    assert (full._nbr[full._start[0]:full._start[nf]] >= nf).any()     # fluid-wall pairs too
+    nl = full.backend.nl
+    assert (nl.nbr[nl.start[0]:nl.start[nf]] >= nf).any()     # fluid-wall pairs too
     assert full.case.numerics.wall_tension is False
     scale = np.abs(full.dv - full.gravity).max()
     assert np.abs(half.dv - full.dv).max() < 1e-12 * scale
@@ -156,24 +153,21 @@ def test_half_pass_does_not_depend_on_the_thread_count():
 def _drop_gradient(half_gradient):
     numba.set_num_threads(1)
     case = bench_case("drop-ptt", 2e-3, ["numerics.threads=0", "numerics.density_diffusion=0.1",
-                                         "numerics.wall_viscous=wall-gradient"])
-    Simulation.half_pairs_gradient = half_gradient
-    try:
-        sim = Simulation(case)
-        rng = np.random.default_rng(12)
-        nf = sim.n_fluid
-        sim.x[:nf] += rng.uniform(-0.2, 0.2, (nf, 3)) * case.numerics.dx
-        sim.v[:nf] += rng.normal(0.0, 0.3, (nf, 3))
-        sim.rho[:nf] += rng.uniform(-3.0, 3.0, nf)
-        sim.update_neighbours(force=True)
-        sim.compute_rates()
-    finally:
-        Simulation.half_pairs_gradient = False
+                                         "numerics.wall_viscous=wall-gradient",
+                                         f"numerics.half_pairs={'all' if half_gradient else 'momentum'}"])
+    sim = Simulation(case)
+    rng = np.random.default_rng(12)
+    nf = sim.n_fluid
+    sim.x[:nf] += rng.uniform(-0.2, 0.2, (nf, 3)) * case.numerics.dx
+    sim.v[:nf] += rng.normal(0.0, 0.3, (nf, 3))
+    sim.rho[:nf] += rng.uniform(-3.0, 3.0, nf)
+    sim.update_neighbours(force=True)
+    sim.compute_rates()
     return sim
 
 
 def test_half_gradient_pass_matches_full_pass():
-    # cpu.gradient_pass_half (an option, Simulation.half_pairs_gradient): L (corrected), drho with
+    # cpu.gradient_pass_half (numerics.half_pairs = "all"): L (corrected), drho with
     # density diffusion to round-off; the wall rows are the full pass's own loop, bitwise the same
     full = _drop_gradient(False)
     half = _drop_gradient(True)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from vesph import cpu
+from vesph.backends import cpu
 from vesph.case import CaseError, case_from_dict
 from vesph.geometry import FLUID, WALL_ON, WALL_OUT, build_layout, count_particles
 from vesph.neighbours import build_neighbour_list
@@ -70,7 +70,10 @@ def test_uniform_periodic_lattice_is_the_same_everywhere(n):
     nf = x.shape[0]
     rho = np.full(nf, 1000.0)
     mass_sum, vol_sum = np.zeros(nf), np.zeros(nf)
-    cpu.kernel_sums(nf, start, nbr, x, period, rho, 1000.0 * DX ** 3, H, mass_sum, vol_sum)
+    from vesph.params import Kernel, Neighbours
+
+    cpu.kernel_sums_pass(nf, Neighbours(start, nbr), x, period, rho,
+                         Kernel(H, 1000.0 * DX ** 3, 1.0, 1.0), mass_sum, vol_sum)
     assert np.ptp(mass_sum) < 1e-12 * mass_sum.mean()
     assert mass_sum.mean() == pytest.approx(lattice_density(1000.0, DX, H), rel=1e-12)
     # the lists are symmetric: j lists i whenever i lists j
@@ -82,7 +85,12 @@ def test_wrap_and_displacement():
     period = np.array([2.0, 0.0, 0.0])
     origin = np.array([-1.0, 0.0, 0.0])
     x = np.array([[1.25, 5.0, 0.0], [-1.5, -5.0, 0.0], [0.5, 0.0, 0.0]])
-    cpu.wrap_periodic(3, x, origin, period)
+    from vesph.params import Geometry, State
+
+    cpu.drift_pass(3, 0.0, State(x, np.zeros((3, 3)), np.zeros(3), np.zeros(3), np.zeros((3, 6)),
+                                 np.zeros((3, 9)), np.zeros((3, 6)), np.zeros((3, 6)),
+                                 np.zeros(3, np.bool_)),
+                   Geometry(period, origin, np.zeros(3)), True)      # dt = 0: the wrap alone
     assert x[:, 0] == pytest.approx([-0.75, 0.5, 0.5])
     assert x[:, 1].tolist() == [5.0, -5.0, 0.0]                # y is not periodic
     ref = np.array([[0.99 + 0.0 * 0, 5.0, 0.0], [0.5, -5.0, 0.0], [0.5, 0.0, 0.0]])
@@ -126,7 +134,6 @@ def test_channel_layout():
     ({"domain": {"periodic": [True, False, False]}}, "needs periodic = [true, true, false]"),
     ({"domain": {"periodic": [True, 1, False]}}, "list of 3 booleans"),
     ({"geometry": {"depth": 10.5 * DX}}, "whole number"),
-    ({"numerics": {"device": "cuda"}}, "device = 'cpu' only"),
 ])
 def test_bad_periodic_cases(change, words):
     data = {"geometry": {"kind": "channel", "depth": 10 * DX},

@@ -121,7 +121,7 @@ def test_consistent_wall_channel_checkpoint_resumes_bitwise(tmp_path):
 
 @pytest.mark.parametrize("numerics, wall, words", [
     ({"wall_velocity": "mirror"}, {"boundary": "fang2006"}, "wall_velocity = 'mirror'"),
-    ({"wall_velocity": "mirror", "device": "cuda"}, {}, "device = 'cpu' only"),
+    ({"half_pairs": "momentum", "device": "cuda"}, {}, "not supported by device = 'cuda'"),
     ({"wall_polymer_stress": "constitutive", "wall_viscous": "zero"}, {}, "wall_viscous = 'wall-gradient'"),
 ])
 def test_consistent_wall_options_refuse_what_they_cannot_do(numerics, wall, words):

@@ -6,11 +6,11 @@ the preset's velocity, so that the wall takes part from the first step. After ``
 pass, the neighbour-list rebuilds and integration, with the history diagnostics and the health
 check at the runner's rate (every ``runner.HEALTH_EVERY`` steps). The figure reported is the
 median block's fluid-particle-steps/s. The time per phase comes from timing each pass of the steps
-themselves (by wrapping the functions that :class:`vesph.simulation.Simulation` calls), so the
-phases add up to the step and "other" is what is left (kicks, drift, Python overhead).
+themselves (:attr:`vesph.simulation.Simulation.profile`: the passes of :mod:`vesph.scheme` and
+the kicks and drift), so the phases add up to the step and "other" is what is left (the
+diagnostics, Python overhead).
 """
 
-import contextlib
 import csv
 import json
 import resource
@@ -21,22 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import cpu, simulation
+from . import simulation
 from .case import load_case
-
-# (label, module, attribute) of the functions timed as phases of a step
-PHASES = (("neighbour list", simulation, "build_neighbour_list"),
-          ("neighbour list", simulation, "half_pair_list"),
-          ("gradient pass", cpu, "gradient_pass"),
-          ("gradient pass", cpu, "gradient_pass_half"),
-          ("stress pass", cpu, "stress_pass"),
-          ("momentum pass", cpu, "momentum_pass"),
-          ("momentum pass", cpu, "momentum_pass_half"),
-          ("pressure", cpu, "fluid_pressure"),
-          ("wall-out copy", cpu, "copy_wall_out"),
-          ("kernel sums", cpu, "kernel_sums"),
-          ("diagnostics", cpu, "diagnostics"))
-
 
 @dataclass
 class BenchResult:
@@ -74,35 +60,12 @@ def bench_case(name, dx, overrides=()):
                             *over])
 
 
-@contextlib.contextmanager
-def _timed_phases(totals):
-    """Wrap the PHASES functions so that each call adds its wall time (s) to totals[label]."""
-    saved = []
-    for label, mod, attr in PHASES:
-        fn = getattr(mod, attr)
-        saved.append((mod, attr, fn))
-        totals.setdefault(label, 0.0)
-
-        def wrapper(*args, _fn=fn, _label=label):
-            t0 = time.perf_counter()
-            out = _fn(*args)
-            totals[_label] += time.perf_counter() - t0
-            return out
-
-        setattr(mod, attr, wrapper)
-    try:
-        yield totals
-    finally:
-        for mod, attr, fn in saved:
-            setattr(mod, attr, fn)
-
-
 def state_bytes(sim) -> int:
-    """Bytes of every numpy array a Simulation holds (state, rates, neighbour list, layout)."""
+    """Bytes of every numpy array a Simulation holds (state, rates, neighbour lists, layout)."""
     seen = {}
-    for obj in (sim, sim.layout):
+    for obj in (sim, sim.layout, sim.backend):
         for v in vars(obj).values():
-            for a in (v if isinstance(v, tuple) else (v,)):     # e.g. Simulation._half
+            for a in (v if isinstance(v, tuple) else (v,)):     # e.g. the lists' tuples
                 if isinstance(a, np.ndarray):
                     seen[id(a)] = a.nbytes
     return sum(seen.values())
@@ -124,19 +87,19 @@ def run_bench(name="drop-ptt", dx=1e-3, steps=100, repeat=3, warmup=10, override
     case = bench_case(name, dx, overrides)
     sim = simulation.Simulation(case)
     _steps(sim, warmup, HEALTH_EVERY)
-    totals = {}
     rates, block_s, block_cpu = [], [], []
     builds0 = sim.n_neighbour_builds
-    with _timed_phases(totals):
-        for _ in range(repeat):
-            t0, c0 = time.perf_counter(), time.process_time()
-            _steps(sim, steps, HEALTH_EVERY)
-            dt = time.perf_counter() - t0
-            block_s.append(dt)
-            block_cpu.append(time.process_time() - c0)
-            rates.append(sim.n_fluid * steps / dt)
+    sim.profile, sim.timings = True, {}
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        _steps(sim, steps, HEALTH_EVERY)
+        dt = time.perf_counter() - t0
+        block_s.append(dt)
+        block_cpu.append(time.process_time() - c0)
+        rates.append(sim.n_fluid * steps / dt)
+    sim.profile = False
     n_timed = steps * repeat
-    phase_ms = {k: v / n_timed * 1e3 for k, v in totals.items() if v > 0.0}
+    phase_ms = {k: v / n_timed * 1e3 for k, v in sim.timings.items() if v > 0.0}
     phase_ms["other"] = sum(block_s) / n_timed * 1e3 - sum(phase_ms.values())
     nf = sim.n_fluid
     return BenchResult(
@@ -146,12 +109,12 @@ def run_bench(name="drop-ptt", dx=1e-3, steps=100, repeat=3, warmup=10, override
         fluid_particle_steps_per_cpu_s=nf * steps / statistics.median(block_cpu),
         block_rates=rates, step_ms=statistics.median(block_s) / steps * 1e3, phase_ms=phase_ms,
         neighbour_builds=sim.n_neighbour_builds - builds0,
-        neighbours_per_fluid=float(sim._start[nf] - sim._start[0]) / nf,
+        neighbours_per_fluid=float(sim.backend.nl.start[nf] - sim.backend.nl.start[0]) / nf,
         state_bytes_per_particle=state_bytes(sim) / sim.x.shape[0],
         peak_rss_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
 
 
-TABLE_PHASES = ("neighbour list", "gradient pass", "stress pass", "momentum pass", "other")
+TABLE_PHASES = ("neighbours", "gradient", "stress", "momentum", "other")
 
 
 def format_table(results) -> str:

@@ -229,6 +229,15 @@ SCHEME_DEFAULTS: dict[str, dict[str, Any]] = {
 }
 
 
+def _check_supported(device: str, option: str, section: str, key: str, value: Any) -> None:
+    """Fail unless the backend of ``device`` declares ``option`` in its SUPPORTS."""
+    from .backends import SUPPORTS
+
+    if not SUPPORTS[device].get(option, False):
+        _fail(section, key, value, f"is not supported by device = '{device}' (supported on: "
+              + ", ".join(d for d, s in SUPPORTS.items() if s.get(option)) + ")")
+
+
 class Numerics(_Model):
     """Discretisation and solver options."""
 
@@ -372,9 +381,8 @@ class Case(_Model):
         if dom.periodic != wanted:
             _fail("domain", "periodic", dom.periodic,
                   f"geometry.kind = '{kind}' needs periodic = {_fmt(list(wanted))}")
-        if any(dom.periodic) and n.device != "cpu":
-            _fail("numerics", "device", n.device,
-                  "periodic boundaries ([domain] periodic) run on device = 'cpu' only")
+        if any(dom.periodic):
+            _check_supported(n.device, "periodic", "domain", "periodic", dom.periodic)
         shortest = 2.0 * 2.0 * n.h * (1.0 + SEARCH_SKIN)
         for a, name in enumerate("xyz"):
             if not dom.periodic[a]:
@@ -420,12 +428,14 @@ class Case(_Model):
             _fail("numerics", "wall_velocity", "mirror",
                   "is an option of wall.boundary = 'improved' (the fang2006 wall sets the "
                   "velocity of every wall particle itself); set it to 'zero'")
-        # the consistent wall's passes exist on the CPU only (docs/walls.md)
-        for key, on, off in (("wall_polymer_stress", "constitutive", "shepard"),
-                             ("wall_velocity", "mirror", "zero")):
-            if getattr(n, key) == on and n.device != "cpu":
-                _fail("numerics", key, on, f"runs on device = 'cpu' only; set numerics.device = "
-                      f"'cpu' or {key} = '{off}'")
+        # what the device's backend declares it runs (vesph.backends.SUPPORTS)
+        for key, on in (("wall_polymer_stress", "constitutive"), ("wall_velocity", "mirror")):
+            if getattr(n, key) == on:
+                _check_supported(n.device, f"{key}={on}", "numerics", key, on)
+        if self.wall.boundary == "fang2006":
+            _check_supported(n.device, "fang2006", "wall", "boundary", "fang2006")
+        if n.half_pairs in ("momentum", "all"):
+            _check_supported(n.device, "half_pairs", "numerics", "half_pairs", n.half_pairs)
         if self.geometry.kind != "drop":
             self._check_dt()
             return self

@@ -42,7 +42,7 @@ def run(case: str = typer.Argument(..., help="A preset name (see `vesph presets`
 
     c = _load(case, list(set_ or ()) + ([f"numerics.device={device}"] if device is not None else []))
     if c.numerics.device == "cuda":
-        from .cuda import DeviceError, check_device
+        from .device import DeviceError, check_device
 
         try:
             check_device()

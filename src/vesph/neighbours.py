@@ -16,6 +16,7 @@ import math
 
 import numba as nb
 import numpy as np
+from numba.extending import register_jitable
 
 from .geometry import FLUID
 from .physics import separation, separation_to
@@ -82,7 +83,7 @@ def build_cells(x, cand, cell_size, origin_box, period):
     return dims, cell_start, order, cell_of
 
 
-@nb.njit(cache=True)
+@register_jitable
 def _adjacent(c, dims, periodic):
     """(first, count) of the cells c-1..c+1 along one axis: clipped to 0..dims-1, or along a
     periodic axis wrapped (first may be -1, taken modulo dims) and all dims cells once if dims < 3."""
@@ -94,7 +95,7 @@ def _adjacent(c, dims, periodic):
     return c - 1, 3
 
 
-@nb.njit(cache=True)
+@register_jitable
 def _scan_row(i, x, period, kind, fluid_only, radius2, dims, cell_start, order, cell_of, out, offset,
               limit):
     """Count the neighbours of particle i and write the first ``limit`` of them to
@@ -294,27 +295,39 @@ def build_pair_list(x, kind, rows, cand, radius, origin, period):
     return start, nbr
 
 
-@nb.njit(cache=True)
-def _scan_point(k, points, x, period, radius2, origin, side, dims, cell_start, order, out, offset):
-    """Count (out of size 0) or write the particles within sqrt(radius2) of points[k]; returns the count."""
-    first = np.empty(3, np.int64)
-    count3 = np.empty(3, np.int64)
-    for a in range(3):
-        c = int(math.floor((points[k, a] - origin[a]) / side[a]))
-        if period[a] > 0.0:
-            c %= dims[a]
-        first[a], count3[a] = _adjacent(c, dims[a], period[a] > 0.0)
+@register_jitable
+def _point_cell(p, origin, side, dims, period):
+    """The cell index of coordinate p along one axis (wrapped along a periodic one)."""
+    c = int(math.floor((p - origin) / side))
+    if period > 0.0:
+        c %= dims
+    return c
+
+
+@register_jitable
+def _scan_point(k, points, x, period, radius2, origin, side, dims, cell_start, order, j_end, out,
+                offset):
+    """Count (out of size 0) or write the particles j < j_end within sqrt(radius2) of points[k];
+    returns the count. Also the CUDA backend's (no allocation: one body for both)."""
+    x0, nx = _adjacent(_point_cell(points[k, 0], origin[0], side[0], dims[0], period[0]), dims[0],
+                       period[0] > 0.0)
+    y0, ny = _adjacent(_point_cell(points[k, 1], origin[1], side[1], dims[1], period[1]), dims[1],
+                       period[1] > 0.0)
+    z0, nz = _adjacent(_point_cell(points[k, 2], origin[2], side[2], dims[2], period[2]), dims[2],
+                       period[2] > 0.0)
     count = 0
     write = out.shape[0] > 0
-    for oa in range(count3[0]):
-        ax = (first[0] + oa) % dims[0]
-        for ob in range(count3[1]):
-            ay = (first[1] + ob) % dims[1]
-            for oc in range(count3[2]):
-                az = (first[2] + oc) % dims[2]
+    for oa in range(nx):
+        ax = (x0 + oa) % dims[0]
+        for ob in range(ny):
+            ay = (y0 + ob) % dims[1]
+            for oc in range(nz):
+                az = (z0 + oc) % dims[2]
                 cc = (ax * dims[1] + ay) * dims[2] + az
                 for q in range(cell_start[cc], cell_start[cc + 1]):
                     j = order[q]
+                    if j >= j_end:
+                        continue
                     dx, dy, dz, _ = separation_to(points, k, x, j, period)
                     if dx * dx + dy * dy + dz * dz < radius2:
                         if write:
@@ -344,20 +357,20 @@ def build_point_list(points, x, cand, radius, origin, period):
     counts = np.empty(n_points, np.int64)
     for k in nb.prange(n_points):
         counts[k] = _scan_point(k, points, x, period, radius2, grid_origin, side, dims, cell_start,
-                                order, empty, 0)
+                                order, x.shape[0], empty, 0)
     for k in range(n_points):
         start[k + 1] = start[k] + counts[k]
     nbr = np.empty(start[n_points], np.int32)
     for k in nb.prange(n_points):
-        _scan_point(k, points, x, period, radius2, grid_origin, side, dims, cell_start, order, nbr,
-                    start[k])
+        _scan_point(k, points, x, period, radius2, grid_origin, side, dims, cell_start, order,
+                    x.shape[0], nbr, start[k])
     return start, nbr
 
 
 @nb.njit(parallel=True, cache=True)
 def half_pair_list(n_fluid, start, nbr, n_chunks):
     """The half list of the fluid rows of a :func:`build_neighbour_list` list, for
-    :func:`vesph.cpu.momentum_pass_half`: row i keeps the neighbours j > i (every wall neighbour
+    :func:`vesph.backends.cpu.momentum_pass_half`: row i keeps the neighbours j > i (every wall neighbour
     and the fluid ones after i, in the full list's order), so that each fluid-fluid pair is listed once.
 
     The rows are split into ``n_chunks`` consecutive chunks of about equal numbers of listed

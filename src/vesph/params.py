@@ -150,3 +150,45 @@ def typed_tuple(cls, dtype, **values):
         v = values[name]
         out[name] = v if isinstance(v, (bool, np.bool_, np.ndarray)) else dtype(v)
     return cls(**out)
+
+
+def tuples_of(values: dict):
+    """(st, rt, mat, ker, opt, geo, wl, nl) from a dict of loose arrays and values, for passes
+    called outside a Simulation (tests, the operator validation). The arrays are used in place
+    (a pass writes into the dict's arrays); what a dict leaves out gets a neutral value: no wall,
+    no periodic box, zero gravity, the [numerics] defaults of the vesph scheme for the options."""
+    x = values["x"]
+    n = x.shape[0]
+    ft = x.dtype.type
+    def z(*shape):
+        return np.zeros(shape, ft)
+
+    get = values.get
+    st = State(x, get("v", z(n, 3)), get("rho", z(n)), get("p", z(n)), get("tau", z(n, 6)),
+               get("L", z(n, 9)), get("s", z(n, 6)), get("R", z(n, 6)),
+               get("has_tension", np.zeros(n, np.bool_)))
+    nf = values.get("n_fluid", n)
+    rt = Rates(get("dv", z(nf, 3)), get("drho", z(n)), get("dtau", z(nf, 6)),
+               get("dtau_wall", z(0, 6)))
+    mat = typed_tuple(Material, ft, rho0=get("rho0", 1000.0), c=get("c", 12.5),
+                      eta_s=get("eta_s", 0.4), eta_p=get("eta_p", 3.6),
+                      lambda1=get("lambda1", 0.02), epsilon=get("epsilon", 0.0))
+    ker = typed_tuple(Kernel, ft, h=values["h"], mass=values["mass"], w_dx=get("w_dx", 1.0),
+                      n_exp=get("n_exp", 1.0))
+    defaults = dict(delta=0.0, alpha=0.0, b=0.0, b_shear=None, det_min=CORRECTION_DET_MIN,
+                    use_art=None, wall_tension=True, correct=True, wall_gradient=False,
+                    wall_compression=False, shepard_tau=True, polymer=True, clip_negative=False,
+                    kick_rho=True)
+    o = {k: get(k, d) for k, d in defaults.items()}
+    o["b_shear"] = o["b"] if o["b_shear"] is None else o["b_shear"]
+    o["use_art"] = o["b"] > 0.0 if o["use_art"] is None else o["use_art"]
+    opt = typed_tuple(Options, ft, **o)
+    geo = Geometry(get("period", np.zeros(3, ft)), get("origin", np.zeros(3, ft)),
+                   np.asarray(get("gravity", np.zeros(3)), ft))
+    n_on = get("n_rows", n) - nf
+    wl = Walls(get("link", np.zeros(0, np.int64)), get("normal", z(n_on, 3)),
+               get("rho_wall_static", z(n)), get("wstart", np.zeros(n_on + 1, np.int64)),
+               get("wnbr", np.empty(0, np.int32)), get("out_mirror", z(0, 3)),
+               get("fang_mirror", z(0, 3)), get("fang_rho_static", z(0)))
+    nl = Neighbours(values["start"], values["nbr"])
+    return st, rt, mat, ker, opt, geo, wl, nl

@@ -70,9 +70,9 @@ def run(case, out=None, *, force=False, progress=True, command=None) -> RunResul
     """
     out = Path(out) if out is not None else default_out_dir(case)
     if case.numerics.device == "cuda":
-        from .cuda import check_device
+        from .device import check_device
 
-        check_device()            # vesph.cuda.DeviceError before any run folder is written
+        check_device()            # vesph.device.DeviceError before any run folder is written
     folder = RunFolder(out, force=force)
     stability_msgs = warn_stability(case)
     case_text = case_to_toml(case)

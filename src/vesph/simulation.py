@@ -16,6 +16,7 @@ fluid); the fang2006 wall gives each the no-slip velocity of its mirror point.
 """
 
 import math
+import time
 
 import numba as nb
 import numpy as np
@@ -160,6 +161,7 @@ class Simulation:
         self.wl = Walls(lay.link, normal, self.rho_wall_static, wstart, wnbr, out_mirror,
                         fang_mirror, fang_rho)
         self.passes = scheme.rate_passes(case)
+        self.timings = {}
         self.backend = make_backend(self)
         self.compute_rates()
 
@@ -168,18 +170,30 @@ class Simulation:
         return self.dtype(value)
 
     # ----------------------------------------------------------------------------------------
+    # per pass (and "kick", "drift"): wall-clock s, filled while ``profile`` is true (the
+    # backend synchronises after each pass then: for benchmarks only)
+    profile = False
+
+    def _run(self, name, *args):
+        if not self.profile:
+            return getattr(self.backend, name)(*args)
+        t0 = time.perf_counter()
+        out = getattr(self.backend, name)(*args)
+        self.backend.synchronize()
+        self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t0
+        return out
+
     def compute_rates(self):
         """Evaluate every rate at the current state: the passes of :func:`vesph.scheme.rate_passes`."""
-        b = self.backend
         for name in self.passes:
-            getattr(b, name)()
+            self._run(name)
 
     def update_neighbours(self, force=False):
         """Rebuild the neighbour lists (radius 2h + skin) once a fluid particle has moved skin/2.
 
         The lists depend only on the positions at their last build (``x_ref``), so a run resumed
         with ``x_ref`` rebuilds exactly the same lists."""
-        self.backend.neighbours(force)
+        self._run("neighbours", force)
 
     def before_rebuild(self):
         """Called by a backend before it rebuilds the lists: a particle far outside would make the
@@ -190,18 +204,15 @@ class Simulation:
 
     def step(self):
         """Advance one time step dt: the stages of :data:`vesph.scheme.STEP`."""
-        b = self.backend
         for stage, fraction in scheme.STEP:
-            if stage == "kick":
-                b.kick(fraction * self.dt)
-            elif stage == "drift":
-                b.drift(fraction * self.dt)
-            else:
+            if stage == "rates":
                 self.compute_rates()
+            else:
+                self._run(stage, fraction * self.dt)
         self.step_count += 1
         self.t = self.step_count * self.dt
         if scheme.filter_due(self.case, self.step_count):
-            b.density_filter()
+            self._run("density_filter")
 
     def sync_host(self, names=None):
         """Copy the state into the host arrays (a no-op on the CPU, where they are the state)."""
@@ -227,6 +238,8 @@ class Simulation:
         """
         nf = self.n_fluid
         self.x[:nf] = state["x_ref"]
+        self.x_ref[:] = state["x_ref"]
+        self.backend.upload(("x",))
         self.update_neighbours(force=True)          # the list of the interrupted run
         self.x[:nf] = state["x"]
         self.v[:nf] = state["v"]
@@ -242,7 +255,7 @@ class Simulation:
         self.step_count = int(state["step"])
         self.t = float(state["t"])
         self.n_neighbour_builds = int(state["n_neighbour_builds"])
-        self.backend.upload()
+        self.backend.upload()                       # the state, where it lives on a device
 
     # ----------------------------------------------------------------------------------------
     def diagnostics(self) -> dict:

@@ -14,10 +14,10 @@ CUDA_SUPPORTS = {"periodic": True, "fang2006": True, "wall_velocity=mirror": Tru
 SUPPORTS = {"cpu": CPU_SUPPORTS, "cuda": CUDA_SUPPORTS}
 
 
-def make_backend(sim, profile=False):
+def make_backend(sim):
     """The backend object of ``sim.case.numerics.device`` for the Simulation ``sim``."""
     if sim.case.numerics.device == "cuda":
         from .cuda import CudaBackend
 
-        return CudaBackend(sim, profile)
-    return cpu.CpuBackend(sim, profile)
+        return CudaBackend(sim)
+    return cpu.CpuBackend(sim)

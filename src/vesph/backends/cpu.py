@@ -286,15 +286,12 @@ class CpuBackend:
     The state is the Simulation's host arrays (its ``st``, ``rt`` tuples); this object holds the
     Verlet lists: ``nl`` (fluid and wall-on rows), ``pl_fang`` / ``pl_out`` (the fluid neighbours
     of the fang2006 and wall-out mirror points), ``hl`` (the half list of the fluid rows).
-    ``timings`` (s per pass) is filled when ``profile`` is true.
     """
 
     name = "cpu"
 
-    def __init__(self, sim, profile=False):
+    def __init__(self, sim):
         self.sim = sim
-        self.profile = profile
-        self.timings = {}
         self.nl = None
         self.hl = None
         self.pl_fang = self.pl_out = None
@@ -309,6 +306,9 @@ class CpuBackend:
 
     def download(self, names=None):
         """Nothing to do: the Simulation's arrays are the state."""
+
+    def synchronize(self):
+        """Nothing to do: every pass has finished when it returns."""
 
     # -- the passes of vesph.scheme -----------------------------------------------------------
     def neighbours(self, force=False):

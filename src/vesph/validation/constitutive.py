@@ -2,7 +2,7 @@
 
 The stress-rate function of the solver (:func:`vesph.physics.ptt_stress_rate`) is driven by a
 prescribed, uniform velocity gradient and integrated with the solver's own kick
-(:func:`vesph.cpu.kick`) in the order of :meth:`vesph.simulation.Simulation.step`: half kick with
+(:func:`vesph.rows.kick_row`) in the order of :meth:`vesph.simulation.Simulation.step`: half kick with
 the stored rate, (no drift), a new rate at the half-kicked state, half kick. The references are
 independent: closed-form Oldroyd-B solutions, and a scipy root solve of the steady PTT equations
 written here in matrix form.
@@ -11,20 +11,18 @@ written here in matrix form.
 import numba as nb
 import numpy as np
 
-from .. import cpu
-from ..physics import ptt_stress_rate
+from .. import rows
+from ..backends import cpu
+from ..params import tuples_of
 
 # symmetric storage order of vesph: xx, yy, zz, xy, xz, yz
 _PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
 
 
 @nb.njit(cache=True)
-def _rate(tau, L, eta_p, lambda1, epsilon, out):
-    t = ptt_stress_rate(tau[0, 0], tau[0, 1], tau[0, 2], tau[0, 3], tau[0, 4], tau[0, 5],
-                        L[0], L[1], L[2], L[3], L[4], L[5], L[6], L[7], L[8],
-                        eta_p, lambda1, epsilon)
-    for a in range(6):
-        out[0, a] = t[a]
+def _rate(st, rt, mat):
+    """The solver's stress-rate row (eq. 12) of the one particle."""
+    rows.stress_rate_row(0, st, rt, mat)
 
 
 def integrate_homogeneous(L, eta_p, lambda1, epsilon, dt, n_steps, every=1):
@@ -32,17 +30,18 @@ def integrate_homogeneous(L, eta_p, lambda1, epsilon, dt, n_steps, every=1):
 
     Returns (t (n_out,), tau (n_out, 6)) sampled every ``every`` steps, s and Pa.
     """
-    Lf = np.ascontiguousarray(np.asarray(L, dtype=np.float64).reshape(9))
+    Lf = np.ascontiguousarray(np.asarray(L, dtype=np.float64).reshape(1, 9))
     tau = np.zeros((1, 6))
-    dtau = np.zeros((1, 6))
-    dummy3 = np.zeros((1, 3))
-    dummy1 = np.zeros(1)
-    _rate(tau, Lf, eta_p, lambda1, epsilon, dtau)
+    st, rt, mat, _, opt, _, _, _ = tuples_of(dict(
+        x=np.zeros((1, 3)), tau=tau, L=Lf, h=1.0, mass=1.0, start=None, nbr=None, eta_p=eta_p,
+        lambda1=lambda1, epsilon=epsilon, polymer=True, kick_rho=False))
+    half_dt = 0.5 * dt
+    _rate(st, rt, mat)
     ts, taus = [0.0], [tau[0].copy()]
     for k in range(1, n_steps + 1):
-        cpu.kick(1, 0.5 * dt, dummy3, dummy3, dummy1, dummy1, False, tau, dtau, True)
-        _rate(tau, Lf, eta_p, lambda1, epsilon, dtau)
-        cpu.kick(1, 0.5 * dt, dummy3, dummy3, dummy1, dummy1, False, tau, dtau, True)
+        cpu.kick_pass(1, half_dt, st, rt, opt)
+        _rate(st, rt, mat)
+        cpu.kick_pass(1, half_dt, st, rt, opt)
         if k % every == 0:
             ts.append(k * dt)
             taus.append(tau[0].copy())

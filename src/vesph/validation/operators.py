@@ -1,6 +1,6 @@
 """Validation case 2: the SPH velocity gradient (eq. 11) and divergence (eq. 9) on a particle block.
 
-The solver's own neighbour list and gradient pass (:func:`vesph.cpu.gradient_pass`) are applied to
+The solver's own neighbour list and gradient pass (:func:`vesph.backends.cpu.gradient_pass`) are applied to
 linear and quadratic velocity fields on a cube of particles (a perfect lattice, or one jittered
 by a fraction of dx), and compared with the exact gradient at the particles farther than 2h from
 the cube's faces (away from the free surface). The cube's side is fixed, so halving dx doubles
@@ -9,7 +9,8 @@ the particles per side.
 
 import numpy as np
 
-from .. import cpu
+from ..backends import cpu
+from ..params import tuples_of
 from ..geometry import FLUID
 from ..neighbours import build_neighbour_list
 
@@ -59,9 +60,10 @@ def gradient_errors(dx, kind, correct, jitter=0.0):
     tau = np.zeros((n, 6))
     L = np.zeros((n, 9))
     drho = np.zeros(n)
-    cpu.gradient_pass(n, n, start, nbr, x, no_box, v, rho, p, tau, RHO0 * dx ** 3, h, 12.5, 0.0, False,
-                      False, RHO0, np.zeros(n), np.zeros(1, np.int64), np.empty(0, np.int32), True,
-                      correct, L, drho)
+    st, rt, mat, ker, opt, geo, wl, nl = tuples_of(dict(
+        x=x, v=v, rho=rho, p=p, tau=tau, L=L, drho=drho, start=start, nbr=nbr, h=h,
+        mass=RHO0 * dx ** 3, rho0=RHO0, c=12.5, correct=correct))
+    cpu.gradient_pass(n, n, nl, st, rt, geo, wl, ker, mat, opt)
     inner = np.all((x > 2 * h + x.min(0)) & (x < x.max(0) - 2 * h), axis=1)
     Lm = L.reshape(n, 3, 3)[inner]
     ex = exact[inner]

@@ -155,7 +155,7 @@ def write_report(out: Path, drop_runs=()):
 
     lines = ["## 1. Constitutive model in homogeneous flow", "",
              "`vesph.physics.ptt_stress_rate` driven by a constant velocity gradient, integrated with the",
-             "solver's kick (`vesph.cpu.kick`) in the order of `Simulation.step` (eta_p = 3.6 Pa s, lambda1 = 0.02 s,",
+             "solver's kick (`vesph.rows.kick_row`) in the order of `Simulation.step` (eta_p = 3.6 Pa s, lambda1 = 0.02 s,",
              "dt = 1e-5 s). References: closed-form Oldroyd-B start-up (Bird, Armstrong & Hassager 1987), and",
              "the steady linear PTT equations solved with scipy's `fsolve` in matrix form (vesph.validation.constitutive).", "",
              "![start-up](validation/constitutive_startup.png)", "",
