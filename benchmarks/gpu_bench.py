@@ -1,4 +1,4 @@
-"""GPU benchmark of the CUDA backend (vesph.cuda). For the GPU machine, not CI.
+"""GPU benchmark of the CUDA backend (vesph.backends.cuda). For the GPU machine, not CI.
 
 One command, from the repository root of a checkout on a machine with an NVIDIA GPU and driver:
 
@@ -43,7 +43,7 @@ PAPER_STEPS = 17_500
 def ensure_gpu_stack(install):
     """Check numba-cuda and the device; if numba-cuda or its CUDA libraries are missing, pip
     install the [gpu] extra and start this script again (once: the new process gets --no-install)."""
-    from vesph.cuda import DeviceError, check_device
+    from vesph.device import DeviceError, check_device
 
     try:
         check_device()
@@ -96,20 +96,20 @@ def throughput(model, dx, precision, steps, warmup, profile_steps, extra=()):
     except Exception:  # noqa: BLE001 - the simulator's device has no proper name
         dev = "simulator"
     print(f"[bench] drop-{model} dx = {dx:g} m, {precision}: {sim.n_fluid} fluid / "
-          f"{sim.x.shape[0]} particles, cell grid {sim._gpu.dims}, device {dev}")
+          f"{sim.x.shape[0]} particles, cell grid {sim.backend.dims}, device {dev}")
     print(f"[bench] set-up {setup:.1f} s, {warmup} warm-up steps {warm:.1f} s (JIT included)")
     print(f"[bench] {steps} steps in {loop:.3f} s: {loop / steps * 1e3:.2f} ms/step, "
           f"{rate:.4g} fluid-particle-steps/s (target >= 8e7 on one H100)")
     print(f"[bench] projected time of the paper's {PAPER_STEPS:,} steps: "
           f"{PAPER_STEPS * loop / steps / 60:.1f} min")
-    sim._gpu.profile = True
-    sim._gpu.timings = {}
+    sim.profile, sim.timings = True, {}
     for _ in range(profile_steps):
         sim.step()
-    total = sum(sim._gpu.timings.values())
+    sim.profile = False
+    total = sum(sim.timings.values())
     print(f"[bench] phases over {profile_steps} synchronised steps "
           f"({total / profile_steps * 1e3:.2f} ms/step):")
-    for name, t in sorted(sim._gpu.timings.items(), key=lambda kv: -kv[1]):
+    for name, t in sorted(sim.timings.items(), key=lambda kv: -kv[1]):
         print(f"[bench]   {name:<12} {t / profile_steps * 1e3:8.3f} ms/step  "
               f"{100 * t / total:5.1f} %")
     d = sim.diagnostics()

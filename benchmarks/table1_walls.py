@@ -10,7 +10,7 @@ out of its loops (neighbours.active_particles) while the paper's loops take ever
 * ``flight``:  from t = 0 with the preset's drop (1 cm above the wall): the paper's first steps;
   no wall particle is near the fluid, so neither wall has work to do;
 * ``contact``: the drop started 2 dx above the wall with the impact speed 1.26 m/s (as
-  benchmarks/phases.py) and advanced ``--settle`` steps, so that it presses on the wall; every
+  vesph.bench) and advanced ``--settle`` steps, so that it presses on the wall; every
   repeat restarts from that state (Simulation.restore_state).
 
 JIT compilation is excluded (each model and wall is run a few steps on a coarse drop first).
@@ -50,8 +50,8 @@ def overrides(dx, threads, wall, phase):
 def wall_rows_in_use(sim) -> int:
     """Wall particles that took part in this step's wall loop (a non-empty fluid neighbour row)."""
     if sim.fang:
-        return int(np.count_nonzero(np.diff(sim._mstart)))
-    return int(np.count_nonzero(np.diff(sim._start[sim.n_fluid:sim.n_rows])))
+        return int(np.count_nonzero(np.diff(sim.backend.pl_fang.start)))
+    return int(np.count_nonzero(np.diff(sim.backend.nl.start[sim.n_fluid:sim.n_rows + 1])))
 
 
 def time_steps(sim, n_steps):

@@ -1,14 +1,15 @@
-"""The CUDA backend (vesph.cuda) against the CPU backend, under numba's CUDA simulator.
+"""The CUDA backend (vesph.backends.cuda) against the CPU backend, under numba's CUDA simulator.
 
 No GPU is needed: tests/cuda_sim_compare.py runs in a subprocess with NUMBA_ENABLE_CUDASIM=1
 (it must be set before numba.cuda is imported). The simulator is slow (pure Python threads), so
-the cases are tiny (123 fluid + 147 wall, 81 + 75 particles) and short (one rate evaluation, 3 steps);
-the fang2006 wall is the third case.
+the cases are tiny (123 fluid + 147 wall, 81 + 75 particles, a channel of 320 fluid particles) and
+short (one rate evaluation, 3 steps): every option, the fang2006 wall, the consistent wall
+(mirror wall-out velocity, constitutive wall-on stress) and a periodic channel.
 
 Tolerance, float64 (both backends in numerics.precision = "float64"): every array agrees with the
 CPU's to RTOL[float64] = 1e-10 of the array's largest magnitude. The two backends run the same
-physics functions but add the neighbour terms in another order (27 cells in atomic order vs the
-Verlet list), so they differ by round-off: a sum of ~100 terms, with cancellation of terms up to
+row bodies (vesph.rows) but list neighbours in another order (the GPU's cell grid spans a fixed
+box, the CPU's the particles' bounding box), so they differ by round-off: a sum of ~100 terms, with cancellation of terms up to
 ~1e3 times the result, gives a few 1e-13 at most (measured: <= 2e-13, the largest in p and dv
 after 3 steps, where p = c^2 (rho - rho0) loses the digits rho has in common with rho0);
 1e-10 leaves room for that and still catches any wrong term or option.
@@ -39,7 +40,8 @@ pytest.importorskip("numba.cuda")
 HERE = Path(__file__).parent
 RTOL = {"float64": 1e-10, "float32": 1e-3}
 RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64",
-        "ptt-vesph-filter@float32", "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32")
+        "ptt-vesph-filter@float32", "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32",
+        "ptt-consistent@float64", "channel-consistent@float64")
 
 
 @pytest.fixture(scope="module")
@@ -87,7 +89,7 @@ def test_device_cuda_without_gpu_is_a_clear_error(tmp_path):
 @pytest.mark.skipif(shutil.which("nvidia-smi") is not None, reason="a GPU may be present")
 def test_run_api_device_cuda_without_gpu_writes_no_folder(tmp_path):
     code = ("import sys, vesph\n"
-            "from vesph.cuda import DeviceError\n"
+            "from vesph.device import DeviceError\n"
             "c = vesph.load_case('drop-oldroyd-b', ['numerics.dx=4e-3', 'numerics.device=cuda'])\n"
             "try:\n"
             "    vesph.run(c, sys.argv[1], progress=False)\n"
@@ -122,7 +124,7 @@ def test_cuda_kernels_compile_to_ptx(precision):
         pytest.skip(proc.stdout.strip())
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = [ln for ln in proc.stdout.splitlines() if "chars of PTX" in ln]
-    assert len(lines) == 15
+    assert proc.stdout.strip().endswith(f"{len(lines)} kernels") and len(lines) >= 20
     if precision == "float32":
         leaks = [ln for ln in lines if not ln.endswith("f64 instructions: 0")]
         assert not leaks, leaks
@@ -179,7 +181,7 @@ def _run_cuda(tmp_path, monkeypatch):
 
 
 def test_no_numba_cuda_names_the_gpu_extra(tmp_path, monkeypatch):
-    import vesph.cuda as vc
+    import vesph.device as vc
 
     monkeypatch.setattr(vc, "cuda", None)          # as if numba-cuda were not installed
     lines, out = _run_cuda(tmp_path, monkeypatch)
@@ -203,7 +205,7 @@ def test_no_driver_or_no_gpu_is_one_line(tmp_path, monkeypatch, error, expected)
 def test_missing_cuda_compiler_libraries_name_the_gpu_extra(tmp_path, monkeypatch):
     import numba.cuda.cudadrv.nvvm as nvvm
 
-    import vesph.cuda as vc
+    import vesph.device as vc
 
     monkeypatch.setattr(vc, "_driver_problem", lambda: None)    # as if a GPU were there
     monkeypatch.setattr(nvvm, "is_available", lambda: False)
@@ -223,3 +225,33 @@ def test_gpu_bench_runs_end_to_end_under_the_simulator():
     out = proc.stdout
     assert "fluid-particle-steps/s" in out and "projected time of the paper's 17,500 steps" in out
     assert "[compare]   width_x" in out and "non-finite 0" in out
+
+
+def test_vesph_run_cuda_consistent_wall_matches_cpu(tmp_path):
+    """`vesph run drop-ptt --device cuda` with the consistent wall (mirror wall-out velocity,
+    constitutive wall-on stress, float64), a tiny drop touching the wall, against the same run on
+    the CPU: width, height and kinetic energy of every history row to 1e-9 relative (measured:
+    equal to the digits history.csv holds, or round-off: the neighbour order differs)."""
+    import csv
+
+    args = ["run", "drop-ptt", "--set", "numerics.dx=2.5e-3", "--set", "drop.diameter=0.015",
+            "--set", "drop.center=[0,0,0.01]", "--set", "wall.half_width=0.0075",
+            "--set", "wall.layers=2", "--set", "numerics.wall_velocity=mirror",
+            "--set", "numerics.wall_polymer_stress=constitutive",
+            "--set", "numerics.precision=float64", "--set", "run.t_end=8e-5",
+            "--set", "run.output_every=2e-5", "--set", "run.snapshot_every=8e-5", "--quiet"]
+    rows = {}
+    for device in ("cpu", "cuda"):
+        out = tmp_path / device
+        env = {**os.environ, "NUMBA_ENABLE_CUDASIM": "1"} if device == "cuda" else _no_sim_env()
+        proc = subprocess.run([sys.executable, "-m", "vesph.cli", *args, "--device", device,
+                               "--out", str(out)], env=env, capture_output=True, text=True,
+                              timeout=600)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        with open(out / "history.csv") as fh:
+            rows[device] = list(csv.DictReader(fh))
+    assert len(rows["cpu"]) == len(rows["cuda"]) == 5
+    for a, b in zip(rows["cpu"], rows["cuda"]):
+        for key in ("width_x", "height", "kinetic_energy"):
+            x, y = float(a[key]), float(b[key])
+            assert abs(x - y) <= 1e-9 * abs(x), (key, a["step"], x, y)
