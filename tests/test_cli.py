@@ -108,3 +108,24 @@ def test_unknown_case_source(cli, tmp_path):
     r = cli("info", str(tmp_path / "missing.toml"))
     assert r.exit_code == 2
     assert "no such file" in _error_line(r)
+
+
+def test_help_keeps_square_brackets():
+    """typer renders --help with rich markup, where "[sweep]" is a style tag and vanishes: every
+    bracketed word in a command's help text ("[sweep]", "[[case]]", "vesph[study]") must show."""
+    import re
+
+    import typer.main
+
+    runner = CliRunner()
+    r = runner.invoke(app, ["study", "--help"], env={"COLUMNS": "250"})
+    assert r.exit_code == 0, r.output
+    for token in ("[sweep]", "[[case]]", "'vesph[study]'"):
+        assert token in r.stdout, token
+    for name, command in typer.main.get_command(app).commands.items():
+        texts = [command.help or ""] + [getattr(p, "help", None) or "" for p in command.params]
+        tokens = {t for text in texts for t in re.findall(r"\[+[\w.-]+\]+", text.replace("\\[", "["))}
+        if not tokens:
+            continue
+        shown = runner.invoke(app, [name, "--help"], env={"COLUMNS": "250"}).stdout
+        assert all(t in shown for t in tokens), (name, sorted(t for t in tokens if t not in shown))

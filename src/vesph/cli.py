@@ -10,6 +10,12 @@ import typer
 
 from .case import CaseError, load_case, preset_names, preset_text
 
+try:                             # typer renders help with rich markup, where "[sweep]" is a tag
+    from rich.markup import escape as _literal
+except ImportError:              # plain click help: brackets print as they are
+    def _literal(text: str) -> str:
+        return text
+
 app = typer.Typer(add_completion=False, pretty_exceptions_enable=False, no_args_is_help=True,
                   help="vesph: viscoelastic free-surface SPH (Xu, Peng & Deng 2015 drop impact).")
 
@@ -131,10 +137,10 @@ def show(preset: str = typer.Argument(..., help="A preset name.")):
 
 
 @app.command()
-def study(file: Path = typer.Argument(..., help="A study TOML file (name, base, set, [sweep] or [[case]])."),
+def study(file: Path = typer.Argument(..., help=_literal("A study TOML file (name, base, set, [sweep] or [[case]]).")),
           workers: int = typer.Option(1, "--workers", min=1, help="Cases run at once on local processes; each gets cores // workers numba threads."),
           out: Optional[Path] = typer.Option(None, "--out", help="Study folder (default runs/<study name>)."),
-          dask: Optional[str] = typer.Option(None, "--dask", help="Run the cases on the Dask scheduler at this address (pip install 'vesph[study]'); the --out folder must be shared with the workers."),
+          dask: Optional[str] = typer.Option(None, "--dask", help=_literal("Run the cases on the Dask scheduler at this address (pip install 'vesph[study]'); the --out folder must be shared with the workers.")),
           quiet: bool = typer.Option(False, "--quiet", help="No progress output.")):
     """Run every case of a study (skipping completed ones) and write summary.csv / summary.json."""
     from .study import load_study, run_study
