@@ -341,3 +341,47 @@ def test_killed_study_resumes_the_interrupted_case(tmp_path):
     def rows(folder):
         return [ln.rsplit(",", 1)[0] for ln in (folder / name / "history.csv").read_text().splitlines()]
     assert rows(out) == rows(tmp_path / "ref")
+
+
+def _fake_run(folder, snapshot_T):
+    """A run folder of the drop-oldroyd-b case (D = 0.02 m, V = 1 m/s: t = 0.02 T) with a short
+    history and a snapshot at each T of ``snapshot_T``, the fluid a small cube at height T mm."""
+    import numpy as np
+
+    from vesph.case import case_to_toml, load_case
+    from vesph.output import HISTORY_COLUMNS, RunFolder
+
+    x = np.stack(np.meshgrid(*[np.arange(3) * 1e-3] * 3), -1).reshape(-1, 3)
+    with RunFolder(folder) as rf:
+        rf.write_case(case_to_toml(load_case("drop-oldroyd-b")))
+        for k, T in enumerate(snapshot_T):
+            row = dict.fromkeys(HISTORY_COLUMNS, 0.0)
+            row.update(step=k, t=0.02 * T, T=T, width_x=0.02, height=0.02)
+            rf.append_history(row)
+            rf.write_snapshot(k, 0.02 * T, {"x": x + [0, 0, T * 1e-3],
+                                            "kind": np.zeros(len(x), np.int32)})
+
+
+def test_top_view_past_the_run_end_draws_the_last_snapshot_once(tmp_path, monkeypatch):
+    """A run that ends at T = 4, top views asked at 2.5, 3, 5, 10: three panels (T = 2.5, 3 and
+    one T = 4 panel for 5 and 10, not one per asked T), and a note on stderr naming 5 and 10."""
+    import matplotlib.axes
+
+    _fake_run(tmp_path, [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0])
+    titles = []
+    real = matplotlib.axes.Axes.set_title
+    monkeypatch.setattr(matplotlib.axes.Axes, "set_title",
+                        lambda ax, text, *a, **k: (titles.append(text), real(ax, text, *a, **k))[1])
+    r = CliRunner().invoke(app, ["plot", str(tmp_path), "--top-view-T", "2.5,3,5,10"])
+    assert r.exit_code == 0, r.output
+    assert [os.path.basename(p) for p in r.stdout.split()] == ["width_height.png", "top_view.png"]
+    panels = [t for t in titles if t.startswith("T = ")]
+    assert [t.split(", clumped")[0] for t in panels] == ["T = 2.5", "T = 3", "T = 4 (asked 5, 10)"]
+    notes = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(notes) == 1 and notes[0].startswith("vesph: note: ")
+    assert "T = 5, 10: past the run's last snapshot, T = 4" in notes[0]
+    # asked within the run: one panel each, no note
+    titles.clear()
+    r = CliRunner().invoke(app, ["plot", str(tmp_path), "--top-view-T", "1,4"])
+    assert r.exit_code == 0 and r.stderr.strip() == ""
+    assert [t.split(", clumped")[0] for t in titles if t.startswith("T = ")] == ["T = 1", "T = 4"]

@@ -201,13 +201,18 @@ def plot(folder: Path = typer.Argument(..., help="A run folder (vesph run --out)
          ):
     """Write PNGs into the folder: width/D and height/D against T, S against the swept key, top views."""
     from .output import OutputError
-    from .plot import plot as plot_folder
+    from .plot import PlotNote, plot as plot_folder
 
     Ts = _parse_Ts(top_view_t)
-    try:
-        paths = plot_folder(folder, reference=reference, top_view_T=Ts)
-    except (OutputError, CaseError) as err:
-        _fail(str(err))
+    with warnings.catch_warnings(record=True) as notes:
+        warnings.simplefilter("always", PlotNote)
+        try:
+            paths = plot_folder(folder, reference=reference, top_view_T=Ts)
+        except (OutputError, CaseError) as err:
+            _fail(str(err))
+    for w in notes:
+        kind = "note" if issubclass(w.category, PlotNote) else "warning"
+        typer.echo(f"vesph: {kind}: {w.message}", err=True)
     for p in paths:
         typer.echo(str(p))
 

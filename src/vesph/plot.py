@@ -6,7 +6,8 @@
   an optional reference width/D curve, a two-column T, width/D text file, in black);
 * ``S_vs_<key>.png`` (a study with one swept key): S = (d_max - d_min)/d_max against that key;
 * ``top_view.png`` (a run) or ``top_view_<case>.png`` (each case of a study): the fluid particles
-  seen from above at the snapshots nearest the chosen T, coloured by height, with the wall's
+  seen from above at the snapshots nearest the chosen T (each snapshot once: T values past the
+  run's last snapshot share its panel, with a :class:`PlotNote` warning), coloured by height, with the wall's
   square outline (the paper's Fig. 5); each panel's title gives the clumped fraction of the
   particles (vesph.clumping, the paper's Fig. 1).
 """
@@ -16,6 +17,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import warnings
 from pathlib import Path
 from typing import Sequence
 
@@ -25,13 +27,17 @@ from .case import CaseError, load_case
 from .clumping import clump_fraction
 from .output import CASE_FILE, HISTORY_FILE, OutputError, read_history
 
-__all__ = ["PlotError", "plot", "DEFAULT_TOP_VIEW_T"]
+__all__ = ["PlotError", "PlotNote", "plot", "DEFAULT_TOP_VIEW_T"]
 
 DEFAULT_TOP_VIEW_T = (2.5, 3.0, 5.0, 10.0)
 
 
 class PlotError(OutputError):
     """A folder that cannot be plotted, or a bad reference file; one line."""
+
+
+class PlotNote(UserWarning):
+    """Something asked that the folder does not hold (a top view past the run's end); skipped."""
 
 
 def _pyplot():
@@ -153,8 +159,39 @@ def _s_plot(out: Path, key: str) -> Path | None:
     return target
 
 
+def _close(T_at: float, T: float) -> bool:
+    """Whether the snapshot at T_at stands for the asked T (within 5%)."""
+    return abs(T_at - T) <= 0.05 * max(T, 1e-12)
+
+
+def _frames(snaps, Ts: Sequence[float], time_unit: float, folder: Path):
+    """(asked Ts, snapshot T, fluid positions) of each panel: the snapshot nearest each asked T,
+    each snapshot drawn once for all the asked T it stands for (so an asked T past the run's last
+    snapshot shares the last snapshot's panel; a :class:`PlotNote` says so)."""
+    from .vtu import nearest_snapshot, read_vtu
+
+    asked: dict[Path, list[float]] = {}
+    at: dict[Path, float] = {}
+    for T in Ts:
+        t, path = nearest_snapshot(snaps, T * time_unit)
+        asked.setdefault(path, []).append(T)
+        at[path] = t / time_unit
+    T_last = snaps[-1][0] / time_unit
+    beyond = [T for T in Ts if T > T_last and not _close(T_last, T)]
+    if beyond:
+        warnings.warn(PlotNote(
+            f"{folder}: top view at T = {', '.join(f'{T:g}' for T in beyond)}: past the run's "
+            f"last snapshot, T = {T_last:.3g}, which is drawn once instead"), stacklevel=3)
+    frames = []
+    for path, Ts_here in asked.items():
+        fields = read_vtu(path)
+        fluid = fields["kind"] == 0 if "kind" in fields else np.ones(len(fields["x"]), bool)
+        frames.append((Ts_here, at[path], fields["x"][fluid]))
+    return frames
+
+
 def _top_view(folder: Path, target: Path, Ts: Sequence[float], title: str) -> Path | None:
-    from .vtu import nearest_snapshot, read_pvd, read_vtu
+    from .vtu import read_pvd
 
     if not (folder / "snapshots.pvd").is_file():
         return None
@@ -165,26 +202,21 @@ def _top_view(folder: Path, target: Path, Ts: Sequence[float], title: str) -> Pa
     D = case.drop.diameter
     speed = math.sqrt(sum(c * c for c in case.drop.velocity)) or 1.0
     half = case.wall.half_width
+    frames = _frames(snaps, Ts, D / speed, folder)
     plt = _pyplot()
-    n = len(Ts)
+    n = len(frames)
     cols = min(n, 4)
     rows = math.ceil(n / cols)
     panel = 3.2
     fig, axes = plt.subplots(rows, cols, figsize=(panel * cols + 1.0, panel * rows + 0.4),
                              squeeze=False, constrained_layout=True)
-    frames = []
-    for T in Ts:
-        t, path = nearest_snapshot(snaps, T * D / speed)
-        fields = read_vtu(path)
-        fluid = fields["kind"] == 0 if "kind" in fields else np.ones(len(fields["x"]), bool)
-        frames.append((T, t * speed / D, fields["x"][fluid]))
     dx = case.numerics.dx
     zmax = max((x[:, 2].max() for _, _, x in frames if len(x)), default=D) * 1e3
     # marker about one particle spacing wide: the panel spans 2 half_width (+ margin)
     pts_per_m = panel * 72 * 0.8 / (2.1 * half)
     size = max(0.5, (case.numerics.dx * pts_per_m) ** 2)
     sc = None
-    for ax, (T, T_at, x) in zip(axes.flat, frames):
+    for ax, (T_asked, T_at, x) in zip(axes.flat, frames):
         order = np.argsort(x[:, 2])          # the highest particles drawn last: seen from above
         x = x[order]
         sc = ax.scatter(x[:, 0] * 1e3, x[:, 1] * 1e3, c=x[:, 2] * 1e3, s=size, cmap="viridis",
@@ -194,7 +226,8 @@ def _top_view(folder: Path, target: Path, Ts: Sequence[float], title: str) -> Pa
         ax.set_xlim(-1.05 * h, 1.05 * h)
         ax.set_ylim(-1.05 * h, 1.05 * h)
         ax.set_aspect("equal")
-        note = "" if abs(T_at - T) <= 0.05 * max(T, 1e-12) else f" (asked {T:g})"
+        far = [T for T in T_asked if not _close(T_at, T)]
+        note = f" (asked {', '.join(f'{T:g}' for T in far)})" if far else ""
         clump = f", clumped {100 * clump_fraction(x, dx):.1f}%" if len(x) else ""
         ax.set_title(f"T = {T_at:.3g}{note}{clump}", fontsize=10)
         ax.set_xlabel("x (mm)")
