@@ -230,6 +230,10 @@ def test_cli_study_and_plot(ran, tmp_path):
     r = runner.invoke(app, ["study", str(study.path), "--out", str(out), "--quiet"])
     assert r.exit_code == 0, r.output
     assert "0 ran, 2 skipped" in r.stdout
+    r = runner.invoke(app, ["study", str(study.path), "--out", str(out)])     # not quiet
+    assert r.exit_code == 0, r.output
+    said = (r.stdout + r.stderr).splitlines()
+    assert sum("0 ran, 2 skipped, 0 not completed" in line for line in said) == 1, said
     r = runner.invoke(app, ["plot", str(out), "--top-view-T", "0.05,0.1"])
     assert r.exit_code == 0, r.output
     printed = [line for line in r.stdout.splitlines() if line.strip()]

@@ -399,6 +399,7 @@ def run_study(study: Study, out_dir: str | os.PathLike | None = None, workers: i
     on the Dask cluster at ``dask_address`` (out_dir must then be on a file system the workers
     share). A case left at numerics.threads = 0 gets max(1, cpus // workers) numba threads. A
     failed case is recorded in the summary (status "failed", its error), not raised.
+    ``progress`` prints a line per case on stderr; the totals are the returned StudyResult's.
     """
     if not isinstance(workers, int) or workers < 1:
         raise StudyError(f"workers = {workers!r}: must be an integer >= 1")
@@ -483,8 +484,7 @@ def run_study(study: Study, out_dir: str | os.PathLike | None = None, workers: i
         write_summary(out, study.swept, rows)
     ran = [n for n, o in outcome.items() if o["action"] in ("ran", "resumed")]
     failed = [r["case"] for r in rows if r["status"] != "completed"]
-    _say(progress, f"{study.name}: {len(ran)} ran, {len(skipped)} skipped, {len(failed)} not "
-         f"completed; summary in {out / SUMMARY_CSV}")
+    # the closing "N ran, M skipped" line is the caller's (`vesph study` prints it once)
     return StudyResult(out_dir=out, rows=rows, ran=ran, skipped=skipped, failed=failed)
 
 
