@@ -147,8 +147,8 @@ def test_override_later_wins():
 
 
 def test_override_adds_a_missing_section(tmp_path):
-    case = load_case(write(tmp_path, 'name = "x"\n'), ["run.t_end=0.1"])
-    assert case.run.t_end == 0.1
+    case = load_case(write(tmp_path, 'name = "x"\n[fluid]\nmodel = "ptt"\n'), ["run.t_end=0.1"])
+    assert case.run.t_end == 0.1 and case.fluid.model == "ptt"
 
 
 def test_override_unknown_key_suggests():
@@ -401,3 +401,32 @@ def test_fuzz_overrides(key, value):
         assert "\n" not in str(exc)
     else:
         assert isinstance(case, Case)
+
+
+@pytest.mark.parametrize("text", ["", "# nothing yet\n", 'name = "mine"\n',
+                                  'name = "mine"\n[fluid]\n[numerics]\n'])
+def test_empty_case_file_is_refused(tmp_path, text):
+    """A case file that sets no key would be the paper's full drop (500,085 particles, hours):
+    one line that points at `vesph show PRESET` and `vesph presets`, even with --set values."""
+    path = tmp_path / "empty.toml"
+    path.write_text(text)
+    for overrides in ([], ["numerics.dx=1e-3"]):
+        with pytest.raises(CaseError) as err:
+            load_case(path, overrides)
+        msg = str(err.value)
+        assert "\n" not in msg and msg.startswith(f"{path}: the case file sets no key")
+        assert "`vesph show drop-ptt > my-case.toml`" in msg and "`vesph presets`" in msg
+
+
+def test_one_key_is_not_empty_and_presets_and_shown_files_load(tmp_path):
+    path = tmp_path / "one.toml"
+    path.write_text("[numerics]\ndx = 2e-3\n")
+    assert load_case(path).numerics.dx == 2e-3
+    for name in preset_names():
+        assert load_case(name).name == name
+        shown = tmp_path / f"{name}.toml"
+        shown.write_text(preset_text(name))                    # what `vesph show` prints
+        assert load_case(shown) == load_case(name)
+        resolved = tmp_path / f"{name}-resolved.toml"
+        resolved.write_text(case_to_toml(load_case(name)))     # a run folder's case.toml
+        assert load_case(resolved) == load_case(name)

@@ -129,3 +129,14 @@ def test_help_keeps_square_brackets():
             continue
         shown = runner.invoke(app, [name, "--help"], env={"COLUMNS": "250"}).stdout
         assert all(t in shown for t in tokens), (name, sorted(t for t in tokens if t not in shown))
+
+
+def test_run_of_an_empty_case_file_is_one_line(cli, tmp_path):
+    """`vesph run empty.toml` would start the paper's 500,085-particle drop: refused at once."""
+    path = tmp_path / "empty.toml"
+    path.write_text('name = "empty"\n')
+    r = cli("run", str(path), "--out", str(tmp_path / "run"))
+    assert r.exit_code == 2
+    line = _error_line(r)
+    assert "sets no key" in line and "vesph show" in line and "vesph presets" in line
+    assert not (tmp_path / "run").exists()

@@ -710,10 +710,27 @@ def _apply_overrides(data: dict[str, Any], overrides: Sequence[str]) -> dict[tup
     return origins
 
 
+def _sets_nothing(data: dict[str, Any]) -> bool:
+    """A case file with no key in any section (nothing at all, only a name, or empty sections)."""
+    return all(key == "name" or (isinstance(value, dict) and not value)
+               for key, value in data.items())
+
+
 def load_case(source: str | os.PathLike, overrides: Sequence[str] = ()) -> Case:
-    """Load a case from a preset name or a TOML file, applying ``section.key=value`` overrides."""
+    """Load a case from a preset name or a TOML file, applying ``section.key=value`` overrides.
+
+    A case file that sets nothing (see :func:`_sets_nothing`) is refused: with every default it
+    would be the paper's full-resolution drop, hours of CPU, which nobody asks for by accident
+    of an empty file."""
     data, origin = _read_source(source)
-    return _validate(data, origin, _apply_overrides(data, overrides))
+    empty = not (isinstance(source, str) and source in preset_names()) and _sets_nothing(data)
+    case = _validate(data, origin, _apply_overrides(data, overrides))
+    if empty:     # after validation, so that a bad name still gets its own message
+        raise CaseError(
+            f"{origin}: the case file sets no key of any section, and every default is the "
+            "paper's full-resolution drop (hours of CPU); start from a preset: `vesph show "
+            "drop-ptt > my-case.toml` and edit it (`vesph presets` lists them)")
+    return case
 
 
 # --- writing -----------------------------------------------------------------
