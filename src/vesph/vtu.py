@@ -1,9 +1,9 @@
 """Read back the particle snapshots a run writes: snapshots.pvd and the .vtu files it lists.
 
 pyevtk (see :meth:`vesph.output.RunFolder.write_snapshot`) writes VTK XML UnstructuredGrid files
-with *raw appended* data: an XML header whose DataArray elements carry a byte ``offset`` into the
-block after ``<AppendedData encoding="raw">`` and its ``_`` marker; at each offset a size header
-(``header_type``, UInt64 here) gives the number of bytes of the array that follows.
+(raw appended data, one vertex cell per point); :func:`read_vtu` reads them with meshio, a
+maintained reader of the format. snapshots.pvd, the ParaView collection that lists them with
+their times, is a few lines of XML that :func:`read_pvd` parses itself.
 """
 
 from __future__ import annotations
@@ -17,11 +17,6 @@ import numpy as np
 from .output import OutputError
 
 __all__ = ["read_pvd", "read_vtu", "nearest_snapshot"]
-
-_VTK_TYPES = {
-    "Int8": "i1", "UInt8": "u1", "Int16": "i2", "UInt16": "u2", "Int32": "i4", "UInt32": "u4",
-    "Int64": "i8", "UInt64": "u8", "Float32": "f4", "Float64": "f8",
-}
 
 
 def read_pvd(path: str | os.PathLike) -> list[tuple[float, Path]]:
@@ -51,37 +46,22 @@ def nearest_snapshot(snapshots: list[tuple[float, Path]], t: float) -> tuple[flo
 def read_vtu(path: str | os.PathLike) -> dict[str, np.ndarray]:
     """The point data of a vesph .vtu snapshot: ``"x"`` (N, 3) positions and every PointData
     array by name ((N,) or (N, components)). Cells (one vertex per point) are skipped."""
+    import meshio.vtu      # meshio.read would print and sys.exit(1) on a damaged file
+
     p = Path(path)
+    if not p.is_file():
+        raise OutputError(f"'{p}': cannot read: " + ("is a directory" if p.is_dir() else
+                                                     "no such file"))
     try:
-        raw = p.read_bytes()
+        mesh = meshio.vtu.read(os.fspath(p))
     except OSError as exc:
         raise OutputError(f"'{p}': cannot read: {exc.strerror or exc}") from None
-    try:
-        start = raw.index(b"<AppendedData")
-        marker = raw.index(b"_", start) + 1
-        root = ET.fromstring(raw[:start] + b"</VTKFile>")
-        header = np.dtype(_VTK_TYPES[root.get("header_type", "UInt32")]).newbyteorder("<")
-        if root.get("byte_order", "LittleEndian") != "LittleEndian":
-            header = header.newbyteorder(">")
-        piece = root.find("UnstructuredGrid/Piece")
-        n = int(piece.get("NumberOfPoints"))
-
-        def array(elem) -> np.ndarray:
-            if elem.get("format") != "appended":
-                raise ValueError(f"DataArray {elem.get('Name')!r} is not in appended format")
-            off = marker + int(elem.get("offset"))
-            size = int(np.frombuffer(raw, dtype=header, count=1, offset=off)[0])
-            dtype = np.dtype(_VTK_TYPES[elem.get("type")]).newbyteorder(header.byteorder)
-            data = np.frombuffer(raw, dtype=dtype, count=size // dtype.itemsize,
-                                 offset=off + header.itemsize)
-            comps = int(elem.get("NumberOfComponents", "1"))
-            return data.reshape(n, comps) if comps > 1 else data.reshape(n)
-
-        fields = {"x": array(piece.find("Points/DataArray"))}
-        point_data = piece.find("PointData")
-        if point_data is not None:
-            for elem in point_data.iter("DataArray"):
-                fields[elem.get("Name")] = array(elem)
-    except (ValueError, KeyError, TypeError, AttributeError, ET.ParseError) as exc:
-        raise OutputError(f"'{p}': not a vesph snapshot file ({type(exc).__name__}: {exc})") from None
+    except Exception as exc:     # meshio.ReadError, and what a damaged file makes its parser raise
+        detail = str(exc) or "no VTK XML UnstructuredGrid in it"
+        raise OutputError(f"'{p}': not a vesph snapshot file ({type(exc).__name__}: {detail})") from None
+    n = len(mesh.points)
+    fields = {"x": np.asarray(mesh.points).reshape(n, 3)}
+    for name, data in mesh.point_data.items():
+        data = np.asarray(data)
+        fields[name] = data.reshape(n) if data.ndim == 2 and data.shape[1] == 1 else data
     return fields
