@@ -128,51 +128,49 @@ def test_checkpoint_restore_is_bitwise(tmp_path, precision):
     assert b.n_neighbour_builds == a.n_neighbour_builds
 
 
+def _killed_at(cmd, step, out):
+    """Run ``cmd`` (a run or resume of the folder ``out``) with the test hook VESPH_TEST_KILL_AT_STEP=step (vesph._testhooks): it SIGKILLs
+    itself right after computing that step, before the step's outputs. Returns the last
+    checkpoint's step."""
+    proc = subprocess.run(cmd, env={**ENV, "VESPH_TEST_KILL_AT_STEP": str(step)},
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == -signal.SIGKILL, (step, proc.returncode, proc.stderr)
+    return _checkpoint_step(out)
+
+
 def test_killed_run_resumed_equals_uninterrupted(tmp_path, reference):
     """Run folder: `vesph run` killed (SIGKILL) mid-run + `vesph resume` == the run to completion."""
     out = tmp_path / "run"
-    proc = subprocess.Popen(_cli_run_cmd(out), env=ENV, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)
-    alive = _wait_for(lambda: _checkpoint_step(out) >= 100, proc=proc)
-    assert alive, "the run finished before it could be killed"
-    proc.kill()
-    proc.wait()
-    assert 100 <= _checkpoint_step(out) < N_STEPS
+    assert _killed_at(_cli_run_cmd(out), 150, out) == 140
     r = CliRunner().invoke(app, ["resume", str(out), "--quiet"])
     assert r.exit_code == 0, r.output
     _assert_same_run(out, reference)
 
 
 # --------------------------------------------------------------------------------------------
-# 2. SIGKILL at random moments
+# 2. SIGKILL at chosen steps
 # --------------------------------------------------------------------------------------------
 
-def test_sigkill_at_random_moments_then_resume(tmp_path, reference):
-    rng = np.random.default_rng(7)
+# (kill after step, the checkpoint left): history rows every 10 steps, snapshots every 100,
+# checkpoints every 20. 45: between outputs. 100: row, snapshot and checkpoint all due, none
+# written yet. 101: just after all of step 100's outputs. 230: row and checkpoint due. 299: one
+# step before the end.
+KILLS = [(45, 40), (100, 80), (101, 100), (230, 220), (299, 280)]
+
+
+def test_sigkill_at_chosen_steps_then_resume(tmp_path, reference):
+    """`vesph run` SIGKILLed after step 45, then each `vesph resume` SIGKILLed at the next step
+    of KILLS, then a resume to the end: every kill leaves a valid folder, and the end is bit for
+    bit the uninterrupted run (same history except wall_s, same snapshots)."""
     out = tmp_path / "run"
     cmd = _cli_run_cmd(out)
-    kills = []
-    for attempt in range(6):
-        proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-        before = _checkpoint_step(out)
-        # wait until this process made progress (a new checkpoint), then a random moment more:
-        # the kill lands anywhere, in a step, a history row, a snapshot or a checkpoint write.
-        # The moment is short: on a quiet machine the 300 steps take well under a second, and
-        # with up to 0.4 s the run once finished after two kills
-        if _wait_for(lambda: _checkpoint_step(out) > max(before, 0), proc=proc):
-            time.sleep(rng.uniform(0.0, 0.05))
-        proc.kill()
-        rc = proc.wait()
-        if rc != -signal.SIGKILL:           # it finished before the kill
-            break
-        kills.append(_checkpoint_step(out))
+    for step, left in KILLS:
+        assert _killed_at(cmd, step, out) == left, step
         # what a kill leaves is always valid
         read_checkpoint(out / CHECKPOINT_FILE)
         vesph.read_history(out)
         _pvd_files(out)
         cmd = _cli_resume_cmd(out)
-    print("checkpoint steps at the kills:", kills)
-    assert len(kills) >= 3, kills
     done = subprocess.run(_cli_resume_cmd(out), env=ENV, capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 0, done.stderr

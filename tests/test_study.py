@@ -301,8 +301,8 @@ def test_killed_study_resumes_the_interrupted_case(tmp_path):
     """`vesph study` killed (SIGKILL) mid-case, then run again: the completed case is skipped, the
     interrupted one continues from its checkpoint (action "resumed") and ends bit for bit like an
     uninterrupted run of the same case (history rows, wall_s column aside)."""
+    import signal
     import subprocess
-    import time
 
     import h5py
 
@@ -321,17 +321,12 @@ def test_killed_study_resumes_the_interrupted_case(tmp_path):
         except (OSError, KeyError):
             return -1
 
-    proc = subprocess.Popen([sys.executable, "-m", "vesph.cli", "study", str(path), "--out",
-                             str(out), "--quiet"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    t0 = time.monotonic()
-    while step() < 100 and proc.poll() is None:
-        assert time.monotonic() - t0 < 120, "timed out"
-        time.sleep(0.02)
-    assert proc.poll() is None, "the study finished before it could be killed"
-    proc.kill()
-    proc.wait()
-    assert 100 <= step() < 300
+    # the test hook of vesph._testhooks: the study's process SIGKILLs itself after step 150
+    proc = subprocess.run([sys.executable, "-m", "vesph.cli", "study", str(path), "--out",
+                           str(out), "--quiet"], capture_output=True, timeout=120,
+                          env={**os.environ, "VESPH_TEST_KILL_AT_STEP": "150"})
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    assert step() == 140
     result = run_study(load_study(path), out, workers=1, progress=False)
     assert result.ran == [name] and result.failed == []
     row = result.rows[0]

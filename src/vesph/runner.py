@@ -18,6 +18,7 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
+from . import _testhooks
 from .case import CaseError, case_from_dict, case_to_dict, case_to_toml, load_case
 from .checkpoint import CHECKPOINT_FILE, CheckpointError, check_against, read_checkpoint, write_checkpoint
 from .geometry import count_particles
@@ -189,6 +190,7 @@ def _time_loop(out, case, case_text, meta, progress, *, checkpoint) -> RunResult
                     break
                 sim.step()
                 k = sim.step_count
+                _testhooks.after_step(k)
                 last = k == n_steps
                 ckpt_due = (k % every_ckpt == 0 or last
                             or time.perf_counter() - last_ckpt["wall"] >= case.run.checkpoint_wall_s)
