@@ -1,4 +1,4 @@
-"""Tests of the fang2006 wall (wall.boundary = "fang2006", SPEC section 5): mirror points, the
+"""Tests of the fang2006 wall (wall.boundary = "fang2006", docs/walls.md): mirror points, the
 Shepard interpolation at them, the no-slip wall velocity, a short drop run, and the improved wall
 left as it was."""
 

@@ -1,4 +1,4 @@
-"""Tests of vesph.geometry: the particle counts of the paper (SPEC section 1) and the layout."""
+"""Tests of vesph.geometry: the particle counts of the paper (its section 3.1) and the layout."""
 
 import numpy as np
 import pytest
@@ -27,7 +27,7 @@ def test_counts_other_resolutions(dx, total, wall_on, wall_out):
     assert c["wall-on"] == wall_on
     assert c["wall-out"] == wall_out
     # at these spacings lattice points fall exactly on the sphere and rounding decides about a
-    # dozen of them (SPEC section 1): +-20
+    # dozen of them (docs/numerics.md, "The case"): +-20
     assert abs(c["total"] - total) <= 20
     assert c["total"] == c["fluid"] + c["wall-on"] + c["wall-out"]
 

@@ -44,7 +44,7 @@ def test_layer_stays_at_rest_at_coarse_dx():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured 5.35% at H/dx = 16: the odd-even pressure mode "
-                   "(docs/validation_cases_3_4.md)")
+                   "(docs/validation.md, case 4)")
 def test_layer_at_the_finest_resolution():
     """The stated tolerance: every layer's mean pressure within 2% of rho0 g H at H / dx = 16."""
     r = Hy.run_config(16)

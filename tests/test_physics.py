@@ -1,4 +1,5 @@
-"""Tests of vesph.physics: the kernel, the constitutive rate and the per-particle algebra (SPEC 2-3).
+"""Tests of vesph.physics: the kernel, the constitutive rate and the per-particle algebra (eqs. 3-15 of
+Xu, Peng & Deng 2015, docs/numerics.md).
 
 Every function of vesph.physics is a scalar ``register_jitable`` function, so these tests call it
 from plain Python and compare against independent numpy / scipy computations.

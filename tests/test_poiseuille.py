@@ -65,7 +65,7 @@ def test_series_limits():
 def test_newtonian_channel_follows_the_series_at_coarse_dx():
     # H / dx = 10, to t = 0.1 s (167 steps, 576 fluid particles). Early on the core accelerates
     # at g and only the wall layers feel the walls; the improved wall lets the fluid slip
-    # (docs/validation_cases_3_4.md: 44% too fast when steady at this dx), which by t = 0.1 s
+    # (docs/validation.md, case 3: 44% too fast when steady at this dx), which by t = 0.1 s
     # costs 0.008 U0 (L2 over time) and 0.020 U0 at most (measured); the bounds are 5x and 3x that.
     case = P.channel_case("newtonian", 10, 0.1, {"artificial_stress_b": 0.0})
     r = P.run_channel(case, samples=10)
@@ -109,7 +109,7 @@ def test_oldroyd_b_startup_at_the_finest_resolution():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured 0.072 U0 at H/dx = 30 (filtered): the improved "
-                   "wall lets the fluid slip (docs/validation_cases_3_4.md)")
+                   "wall lets the fluid slip (docs/validation.md, case 3)")
 def test_newtonian_startup_at_the_finest_resolution():
     r = P.run_config("newtonian", 30, 0.2)
     assert P.errors(r, "newtonian")["centre_l2_filtered"] < 0.05

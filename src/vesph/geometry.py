@@ -1,4 +1,4 @@
-"""Initial particle set-up: the drop-impact case (SPEC section 1), the periodic channel and layer.
+"""Initial particle set-up: the drop-impact case (the paper's section 3.1), the periodic channel and layer.
 
 Particles are stored fluid first, then wall-on (the plane z = 0; for the channel also z = depth),
 then wall-out (``layers`` planes at z = -dx, -2 dx, ...; for the channel's top wall z = depth + dx,
@@ -49,7 +49,7 @@ def _lattice_offsets(radius_cells: float) -> np.ndarray:
     r = np.arange(-n, n + 1)
     i, j, k = np.meshgrid(r, r, r, indexing="ij")
     s = (i * i + j * j + k * k).astype(np.float64)
-    # relative tolerance: lattice points that fall exactly on the sphere are inside (SPEC section 1)
+    # relative tolerance: lattice points that fall exactly on the sphere are inside (docs/numerics.md, "The case")
     inside = s <= radius_cells * radius_cells * (1.0 + 1e-12)
     return np.stack([i[inside], j[inside], k[inside]], axis=1)
 

@@ -29,7 +29,7 @@ from .stability import choose_dt, violated_bounds
 
 
 class StabilityWarning(UserWarning):
-    """dt exceeds one of the stability bounds of SPEC section 6."""
+    """dt exceeds one of the stability bounds (docs/numerics.md, "Time integration")."""
 
 
 @dataclass

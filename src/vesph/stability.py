@@ -1,4 +1,4 @@
-"""Time-step bounds of SPEC section 6 and the choice of dt."""
+"""Time-step bounds (docs/numerics.md, "Time integration") and the choice of dt."""
 
 import math
 from dataclasses import dataclass

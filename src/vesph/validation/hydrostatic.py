@@ -11,7 +11,7 @@ z = dx / 2 below the first layer, where the wall-on layer's own cubes begin), an
 
 Measured: the layer means of p against this, the largest speed (spurious currents) and the number of
 fluid particles that ever went below z = 0 (through the wall). :func:`report` writes the plot and the
-table of docs/validation_cases_3_4.md.
+table of case 4 in docs/validation.md.
 """
 
 from __future__ import annotations
@@ -105,7 +105,7 @@ def errors(result: dict, case) -> dict:
 # --- the production runs, plot and table -------------------------------------------------------
 
 COMMAND = "python -m vesph.validation.hydrostatic"
-# [numerics] of the layer runs (measured, docs/validation_cases_3_4.md): the plain delta-SPH
+# [numerics] of the layer runs (measured, docs/validation.md, case 4): the plain delta-SPH
 # diffusion (Molteni & Colagrossi) has one-sided sums at the wall and at the free surface, where it
 # drives rho away from the hydrostatic gradient (d rho/dt = -244 and +246 kg/m^3/s in the first
 # and last layers at t = 0, H/dx = 10), so it is off.

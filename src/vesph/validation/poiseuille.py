@@ -22,7 +22,8 @@ a damped oscillation where the roots of lambda1 s^2 + (1 + lambda1 nu_s alpha^2)
 are complex. At lambda1 = 0 (Newtonian, viscosity eta0) a_n = a_n(0) exp(-nu0 alpha_n^2 t).
 
 The SPH runs go through vesph's own Simulation (:func:`run_channel`) with the case file of
-:func:`channel_case`; :func:`report` writes the plots and the tables of docs/validation_cases_3_4.md.
+:func:`channel_case`; :func:`report` writes the plots and the tables of case 3 in
+docs/validation.md.
 """
 
 from __future__ import annotations
@@ -84,7 +85,7 @@ LAMBDA1 = WI * H / U0                       # s, 0.5
 SOUND_SPEED = 0.025   # m/s: 11x the overshoot 2.2 U0 (density errors ~ (u / c)^2 < 1%)
 PERIOD_CELLS = 8      # box length in x and y, in dx: >= 2 (2h + skin) = 6.6 dx at h = 1.5 dx
 ACOUSTIC_CFL = 0.1    # dt <= 0.1 h / c: at dt = "auto" (the bound 0.4 h / c) the layer and the
-                      # Oldroyd-B channel go unstable (docs/validation_cases_3_4.md)
+                      # Oldroyd-B channel go unstable (docs/validation.md, case 3)
 
 
 def parameters(model: str) -> dict:
@@ -176,7 +177,7 @@ def errors(result: dict, model: str) -> dict:
     mid = len(z) // 2
     d = u[:, mid] - ref[:, mid]
     # the centre layer with its two neighbours weighted 1/4, 1/2, 1/4 (the same filter on the
-    # series): blind to the odd-even mode in z (docs/validation_cases_3_4.md), which alone makes
+    # series): blind to the odd-even mode in z (docs/validation.md, case 3), which alone makes
     # the centre layer of an odd H/dx run fast and of an even one slow
     def smooth(a):
         return 0.25 * a[:, mid - 1] + 0.5 * a[:, mid] + 0.25 * a[:, mid + 1]
@@ -196,7 +197,7 @@ def errors(result: dict, model: str) -> dict:
 
 COMMAND = "python -m vesph.validation.poiseuille"
 # [numerics] of the channel runs: the simplified artificial stress is component-wise, so in a
-# parallel shear flow it acts on the shear stress itself: b = 0 (measured, docs/validation_cases_3_4.md).
+# parallel shear flow it acts on the shear stress itself: b = 0 (measured, docs/validation.md, case 3).
 CHANNEL_NUMERICS = {"artificial_stress_b": 0.0}
 # the set-ups of the runs (further [numerics] keys on top of CHANNEL_NUMERICS):
 # "consistent": the improved wall with the two options that make it consistent in shear

@@ -161,7 +161,7 @@ def write_report(out: Path, drop_runs=()):
              "![start-up](validation/constitutive_startup.png)", "",
              f"- Start-up of shear (Wi = 1): max error of tau_xy {e_xy:.2e}, of N1 {e_n1:.2e} (relative to the final value).",
              f"- Start-up of uniaxial extension (Wi_ext = 0.2): max error of tau_xx - tau_yy {e_ext:.2e}.",
-             "- The stress integration is **first order** in dt: the KDK scheme of SPEC section 6 kicks tau with the",
+             "- The stress integration is **first order** in dt: the KDK scheme (docs/numerics.md) kicks tau with the",
              "  rate stored at the previous, half-kicked state. Error against dt: " +
              ", ".join(f"{e:.2e} at {dt:g} s" for dt, e in orders) + ".",
              "  At the paper's dt (lambda1 / dt = 2000) this is far below the other errors of the method.", "",
