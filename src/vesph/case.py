@@ -719,9 +719,9 @@ def _sets_nothing(data: dict[str, Any]) -> bool:
 def load_case(source: str | os.PathLike, overrides: Sequence[str] = ()) -> Case:
     """Load a case from a preset name or a TOML file, applying ``section.key=value`` overrides.
 
-    A case file that sets nothing (see :func:`_sets_nothing`) is refused: with every default it
-    would be the paper's full-resolution drop, hours of CPU, which nobody asks for by accident
-    of an empty file."""
+    A case file that sets nothing (see :func:`_sets_nothing`) is refused, with or without
+    overrides: with every default it would be the paper's full-resolution drop (500,085
+    particles, hours of CPU), which an empty file is never meant to ask for."""
     data, origin = _read_source(source)
     empty = not (isinstance(source, str) and source in preset_names()) and _sets_nothing(data)
     case = _validate(data, origin, _apply_overrides(data, overrides))
