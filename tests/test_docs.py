@@ -21,8 +21,7 @@ TEXT = (".py", ".md", ".toml", ".txt")
 
 # Files whose references the refactor of issue 12 (the backends) rewrites; until then they may
 # still name "SPEC section N". Remove an entry once its file is clean.
-PENDING = {"src/vesph/cpu.py", "src/vesph/simulation.py", "src/vesph/physics.py",
-           "src/vesph/case.py", "tests/test_engine.py", "docs/performance.md"}
+PENDING = {"docs/performance.md"}
 
 
 def _tracked():
@@ -68,8 +67,9 @@ def test_nothing_cites_outside_the_repository():
                        "numbers, or a file of the repository):\n" + "\n".join(found))
 
 
-MODULES = ("physics|cpu|cuda|simulation|neighbours|case|runner|output|geometry|stability|"
-           "checkpoint|study|plot|vtu|clumping|info|bench|validation")
+MODULES = ("physics|rows|params|scheme|backends|wall_setup|diagnostics|device|simulation|"
+           "neighbours|case|runner|output|geometry|stability|checkpoint|study|plot|vtu|clumping|"
+           "info|bench|validation")
 NAME = re.compile(r"`(?:vesph\.)?((?:%s)(?:\.[A-Za-z_]\w*)+)" % MODULES)
 
 

@@ -148,7 +148,7 @@ def test_wall_particles_do_not_move():
     # exactly: wall particles are never integrated (no tolerance)
     assert np.array_equal(sim.x[nf:], x0[nf:])
     assert (sim.v[nf:] == 0.0).all() and np.array_equal(sim.v[nf:], v0[nf:])
-    # fixed density rho0 (SPEC section 4)
+    # fixed density rho0 (the paper's section 2.3)
     assert (rho_wall0 == sim.case.fluid.rho0).all()
     assert np.array_equal(sim.rho[nf:], rho_wall0)
     # fluid mass n_fluid * m: exactly constant

@@ -215,7 +215,8 @@ class Domain(_Model):
         return tuple(L if p else 0.0 for p, L in zip(self.periodic, self.length))
 
 
-# The remedies of SPEC section 8: each a named [numerics] key. ``scheme`` sets the ones a case
+# The remedies of docs/numerics.md (the paper's method taken literally lets the fluid into the
+# wall at dx = 1e-3): each a named [numerics] key. ``scheme`` sets the ones a case
 # leaves out: "paper" is the literal method of Xu, Peng & Deng (2015), "vesph" the measured best
 # (docs/numerics.md). A key given explicitly always wins, and case.toml records the resolved values.
 SCHEME_DEFAULTS: dict[str, dict[str, Any]] = {

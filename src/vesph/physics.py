@@ -1,9 +1,10 @@
 """Every equation of vesph, written once.
 
 Per-pair and per-particle physics of Xu, Peng & Deng (2015) (eq. N = the paper's numbering, see
-SPEC.md). Each function is a pure scalar function decorated with ``register_jitable``: it runs as
-plain Python (``NUMBA_DISABLE_JIT=1``), inlines into the numba CPU loops of :mod:`vesph.cpu`, and
-compiles unchanged as a CUDA device function. No function here allocates or loops over particles.
+docs/numerics.md). Each function is a pure scalar function decorated with ``register_jitable``: it runs as
+plain Python (``NUMBA_DISABLE_JIT=1``), inlines into the numba CPU loops of :mod:`vesph.backends.cpu`, and
+compiles unchanged as a CUDA device function; the row bodies of :mod:`vesph.rows` are built from
+them. No function here allocates or loops over particles.
 
 Conventions: ``i`` is the particle being updated, ``j`` its neighbour; ``x_ij = x_i - x_j``;
 ``grad_i W_ij = x_ij / r * dW/dr`` (components ``gx, gy, gz``, 1/m^4). Symmetric tensors are passed
@@ -333,7 +334,7 @@ def separation(x, i, j, period):
 
 
 # --------------------------------------------------------------------------------------------
-# The comparison wall of Fang et al. (2006) (wall.boundary = "fang2006", SPEC section 5)
+# The comparison wall of Fang et al. (2006) (wall.boundary = "fang2006", docs/walls.md)
 # --------------------------------------------------------------------------------------------
 
 

@@ -259,7 +259,7 @@ class Simulation:
 
     # ----------------------------------------------------------------------------------------
     def diagnostics(self) -> dict:
-        """The history quantities of SPEC section 7 at the current state (m, J, kg; wall_s excluded)."""
+        """The history quantities (README, history.csv) at the current state (m, J, kg; wall_s excluded)."""
         self.sync_host(("x", "v", "rho"))   # check_health reads x too
         c = self.case
         drop = c.geometry.kind == "drop"
