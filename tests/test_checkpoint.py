@@ -56,8 +56,8 @@ def reference(tmp_path_factory):
 
 def _history_without_wall_s(path):
     lines = (Path(path) / "history.csv").read_text().splitlines()
-    assert lines[0].split(",")[-1] == "wall_s"
-    return [ln.rsplit(",", 1)[0] for ln in lines]
+    k = lines[0].split(",").index("wall_s")
+    return [ln.split(",")[:k] + ln.split(",")[k + 1:] for ln in lines]
 
 
 def _pvd_files(path):

@@ -338,6 +338,8 @@ def test_killed_study_resumes_the_interrupted_case(tmp_path):
     ref = run_study(load_study(path), tmp_path / "ref", workers=1, progress=False)
     assert ref.rows[0]["action"] == "ran"
 
-    def rows(folder):
-        return [ln.rsplit(",", 1)[0] for ln in (folder / name / "history.csv").read_text().splitlines()]
+    def rows(folder):      # every column but wall_s
+        lines = (folder / name / "history.csv").read_text().splitlines()
+        k = lines[0].split(",").index("wall_s")
+        return [ln.split(",")[:k] + ln.split(",")[k + 1:] for ln in lines]
     assert rows(out) == rows(tmp_path / "ref")

@@ -49,7 +49,14 @@ HISTORY_COLUMNS = (
     "mass",
     "max_density_error",
     "wall_s",
+    # appended by issue 13 (after wall_s, so that readers of the first 13 columns keep working):
+    # the lattice's imprint, vesph.isotropy
+    "width_continuum",
+    "anisotropy",
+    "paired_fraction",
 )
+# the columns of history.csv before issue 13: a run folder written with them is upgraded on resume
+OLD_HISTORY_COLUMNS = HISTORY_COLUMNS[:13]
 
 CASE_FILE = "case.toml"
 HISTORY_FILE = "history.csv"
@@ -249,7 +256,14 @@ class RunFolder:
                     fh.flush()
                     os.fsync(fh.fileno())
         header = raw.split(b"\n", 1)[0] if b"\n" in raw else b""
-        if header and header.decode("utf-8", "replace").strip().split(",") != list(HISTORY_COLUMNS):
+        columns = header.decode("utf-8", "replace").strip().split(",")
+        if header and columns == list(OLD_HISTORY_COLUMNS):
+            # written before the issue-13 columns: add them, NaN (not measured) in the old rows
+            pad = ",nan" * (len(HISTORY_COLUMNS) - len(OLD_HISTORY_COLUMNS))
+            lines = raw[: raw.rfind(b"\n") + 1].decode("utf-8").split("\n")[:-1]
+            text = ",".join(HISTORY_COLUMNS) + "\n" + "".join(ln + pad + "\n" for ln in lines[1:])
+            _atomic_write(hist, text.encode("utf-8"))
+        elif header and columns != list(HISTORY_COLUMNS):
             raise OutputError(
                 f"cannot resume '{hist}': its columns differ from this version's; "
                 "choose another --out or pass --force to overwrite"

@@ -21,6 +21,7 @@ from pathlib import Path
 from .case import CaseError, case_from_dict, case_to_dict, case_to_toml, load_case
 from .checkpoint import CHECKPOINT_FILE, CheckpointError, check_against, read_checkpoint, write_checkpoint
 from .geometry import count_particles
+from .isotropy import history_measures
 from .output import (CASE_FILE, HISTORY_COLUMNS, RUN_JSON_FILE, OutputError, RunFolder, git_commit,
                      machine_info)
 from .simulation import BlowUpError, Simulation
@@ -298,8 +299,12 @@ HEALTH_EVERY = 50   # steps between blow-up checks (NaN, density, escaped partic
 
 
 def _record(folder, sim, diag, loop_s, snapshot):
-    row = {k: diag[k] for k in HISTORY_COLUMNS if k != "wall_s"}
+    c = sim.case
+    row = {k: diag[k] for k in HISTORY_COLUMNS if k in diag}
     row["wall_s"] = loop_s
+    # the lattice's imprint (vesph.isotropy), from the fluid positions diagnostics() just read
+    row.update(history_measures(sim.x[: sim.n_fluid], c.numerics.dx, c.drop.center,
+                                c.geometry.kind == "drop"))
     folder.append_history(row)
     if snapshot:
         folder.write_snapshot(sim.step_count, sim.t, sim.snapshot_fields())
