@@ -52,12 +52,14 @@ def run(case: str = typer.Argument(..., help="A preset name (see `vesph presets`
 
 
 @app.command()
-def resume(run_dir: Path = typer.Argument(..., help="The folder of an interrupted run (its --out)."),
+def resume(run_dir: Path = typer.Argument(..., help="The folder of an interrupted or finished run (its --out)."),
+           set_: Optional[List[str]] = typer.Option(None, "--set", help="Only run.t_end=SECONDS: extend the run (or shorten an interrupted one) to this end, bit for bit as a run straight to it."),
            quiet: bool = typer.Option(False, "--quiet", help="No progress bar.")):
-    """Continue an interrupted run from its last checkpoint (checkpoint.h5) to run.t_end."""
+    """Continue an interrupted run from its last checkpoint (checkpoint.h5) to run.t_end, or extend a run with --set run.t_end=..."""
     from .runner import resume as resume_run
 
-    _execute(lambda: resume_run(run_dir, progress=not quiet, command=sys.argv), resumed=True)
+    _execute(lambda: resume_run(run_dir, overrides=list(set_ or ()), progress=not quiet,
+                                command=sys.argv), resumed=True)
 
 
 def _execute(start, resumed=False) -> None:
@@ -97,6 +99,8 @@ def _execute(start, resumed=False) -> None:
         return
     rate = meta["fluid_particle_steps_per_s"]
     done = "resumed and finished" if resumed else "finished"
+    if resumed and "t_end_to" in meta["resumes"][-1]:
+        done = f"extended to t_end = {meta['resumes'][-1]['t_end_to']:g} s, resumed and finished"
     typer.echo(f"vesph: {done} {meta['timings']['steps']} steps in {meta['timings']['loop_s']:.1f} s "
                f"({rate:.3g} fluid-particle-steps/s); results in {result.path}"
                if rate is not None else f"vesph: {done} at step {meta['timings']['steps']}; "

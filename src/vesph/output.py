@@ -313,6 +313,26 @@ class RunFolder:
         if dropped or (self.path / PVD_FILE).exists():
             self._write_pvd()
 
+    def forget_step(self, step: int, *, row: bool, snapshot: bool) -> None:
+        """Drop the history row (``row``) and the snapshot (``snapshot``) of ``step`` if present:
+        what a run writes at its last step only, when it is extended beyond it."""
+        if self._history is not None:
+            raise RuntimeError("forget_step must be called before the first append")
+        hist = self.path / HISTORY_FILE
+        if row and hist.exists():
+            with _guard(hist, "repair"):
+                lines = hist.read_text(encoding="utf-8").split("\n")[:-1]
+            keep = lines[:1] + [ln for ln in lines[1:] if _row_step(ln) != step]
+            if len(keep) != len(lines):
+                _atomic_write(hist, "".join(ln + "\n" for ln in keep).encode("utf-8"))
+        if snapshot:
+            rel = f"{SNAPSHOT_DIR}/snap_{int(step):06d}.vtu"
+            if rel in self._pvd:
+                del self._pvd[rel]
+                self._write_pvd()
+            with _guard(self.path / rel, "clean"):
+                (self.path / rel).unlink(missing_ok=True)
+
     # -- writers -----------------------------------------------------------------------
 
     def write_case(self, toml_text: str) -> None:

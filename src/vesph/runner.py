@@ -85,37 +85,85 @@ def run(case, out=None, *, force=False, progress=True, command=None) -> RunResul
     return _time_loop(folder, case, case_text, meta, progress, checkpoint=None)
 
 
-def resume(run_dir, *, progress=True, command=None) -> RunResult:
+# the case keys that `vesph resume --set` may change: they do not change the part already computed
+RESUME_KEYS = ("run.t_end",)
+
+
+def _n_steps(t_end: float, dt: float) -> int:
+    """The steps of a run to t_end: ceil(t_end / dt), a hair's tolerance for t_end = k dt."""
+    return int(math.ceil(t_end / dt - 1e-9))
+
+
+def _case_diff(a, b, ignore=()) -> list[str]:
+    """The keys ("[section] key", "name") in which two cases differ, less ``ignore`` ("section.key")."""
+    a, b = case_to_dict(a), case_to_dict(b)
+    return [f"[{s}] {k}" for s in a if isinstance(a[s], dict) for k in a[s]
+            if a[s][k] != b.get(s, {}).get(k) and f"{s}.{k}" not in ignore] + \
+        (["name"] if a["name"] != b["name"] else [])
+
+
+def _resume_key(item: str) -> str:
+    target = item.partition("=")[0]
+    return ".".join(part.strip() for part in target.strip().split("."))
+
+
+def resume(run_dir, *, overrides=(), t_end=None, progress=True, command=None) -> RunResult:
     """Continue the run in ``run_dir`` from its last checkpoint (checkpoint.h5) to run.t_end.
 
     The continuation is bit for bit the uninterrupted run: history rows and snapshots after the
     checkpoint's step are dropped first, so the folder ends with neither duplicates nor gaps.
+
+    ``overrides`` (``"run.t_end=0.1"``, as ``vesph resume --set``) or ``t_end`` (s) extend a
+    completed or interrupted run, or shorten an interrupted one, to a new end: the folder then
+    ends exactly as a run straight to that end (the old end's extra history row and snapshot,
+    written only because it was the last step, are dropped), case.toml and run.json say the new
+    end, and run.json's ``resumes`` records the change. Only the keys RESUME_KEYS may be set; a
+    new end before the checkpoint (the part already computed) is refused.
+
     Raises :class:`vesph.output.OutputError` (not a run folder), :class:`vesph.case.CaseError`
-    (a bad case.toml) or :class:`vesph.checkpoint.CheckpointError` (a missing, corrupt, foreign or
-    incompatible checkpoint) before anything in the folder is changed.
+    (a bad case.toml, a bad or refused override) or :class:`vesph.checkpoint.CheckpointError` (a
+    missing, corrupt, foreign or incompatible checkpoint) before anything in the folder is changed.
     """
     path = Path(run_dir)
     if not (path / CASE_FILE).is_file():
         what = "no such folder" if not path.exists() else f"no {CASE_FILE} in it"
         raise OutputError(f"cannot resume '{path}': not a run folder ({what}); "
                           "give the --out folder of a vesph run")
-    case = load_case(path / CASE_FILE)
+    overrides = list(overrides) + ([f"run.t_end={float(t_end)!r}"] if t_end is not None else [])
+    case = load_case(path / CASE_FILE, overrides)     # a bad key or value: CaseError, as vesph run
+    for item in overrides:
+        if _resume_key(item) not in RESUME_KEYS:
+            raise CaseError(f"--set {item}: vesph resume cannot change {_resume_key(item)}: it "
+                            "would change the part of the run already computed (only "
+                            f"{', '.join(RESUME_KEYS)} can be changed); start a new run with vesph run")
+    new_end = any(_resume_key(item) == "run.t_end" for item in overrides)
     ckpt = read_checkpoint(path / CHECKPOINT_FILE)
     try:
         stored = case_from_dict(tomllib.loads(ckpt.case_toml), origin=f"{ckpt.path} (case_toml)")
     except (tomllib.TOMLDecodeError, CaseError) as exc:
         raise CheckpointError(f"checkpoint '{ckpt.path}': its case is not valid: {exc}") from None
-    if stored != case:
-        a, b = case_to_dict(stored), case_to_dict(case)
-        diff = [f"[{s}] {k}" for s in a if isinstance(a[s], dict) for k in a[s]
-                if a[s][k] != b.get(s, {}).get(k)] + (["name"] if a["name"] != b["name"] else [])
+    # with --set run.t_end the new end replaces both case.toml's and the checkpoint's (they may
+    # differ if an earlier extension was killed between writing the two)
+    diff = _case_diff(stored, case, ignore=RESUME_KEYS if new_end else ())
+    if diff:
+        hint = (f"; to extend the run use vesph resume {path} --set run.t_end=..."
+                if diff == ["[run] t_end"] else "")
         raise CheckpointError(f"checkpoint '{ckpt.path}' was written for another case than "
                               f"'{path / CASE_FILE}' (they differ in {', '.join(diff)}); "
-                              "restore case.toml or start a new run")
+                              "restore case.toml or start a new run" + hint)
+    dt = choose_dt(case)
+    n_new, n_old = _n_steps(case.run.t_end, dt), _n_steps(stored.run.t_end, dt)
+    if n_new < ckpt.step or (n_new == ckpt.step and n_old != ckpt.step):
+        raise CaseError(f"run.t_end = {case.run.t_end:g} s: the run is already at step {ckpt.step} "
+                        f"(its checkpoint, t = {ckpt.t:.6g} s) and it would end at step {n_new}: "
+                        f"give run.t_end > {ckpt.t:.6g} s (the part already computed stays)")
     meta = _read_meta(path)
     meta.update(status="running", **_provenance(command, case_to_toml(case)))
-    meta.setdefault("resumes", []).append({"from_step": ckpt.step, "from_t": ckpt.t,
-                                           "started": meta["started"], "command": meta["command"]})
+    entry = {"from_step": ckpt.step, "from_t": ckpt.t, "started": meta["started"],
+             "command": meta["command"]}
+    if case.run.t_end != stored.run.t_end:
+        entry.update(t_end_from=stored.run.t_end, t_end_to=case.run.t_end)
+    meta.setdefault("resumes", []).append(entry)
     return _time_loop(path, case, case_to_toml(case), meta, progress, checkpoint=ckpt)
 
 
@@ -134,6 +182,15 @@ def _time_loop(out, case, case_text, meta, progress, *, checkpoint) -> RunResult
             loop_s = checkpoint.loop_s
             folder = RunFolder(out, resume=True)      # only now, when the checkpoint fits
             folder.truncate_after(checkpoint.step)
+            k = checkpoint.step
+            if k < _n_steps(case.run.t_end, sim.dt):
+                # a run extended past an old end (or one interrupted after its last step and then
+                # extended): the old end's row and snapshot, written because it was the last
+                # step, are not on the schedule of a run that goes on
+                every_out = _steps_every(case.run.output_every, sim.dt)
+                every_snap = _steps_every(case.run.snapshot_every, sim.dt)
+                folder.forget_step(k, row=k % every_out != 0,
+                                   snapshot=k % every_out != 0 or k % every_snap != 0)
         setup_s = time.perf_counter() - t0
     except BaseException as err:
         if not resuming:
@@ -143,7 +200,7 @@ def _time_loop(out, case, case_text, meta, progress, *, checkpoint) -> RunResult
             folder.close()
         raise
     dt = sim.dt
-    n_steps = int(math.ceil(case.run.t_end / dt - 1e-9))
+    n_steps = _n_steps(case.run.t_end, dt)
     every_out = _steps_every(case.run.output_every, dt)
     every_snap = _steps_every(case.run.snapshot_every, dt)
     every_ckpt = _steps_every(case.run.checkpoint_every, dt)
@@ -179,6 +236,11 @@ def _time_loop(out, case, case_text, meta, progress, *, checkpoint) -> RunResult
                 diag = sim.diagnostics()
                 _record(folder, sim, diag, 0.0, snapshot=True)
                 write_ckpt(0.0)
+            elif checkpoint.case_toml != case_text:
+                # a new run.t_end: the same state under the new case first, then case.toml, so
+                # that a plain vesph resume after a kill from here on finds the two agreeing
+                write_ckpt(loop_s0)
+                folder.write_case(case_text)
             while True:
                 if stop.signum is not None:
                     if last_ckpt["step"] != sim.step_count:
