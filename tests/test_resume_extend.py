@@ -53,6 +53,10 @@ def _pvd(path):
     return [(ds.attrib["file"], ds.attrib["timestep"]) for ds in root.iter("DataSet")]
 
 
+def _without_name(text):
+    return [ln for ln in text.splitlines() if not ln.startswith("name = ")]
+
+
 def _assert_same_as_straight(path, straight):
     path = Path(path)
     ck = read_checkpoint(path / CHECKPOINT_FILE)
@@ -67,11 +71,13 @@ def _assert_same_as_straight(path, straight):
     assert _pvd(path) == _pvd(straight.path)
     assert sorted(p.name for p in (path / "snapshots").iterdir()) == \
         sorted(p.name for p in (straight.path / "snapshots").iterdir())
-    assert (path / "case.toml").read_text() == (straight.path / "case.toml").read_text()
-    assert ck.case_toml == ref.case_toml
+    # the same case (a study's case has its own name)
+    want = _without_name((straight.path / "case.toml").read_text())
+    assert _without_name((path / "case.toml").read_text()) == want
+    assert _without_name(ck.case_toml) == want
     meta = json.loads((path / "run.json").read_text())
     assert meta["status"] == "completed" and meta["n_steps"] == 300
-    assert meta["case_toml"] == (straight.path / "case.toml").read_text()
+    assert _without_name(meta["case_toml"]) == want
     return meta
 
 
@@ -193,3 +199,24 @@ def test_hand_edited_t_end_is_refused_with_the_hint(tmp_path):
     r = CliRunner().invoke(app, ["resume", str(out), "--set", "run.t_end=0.003", "--quiet"])
     assert r.exit_code == 0, r.output
     assert read_checkpoint(out / CHECKPOINT_FILE).step == 300
+
+
+def test_study_extends_a_completed_case_with_a_shorter_t_end(tmp_path, straight):
+    """A study run to step 200, then the same study to T_END: the case is extended from its
+    checkpoint (action "extended"), not rerun, and ends as the straight run."""
+    from vesph.study import load_study, run_study
+
+    def study(t_end):
+        path = tmp_path / f"study-{t_end}.toml"
+        items = ", ".join(f'"{o}"' for o in TINY + [f"run.t_end={t_end}"])
+        path.write_text(f'name = "ext"\nbase = "drop-oldroyd-b"\nset = [{items}]\n'
+                        '[[case]]\nname = "one"\nset = []\n')
+        return load_study(path)
+
+    out = tmp_path / "runs"
+    first = run_study(study(0.002), out, progress=False)
+    assert first.rows[0]["action"] == "ran"
+    again = run_study(study(T_END), out, progress=False)
+    assert again.rows[0]["action"] == "extended" and again.rows[0]["status"] == "completed"
+    _assert_same_as_straight(out / again.rows[0]["case"], straight)
+    assert run_study(study(T_END), out, progress=False).rows[0]["action"] == "skipped"

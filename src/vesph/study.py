@@ -299,10 +299,20 @@ def _comparable(case_toml: str) -> dict | None:
     return data
 
 
+def _shorter(have: dict | None, want: dict | None) -> bool:
+    """The _comparable cases ``have`` and ``want`` differ only in a shorter run.t_end of ``have``."""
+    if have is None or want is None or not have["run"]["t_end"] < want["run"]["t_end"]:
+        return False
+    return ({**have, "run": {**have["run"], "t_end": 0}} ==
+            {**want, "run": {**want["run"], "t_end": 0}})
+
+
 def folder_state(folder: Path, case: Case) -> str:
     """"done" (run.json says completed and case.toml is this case, up to numerics.threads),
     "empty" (no folder or nothing in it), "resumable" (this case, interrupted or killed while
-    running, with a checkpoint: continue it) or "stale" (anything else: rerun with force)."""
+    running, with a checkpoint: continue it), "extendable" (this case but for a shorter run.t_end,
+    completed or interrupted, with a checkpoint: vesph resume to the case's t_end) or "stale"
+    (anything else: rerun with force)."""
     if not folder.is_dir() or not any(folder.iterdir()):
         return "empty"
     try:
@@ -318,6 +328,10 @@ def folder_state(folder: Path, case: Case) -> str:
     if same and meta.get("status") in ("interrupted", "running") and \
             (folder / CHECKPOINT_FILE).is_file():
         return "resumable"
+    if _shorter(_comparable(text), _comparable(case_to_toml(case))) and \
+            meta.get("status") in ("completed", "interrupted", "running") and \
+            (folder / CHECKPOINT_FILE).is_file():
+        return "extendable"
     return "stale"
 
 
@@ -331,9 +345,9 @@ def _run_case(case_toml: str, folder: str, mode: str, progress: bool,
               threads: int | None = None) -> dict[str, Any]:
     """Run one case (a resolved case.toml text) into ``folder``; never raises for a failed run.
 
-    mode: "fresh" (empty folder), "force" (overwrite what is there) or "resume" (continue the
+    mode: "fresh" (empty folder), "force" (overwrite what is there), "resume" (continue the
     folder's interrupted run from its checkpoint; a checkpoint that cannot be used means a fresh
-    run with force). The function the local processes and Dask workers execute. ``threads`` 0
+    run with force) or "extend" (the same, to the case's run.t_end, later than the folder's). The function the local processes and Dask workers execute. ``threads`` 0
     means: on a Dask worker, the worker's cores divided by its number of task threads.
     """
     from .output import OutputError
@@ -354,10 +368,12 @@ def _run_case(case_toml: str, folder: str, mode: str, progress: bool,
     command = ["vesph", "study", case.name]
     try:
         resumed = False
-        if mode == "resume":
+        if mode in ("resume", "extend"):
             try:
-                resume(folder, progress=progress, command=command)
+                resume(folder, progress=progress, command=command,
+                       t_end=case.run.t_end if mode == "extend" else None)
                 resumed = True
+                result["extended"] = mode == "extend"
             except (CheckpointError, OutputError, CaseError):
                 mode = "force"
         if not resumed:
@@ -394,7 +410,10 @@ def run_study(study: Study, out_dir: str | os.PathLike | None = None, workers: i
 
     A case whose folder holds a completed run of the same case (case.toml equal up to
     numerics.threads) is skipped; one of the same case that was interrupted or killed is
-    resumed from its checkpoint; any other non-empty folder is rerun with force=True. Cases run
+    resumed from its checkpoint; one of the same case but a shorter run.t_end, completed or
+    interrupted, is extended to the case's t_end from its checkpoint (vesph resume --set
+    run.t_end, bit for bit the run straight to it; action "extended"); any other non-empty
+    folder is rerun with force=True. Cases run
     one after the other in this process (workers=1), on ``workers`` local 'spawn' processes, or
     on the Dask cluster at ``dask_address`` (out_dir must then be on a file system the workers
     share). A case left at numerics.threads = 0 gets max(1, cpus // workers) numba threads. A
@@ -420,13 +439,15 @@ def run_study(study: Study, out_dir: str | os.PathLike | None = None, workers: i
             continue
         if case.numerics.threads == 0 and dask_address is None:
             case = _with_threads(case, threads)
-        mode = {"empty": "fresh", "stale": "force", "resumable": "resume"}[state]
+        mode = {"empty": "fresh", "stale": "force", "resumable": "resume",
+                "extendable": "extend"}[state]
         jobs.append((case.name, case_to_toml(case), folder, mode))
     _say(progress, f"{study.name}: {len(study.cases)} cases, {len(skipped)} already completed, "
          f"{len(jobs)} to run" + (f" ({', '.join(skipped)} skipped)" if skipped else ""))
 
     def record(res: dict[str, Any], k: int) -> None:
-        outcome[res["name"]] = {"action": "resumed" if res.get("resumed") else "ran",
+        outcome[res["name"]] = {"action": "extended" if res.get("extended") else
+                                "resumed" if res.get("resumed") else "ran",
                                 "error": res["error"]}
         _say(progress, f"[{k}/{len(jobs)}] {res['name']}: {res['status']} in "
              f"{res.get('wall_s', 0.0):.1f} s" + (f": {res['error']}" if res["error"] else ""))
@@ -454,7 +475,8 @@ def run_study(study: Study, out_dir: str | os.PathLike | None = None, workers: i
         elif workers == 1:
             for k, (name, text, folder, mode) in enumerate(jobs, 1):
                 _say(progress, f"[{k}/{len(jobs)}] {name}: " +
-                     ("resuming from its checkpoint" if mode == "resume" else "running"))
+                     {"resume": "resuming from its checkpoint",
+                      "extend": "extending it from its checkpoint to run.t_end"}.get(mode, "running"))
                 res = _run_case(text, os.fspath(folder), mode, progress)
                 record(res, k)
                 if res["status"] == "interrupted":     # Ctrl-C / SIGTERM: stop the study too
@@ -481,7 +503,7 @@ def run_study(study: Study, out_dir: str | os.PathLike | None = None, workers: i
     finally:
         rows = summary_rows(study, out, outcome)
         write_summary(out, study.swept, rows)
-    ran = [n for n, o in outcome.items() if o["action"] in ("ran", "resumed")]
+    ran = [n for n, o in outcome.items() if o["action"] in ("ran", "resumed", "extended")]
     failed = [r["case"] for r in rows if r["status"] != "completed"]
     _say(progress, f"{study.name}: {len(ran)} ran, {len(skipped)} skipped, {len(failed)} not "
          f"completed; summary in {out / SUMMARY_CSV}")
