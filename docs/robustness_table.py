@@ -128,6 +128,12 @@ def main():
     sh(f"{v} resume edited", what="case.toml edited after the run")
     sh(f"{v} resume nowhere", what="not a run folder")
     sh(f"{v} resume good", what="resume of a finished run")
+    shutil.copytree(SCRATCH / "good", SCRATCH / "extended")
+    sh(f"{v} resume extended --set run.t_end=0.001",
+       what="resume --set run.t_end before the part already computed")
+    sh(f"{v} resume extended --set numerics.dx=1e-3", what="resume --set of a key other than run.t_end")
+    sh(f"{v} resume extended --set run.t_end=0.003 --quiet",
+       what="a finished run extended (resume --set run.t_end)")
     # blow-up and signals
     sh(f"{v} run drop-ptt {TINY} --set numerics.dt=4.8e-4 --set run.t_end=0.01 "
        "--set run.output_every=4.8e-4 --quiet --out blowup", what="blow-up (dt 5x the acoustic bound)")

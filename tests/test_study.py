@@ -233,7 +233,7 @@ def test_cli_study_and_plot(ran, tmp_path):
     r = runner.invoke(app, ["plot", str(out), "--top-view-T", "0.05,0.1"])
     assert r.exit_code == 0, r.output
     printed = [line for line in r.stdout.splitlines() if line.strip()]
-    expected = ["width_height.png", "S_vs_fluid.lambda1.png",
+    expected = ["width_height.png", "isotropy.png", "S_vs_fluid.lambda1.png",
                 *(f"top_view_{n}.png" for n in NAMES)]
     assert [os.path.basename(p) for p in printed] == expected
     for p in printed:
@@ -243,7 +243,8 @@ def test_cli_study_and_plot(ran, tmp_path):
     ref.write_text("# T width/D\n0 1.0\n0.1 1.05\n")
     r = runner.invoke(app, ["plot", str(out / NAMES[0]), "--reference", str(ref)])
     assert r.exit_code == 0, r.output
-    assert [os.path.basename(p) for p in r.stdout.split()] == ["width_height.png", "top_view.png"]
+    assert [os.path.basename(p) for p in r.stdout.split()] == ["width_height.png", "isotropy.png",
+                                                               "top_view.png"]
     assert (out / NAMES[0] / "top_view.png").stat().st_size > 1000
 
 

@@ -4,6 +4,9 @@
 
 * ``width_height.png``: width/D and height/D against T = tV/D (one curve per case of a study;
   an optional reference width/D curve, a two-column T, width/D text file, in black);
+* ``isotropy.png``: the lattice's imprint against T, one curve per case (history.csv's
+  ``anisotropy`` and ``paired_fraction``, vesph.isotropy), with issue 13's bars (2% and 5%)
+  dashed; not written for runs whose history predates these columns;
 * ``S_vs_<key>.png`` (a study with one swept key): S = (d_max - d_min)/d_max against that key;
 * ``top_view.png`` (a run) or ``top_view_<case>.png`` (each case of a study): the fluid particles
   seen from above at the snapshots nearest the chosen T, coloured by height, with the wall's
@@ -125,6 +128,44 @@ def _history_plot(runs, out: Path, reference: Path | None) -> Path:
     return target
 
 
+ANISOTROPY_BAR = 0.02      # issue 13: the window radii within 2% of each other
+PAIRED_BAR = 0.05          # issue 13: fewer than 5% of the fluid particles paired
+
+
+def _isotropy_plot(runs, out: Path) -> Path | None:
+    """isotropy.png: anisotropy and paired fraction (%) against T; None if no history has them."""
+    plt = _pyplot()
+    fig, (ax_a, ax_p) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+    drawn = 0
+    for label, folder, params in runs:
+        if not (folder / HISTORY_FILE).is_file():
+            continue
+        hist = read_history(folder)
+        if hist["T"].size == 0 or "anisotropy" not in hist or "paired_fraction" not in hist:
+            continue
+        name = _label(params) if params else label
+        ax_a.plot(hist["T"], 100 * hist["anisotropy"], label=name)
+        ax_p.plot(hist["T"], 100 * hist["paired_fraction"], label=name)
+        drawn += 1
+    if drawn == 0:
+        plt.close(fig)
+        return None
+    ax_a.axhline(100 * ANISOTROPY_BAR, color="black", ls="--", lw=1, label="bar (2%)")
+    ax_p.axhline(100 * PAIRED_BAR, color="black", ls="--", lw=1, label="bar (5%)")
+    ax_a.set(xlabel="T = tV/D", ylabel="anisotropy (%)",
+             title="(max - min) / mean of the largest radius in 24 windows")
+    ax_p.set(xlabel="T = tV/D", ylabel="paired fluid particles (%)",
+             title="fluid particles with a neighbour closer than dx / 2")
+    for ax in (ax_a, ax_p):
+        ax.grid(alpha=0.3)
+        ax.set_ylim(bottom=0)
+    ax_a.legend(fontsize=8)
+    target = out / "isotropy.png"
+    fig.savefig(target, dpi=120)
+    plt.close(fig)
+    return target
+
+
 def _s_plot(out: Path, key: str) -> Path | None:
     from .study import SUMMARY_JSON
 
@@ -218,6 +259,9 @@ def plot(path: str | os.PathLike, reference: str | os.PathLike | None = None,
     if ref is not None and not ref.is_file():
         raise PlotError(f"--reference '{ref}': no such file")
     written = [_history_plot(runs, out, ref)]
+    iso = _isotropy_plot(runs, out)
+    if iso is not None:
+        written.append(iso)
     if kind == "study" and swept and len(swept) == 1:
         s_png = _s_plot(out, swept[0])
         if s_png is not None:

@@ -146,7 +146,7 @@ def resume(run_dir, *, overrides=(), t_end=None, progress=True, command=None) ->
     # differ if an earlier extension was killed between writing the two)
     diff = _case_diff(stored, case, ignore=RESUME_KEYS if new_end else ())
     if diff:
-        hint = (f"; to extend the run use vesph resume {path} --set run.t_end=..."
+        hint = (f"; to extend the run: vesph resume {path} --set run.t_end={case.run.t_end:g}"
                 if diff == ["[run] t_end"] else "")
         raise CheckpointError(f"checkpoint '{ckpt.path}' was written for another case than "
                               f"'{path / CASE_FILE}' (they differ in {', '.join(diff)}); "
