@@ -160,6 +160,7 @@ def _isotropy_plot(runs, out: Path) -> Path | None:
         ax.grid(alpha=0.3)
         ax.set_ylim(bottom=0)
     ax_a.legend(fontsize=8)
+    ax_p.legend(handles=ax_p.get_lines()[-1:], fontsize=8)     # the bar
     target = out / "isotropy.png"
     fig.savefig(target, dpi=120)
     plt.close(fig)
