@@ -8,6 +8,9 @@ call. A backend only loops over the rows and says where the arrays live.
 
 Arguments are the named tuples of :mod:`vesph.params` (``st`` State, ``rt`` Rates, ``mat``
 Material, ``ker`` Kernel, ``opt`` Options, ``geo`` Geometry, ``wl`` Walls, ``nl`` Neighbours).
+Rule of speed: a row unpacks the arrays it reads from the tuples once, before its neighbour loop,
+and the per-pair bodies take arrays, not tuples (taking an array out of a tuple is a new
+reference, counted atomically by numba: per pair, that doubled the momentum pass).
 Neighbour lists hold every particle within 2h plus a skin; pairs beyond 2h are skipped, so the
 skin changes nothing but the order in which terms are added. Equation numbers are those of
 Xu, Peng & Deng (2015), see docs/numerics.md.
@@ -15,7 +18,7 @@ Xu, Peng & Deng (2015), see docs/numerics.md.
 
 import math
 
-from numba.extending import register_jitable
+from numba.extending import overload, register_jitable
 
 from .physics import (add9, artificial_stress, artificial_stress_factor, artificial_viscosity_pair,
                       continuity_pair, corrected_gradient, density_diffusion_pair, eos_pressure,
@@ -23,6 +26,18 @@ from .physics import (add9, artificial_stress, artificial_stress_factor, artific
                       momentum_pair, no_slip_gradient, no_slip_velocity, pair_stress,
                       ptt_stress_rate, separation, separation_to, shepard_weight, total_stress,
                       velocity_gradient_pair, wall_shepard_pressure)
+
+
+def pair_body(fn):
+    """A per-pair body, called once per neighbour: inlined into the CPU loops (numba IR inlining:
+    measured 103 -> 74 ms for the half-pair momentum pass at dx = 5e-4, one thread; the gradient
+    pair bodies gain nothing from it, 83 -> 89 ms, and stay plain), a device function on the GPU
+    (numba-cuda does not type IR-inlined overloads). One source for both."""
+    def implementation(*args, **kwargs):
+        return fn
+    overload(fn, jit_options={}, strict=False, target="cpu", inline="always")(implementation)
+    overload(fn, jit_options={}, strict=False, target="cuda")(implementation)
+    return fn
 
 
 @register_jitable
@@ -60,11 +75,12 @@ def kernel_sums_row(i, nl, x, period, rho, ker):
     summation density and the Shepard normaliser."""
     mass = ker.mass
     h = ker.h
+    start, nbr = nl
     w0 = kernel_w(like(h, 0.0), h)
     num = mass * w0
     den = shepard_weight(mass, rho[i], w0)
-    for k in range(nl.start[i], nl.start[i + 1]):
-        j = nl.nbr[k]
+    for k in range(start[i], start[i + 1]):
+        j = nbr[k]
         w = kernel_w(separation(x, i, j, period)[3], h)
         num += mass * w
         den += shepard_weight(mass, rho[j], w)
@@ -77,15 +93,13 @@ def kernel_sums_row(i, nl, x, period, rho, ker):
 
 
 @register_jitable
-def gradient_pair(i, j, dx, dy, dz, r, st, ker, opt):
+def gradient_pair(i, j, dx, dy, dz, r, v, rho, ker, opt):
     """The j-terms of fluid row i for the pair x_ij = (dx, dy, dz), r < 2h: the continuity term
     of d rho_i/dt (eq. 9), the eq. 11 term of L_i (9), the correction matrix term (9, zeros
     without opt.correct), then grad_i W_ij (3) and v_ij (3). The j-side terms of a fluid pair follow from these
     (see :func:`vesph.backends.cpu.gradient_pass_half`)."""
     h = ker.h
     mass = ker.mass
-    v = st.v
-    rho = st.rho
     z = like(h, 0.0)
     gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
     vx = v[i, 0] - v[j, 0]
@@ -107,19 +121,24 @@ def fluid_gradient_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt):
     h = ker.h
     z = like(h, 0.0)
     support = like(h, 2.0) * h
+    start, nbr = nl
+    x = st.x
+    v = st.v
+    rho = st.rho
+    period = geo.period
     lsum = _zero9(z)
     msum = lsum
     d = z
-    for k in range(nl.start[i], nl.start[i + 1]):
-        j = nl.nbr[k]
-        dx, dy, dz, r = separation(st.x, i, j, geo.period)
+    for k in range(start[i], start[i + 1]):
+        j = nbr[k]
+        dx, dy, dz, r = separation(x, i, j, period)
         if r >= support:   # a pair of the Verlet skin, outside the support
             continue
-        dc, lt, mt, gx, gy, gz, vx, vy, vz = gradient_pair(i, j, dx, dy, dz, r, st, ker, opt)
+        dc, lt, mt, gx, gy, gz, vx, vy, vz = gradient_pair(i, j, dx, dy, dz, r, v, rho, ker, opt)
         d += dc
         if opt.delta > z and j < n_fluid:
-            d += density_diffusion_pair(opt.delta, h, mat.c, st.rho[i], st.rho[j],
-                                        ker.mass / st.rho[j], r, kernel_dwdr(r, h))
+            d += density_diffusion_pair(opt.delta, h, mat.c, rho[i], rho[j], ker.mass / rho[j], r,
+                                        kernel_dwdr(r, h))
         lsum = add9(lsum, lt)
         if opt.correct:
             msum = add9(msum, mt)
@@ -149,6 +168,9 @@ def wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt):
     v = st.v
     rho = st.rho
     tau = st.tau
+    p = st.p
+    period = geo.period
+    start, nbr = nl
     z = like(h, 0.0)
     support = like(h, 2.0) * h
     lsum = _zero9(z)
@@ -157,16 +179,16 @@ def wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt):
     ps = z
     rho_sum = wl.rho_static[i]
     t0 = t1 = t2 = t3 = t4 = t5 = z
-    for k in range(nl.start[i], nl.start[i + 1]):
-        j = nl.nbr[k]
-        dx, dy, dz, r = separation(x, i, j, geo.period)
+    for k in range(start[i], start[i + 1]):
+        j = nbr[k]
+        dx, dy, dz, r = separation(x, i, j, period)
         if r >= support:
             continue
         wk = kernel_w(r, h)
         w = shepard_weight(mass, rho[j], wk)
         rho_sum += mass * wk
         wsum += w
-        ps += w * st.p[j]
+        ps += w * p[j]
         if opt.shepard_tau:
             t0 += w * tau[j, 0]; t1 += w * tau[j, 1]; t2 += w * tau[j, 2]
             t3 += w * tau[j, 3]; t4 += w * tau[j, 4]; t5 += w * tau[j, 5]
@@ -177,21 +199,23 @@ def wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt):
         # the wall's own particles within 2h (numerics.wall_velocity = "mirror"; else an empty
         # row), whose wall-out members move with the mirror velocity: a full support for M
         row = i - n_fluid
-        for k in range(wl.start[row], wl.start[row + 1]):
-            j = wl.nbr[k]
-            dx, dy, dz, r = separation(x, i, j, geo.period)
+        wstart = wl.start
+        wnbr = wl.nbr
+        for k in range(wstart[row], wstart[row + 1]):
+            j = wnbr[k]
+            dx, dy, dz, r = separation(x, i, j, period)
             if r >= support:
                 continue
             lsum, msum = _wall_gradient_term(dx, dy, dz, r, h, mass / rho[j], v[j, 0], v[j, 1],
                                              v[j, 2], opt.correct, lsum, msum)
     if wsum > z:
         inv = like(h, 1.0) / wsum
-        st.p[i] = wall_shepard_pressure(ps, inv, rho_sum, mat.rho0, mat.c, opt.wall_compression)
+        p[i] = wall_shepard_pressure(ps, inv, rho_sum, mat.rho0, mat.c, opt.wall_compression)
         if opt.shepard_tau:
             tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
             tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
     else:
-        st.p[i] = z
+        p[i] = z
         if opt.shepard_tau:
             for a in range(6):
                 tau[i, a] = z
@@ -218,15 +242,19 @@ def mirror_velocity_row(k, first_out, pl, points, st, geo, ker):
     i = first_out + k
     h = ker.h
     v = st.v
+    x = st.x
+    rho = st.rho
+    period = geo.period
+    start, nbr = pl
     z = like(h, 0.0)
     support = like(h, 2.0) * h
     wsum = u0 = u1 = u2 = z
-    for q in range(pl.start[k], pl.start[k + 1]):
-        j = pl.nbr[q]
-        r = separation_to(points, k, st.x, j, geo.period)[3]
+    for q in range(start[k], start[k + 1]):
+        j = nbr[q]
+        r = separation_to(points, k, x, j, period)[3]
         if r >= support:
             continue
-        w = shepard_weight(ker.mass, st.rho[j], kernel_w(r, h))
+        w = shepard_weight(ker.mass, rho[j], kernel_w(r, h))
         wsum += w
         u0 += w * v[j, 0]; u1 += w * v[j, 1]; u2 += w * v[j, 2]
     vw = (z, z, z)
@@ -249,7 +277,9 @@ def fang_row(k, first_wall, pl, st, geo, wl, ker, mat, opt):
     v = st.v
     rho = st.rho
     tau = st.tau
+    p = st.p
     period = geo.period
+    start, nbr = pl
     z = like(h, 0.0)
     support = like(h, 2.0) * h
     wsum = z
@@ -257,8 +287,8 @@ def fang_row(k, first_wall, pl, st, geo, wl, ker, mat, opt):
     rho_sum = wl.fang_rho_static[k]
     t0 = t1 = t2 = t3 = t4 = t5 = z
     u0 = u1 = u2 = z
-    for q in range(pl.start[k], pl.start[k + 1]):
-        j = pl.nbr[q]
+    for q in range(start[k], start[k + 1]):
+        j = nbr[q]
         r = separation_to(points, k, x, j, period)[3]
         if r >= support:
             continue
@@ -266,14 +296,14 @@ def fang_row(k, first_wall, pl, st, geo, wl, ker, mat, opt):
         w = shepard_weight(mass, rho[j], wk)
         rho_sum += mass * wk
         wsum += w
-        ps += w * st.p[j]
+        ps += w * p[j]
         t0 += w * tau[j, 0]; t1 += w * tau[j, 1]; t2 += w * tau[j, 2]
         t3 += w * tau[j, 3]; t4 += w * tau[j, 4]; t5 += w * tau[j, 5]
         u0 += w * v[j, 0]; u1 += w * v[j, 1]; u2 += w * v[j, 2]
     lsum = _zero9(z)
     if wsum > z:
         inv = like(h, 1.0) / wsum
-        st.p[i] = wall_shepard_pressure(ps, inv, rho_sum, mat.rho0, mat.c, opt.wall_compression)
+        p[i] = wall_shepard_pressure(ps, inv, rho_sum, mat.rho0, mat.c, opt.wall_compression)
         tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
         tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
         u0 *= inv; u1 *= inv; u2 *= inv       # the fluid velocity at the mirror point
@@ -281,8 +311,8 @@ def fang_row(k, first_wall, pl, st, geo, wl, ker, mat, opt):
         v[i, 0] = vw[0]; v[i, 1] = vw[1]; v[i, 2] = vw[2]
         if opt.wall_gradient:
             msum = lsum
-            for q in range(pl.start[k], pl.start[k + 1]):
-                j = pl.nbr[q]
+            for q in range(start[k], start[k + 1]):
+                j = nbr[q]
                 dx, dy, dz, r = separation_to(points, k, x, j, period)
                 if r >= support or r == z:   # a particle on the point: grad W(0) = 0
                     continue
@@ -300,7 +330,7 @@ def fang_row(k, first_wall, pl, st, geo, wl, ker, mat, opt):
             lsum = mirror_gradient(lsum[0], lsum[1], lsum[2], lsum[3], lsum[4], lsum[5], lsum[6],
                                    lsum[7], lsum[8])
     else:
-        st.p[i] = z
+        p[i] = z
         for a in range(6):
             tau[i, a] = z
         for a in range(3):
@@ -334,23 +364,18 @@ def stress_row(i, st, mat, opt):
     st.has_tension[i] = any_r
 
 
-@register_jitable
-def pair_acceleration(i, j, dx, dy, dz, r, n_fluid, st, ker, mat, opt):
+@pair_body
+def pair_acceleration(i, j, dx, dy, dz, r, n_fluid, v, rho, p, s, R, has_tension, ker, mat, opt):
     """The j-term of dv_i/dt (eq. 15) for the pair at x_ij = (dx, dy, dz), r < 2h; m/s^2.
 
     For two fluid particles the term of j is minus that of i (A_ij, f_ij^n and Pi_ij are
     symmetric in i, j, grad_j W_ji = -grad_i W_ij, all masses equal), which the half-pair pass uses.
     """
     h = ker.h
-    p = st.p
-    rho = st.rho
-    s = st.s
-    R = st.R
-    v = st.v
     z = like(h, 0.0)
     gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
     fn = z
-    if opt.use_art and (st.has_tension[i] or st.has_tension[j]):
+    if opt.use_art and (has_tension[i] or has_tension[j]):
         fn = artificial_stress_factor(kernel_w(r, h), ker.w_dx, ker.n_exp)
     # s holds -p/rho^2 on its diagonal; replacing p by max(p, 0) adds min(p, 0)/rho^2
     dp = z
@@ -388,15 +413,19 @@ def momentum_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt):
     d tau_i/dt (eq. 12)."""
     h = ker.h
     support = like(h, 2.0) * h
+    start, nbr = nl
+    x, v, rho, p, _, _, s, R, has_tension = st
+    period = geo.period
     ax = geo.gravity[0]
     ay = geo.gravity[1]
     az = geo.gravity[2]
-    for k in range(nl.start[i], nl.start[i + 1]):
-        j = nl.nbr[k]
-        dx, dy, dz, r = separation(st.x, i, j, geo.period)
+    for k in range(start[i], start[i + 1]):
+        j = nbr[k]
+        dx, dy, dz, r = separation(x, i, j, period)
         if r >= support:
             continue
-        a = pair_acceleration(i, j, dx, dy, dz, r, n_fluid, st, ker, mat, opt)
+        a = pair_acceleration(i, j, dx, dy, dz, r, n_fluid, v, rho, p, s, R, has_tension, ker, mat,
+                              opt)
         ax += a[0]
         ay += a[1]
         az += a[2]

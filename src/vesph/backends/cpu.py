@@ -137,7 +137,11 @@ def momentum_pass_half(n_fluid, hl, st, rt, geo, ker, mat, opt):
     i, -a to row j; then dv_i = g + the bands' entries of i in chunk order.
     """
     hstart, hnbr, bounds, band_off, band_end, buf = hl
-    dv = rt.dv      # a setitem on rt.dv inside prange itself was lost (numba 0.6x parfors)
+    # the arrays out of their tuples once, here (see vesph.rows: per pair it costs); and a
+    # setitem on rt.dv inside prange itself was lost (numba 0.6x parfors)
+    x, v, rho, p, _, _, s, R, has_tension = st
+    period = geo.period
+    dv = rt.dv
     h = ker.h
     z = like(h, 0.0)
     support = like(h, 2.0) * h
@@ -154,10 +158,11 @@ def momentum_pass_half(n_fluid, hl, st, rt, geo, ker, mat, opt):
             az = z
             for k in range(hstart[i], hstart[i + 1]):
                 j = hnbr[k]
-                dx, dy, dz, r = separation(st.x, i, j, geo.period)
+                dx, dy, dz, r = separation(x, i, j, period)
                 if r >= support:
                     continue
-                a = rows.pair_acceleration(i, j, dx, dy, dz, r, n_fluid, st, ker, mat, opt)
+                a = rows.pair_acceleration(i, j, dx, dy, dz, r, n_fluid, v, rho, p, s, R,
+                                           has_tension, ker, mat, opt)
                 ax += a[0]
                 ay += a[1]
                 az += a[2]
@@ -198,8 +203,11 @@ def gradient_pass_half(n_fluid, n_rows, nl, hl, gbuf, st, rt, geo, wl, ker, mat,
     """
     hstart, hnbr, bounds, band_off, band_end, _ = hl
     buf = gbuf
-    L = st.L        # as in momentum_pass_half: no setitem on a tuple's array inside prange
+    L = st.L        # as in momentum_pass_half: the arrays out of their tuples once
     drho = rt.drho
+    x = st.x
+    v = st.v
+    period = geo.period
     h = ker.h
     mass = ker.mass
     rho = st.rho
@@ -218,10 +226,10 @@ def gradient_pass_half(n_fluid, n_rows, nl, hl, gbuf, st, rt, geo, wl, ker, mat,
             vol_i = mass / rho[i]
             for k in range(hstart[i], hstart[i + 1]):
                 j = hnbr[k]
-                dx, dy, dz, r = separation(st.x, i, j, geo.period)
+                dx, dy, dz, r = separation(x, i, j, period)
                 if r >= support:
                     continue
-                dc, lt, mt, gx, gy, gz, vx, vy, vz = rows.gradient_pair(i, j, dx, dy, dz, r, st,
+                dc, lt, mt, gx, gy, gz, vx, vy, vz = rows.gradient_pair(i, j, dx, dy, dz, r, v, rho,
                                                                         ker, opt)
                 d += dc
                 vol = mass / rho[j]
