@@ -19,6 +19,30 @@ from importlib.metadata import PackageNotFoundError, version
 # (docs/performance.md). Set before numba starts OpenMP; an OMP_WAIT_POLICY of the user's wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
+
+def _source_keyed_cache_dir() -> None:
+    """numba's cache of a compiled pass is checked against its own file only, not against the files
+    of the row bodies it inlines (rows.py, physics.py): an edit of those alone would keep running
+    the old machine code. So the cache lives in a folder named after a hash of every source file
+    of the package (unless NUMBA_CACHE_DIR is set): any change compiles afresh."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    import hashlib
+    from pathlib import Path
+
+    here = Path(__file__).parent
+    digest = hashlib.sha1()
+    for path in sorted(here.rglob("*.py")):
+        digest.update(path.relative_to(here).as_posix().encode())
+        digest.update(path.read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    import numba
+
+    numba.config.CACHE_DIR = str(base / "vesph" / f"numba-{digest.hexdigest()[:16]}")
+
+
+_source_keyed_cache_dir()
+
 from .case import Case, CaseError, case_to_toml, load_case, preset_names
 from .checkpoint import CheckpointError
 from .output import OutputError, read_history
