@@ -1,0 +1,35 @@
+"""Regression: 150 steps of six small cases against the states stored in
+tests/data/reference_states.npz (written by ``python tests/reference_states.py write``).
+
+The cases (tests/reference_states.py): the Oldroyd-B drop, PTT with the fang2006 wall, PTT in
+float32, Newtonian with the paper's scheme, Oldroyd-B with the consistent wall (all dx = 2 mm,
+touching the wall), and the periodic Oldroyd-B channel with the consistent wall.
+
+Tolerance: on the machine that wrote them the states are reproduced bit for bit (the neighbour
+order, and so every sum, is fixed; the refactor of the passes into vesph.rows kept that). Another
+compiler (numba/LLVM version) may contract or reorder floating-point operations differently, so
+the test allows 1e-11 of each field's largest magnitude in float64 (round-off of 150 steps of
+sums of ~100 terms amplified by the pressure's c^2: measured growth of a 1e-16 perturbation over
+150 steps ~1e-13) and 1e-4 in float32 (the same in float32 ulps). A wrong term or option changes
+the fields by 1e-3 or more.
+"""
+
+import numpy as np
+import pytest
+
+import reference_states as R
+
+REF = np.load(R.FILE)
+
+
+@pytest.mark.parametrize("name", R.names())
+def test_state_after_150_steps_matches_the_stored_state(name):
+    state = R.state_after(name)
+    rtol = 1e-4 if "float32" in name else 1e-11
+    for field in R.FIELDS:
+        ref = REF[f"{name}/{field}"]
+        got = state[field]
+        assert got.shape == ref.shape and got.dtype == ref.dtype, field
+        scale = max(float(np.abs(ref).max()), 1e-300)
+        err = float(np.abs(got.astype(np.float64) - ref).max()) / scale
+        assert err <= rtol, f"{name} {field}: {err:.3g} of max |ref| (bitwise: {np.array_equal(got, ref)})"
