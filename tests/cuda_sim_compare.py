@@ -40,7 +40,7 @@ CASES = {
     # the consistent wall: mirror wall-out velocity and the constitutive wall-on stress
     "ptt-consistent": ("drop-ptt", TINY + ["numerics.wall_velocity=mirror",
                                            "numerics.wall_polymer_stress=constitutive"]),
-    # the periodic channel of validation case 3 (H/dx = 6, 8 x 8 dx periodic), driven by a body force
+    # the periodic channel of validation case 3 (H/dx = 4, 7 x 7 dx periodic), driven by a body force
     "channel-consistent": (None, []),
 }
 # (case, precision) pairs: every option in float64; the full vesph scheme and the fang2006 wall
@@ -74,9 +74,9 @@ def _case(preset, extra, device):
 
         dx = 2.5e-4
         return case_from_dict({
-            "geometry": {"kind": "channel", "depth": 6 * dx},
-            "domain": {"periodic": [True, True, False], "length": [8 * dx, 8 * dx, 0.0]},
-            "fluid": {"model": "oldroyd-b"},
+            "geometry": {"kind": "channel", "depth": 4 * dx},
+            "domain": {"periodic": [True, True, False], "length": [7 * dx, 7 * dx, 0.0]},
+            "fluid": {"model": "oldroyd-b"}, "wall": {"layers": 2},
             "numerics": {"dx": dx, "gravity": [10.0, 0.0, 0.0], "dt": 1e-6,
                          "wall_velocity": "mirror", "wall_polymer_stress": "constitutive",
                          "device": device,

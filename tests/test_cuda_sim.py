@@ -2,7 +2,7 @@
 
 No GPU is needed: tests/cuda_sim_compare.py runs in a subprocess with NUMBA_ENABLE_CUDASIM=1
 (it must be set before numba.cuda is imported). The simulator is slow (pure Python threads), so
-the cases are tiny (123 fluid + 147 wall, 81 + 75 particles, a channel of 320 fluid particles) and
+the cases are tiny (123 fluid + 147 wall, 81 + 75 particles, a channel of 147 fluid particles) and
 short (one rate evaluation, 3 steps): every option, the fang2006 wall, the consistent wall
 (mirror wall-out velocity, constitutive wall-on stress) and a periodic channel.
 

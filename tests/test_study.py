@@ -376,7 +376,8 @@ def test_top_view_past_the_run_end_draws_the_last_snapshot_once(tmp_path, monkey
                         lambda ax, text, *a, **k: (titles.append(text), real(ax, text, *a, **k))[1])
     r = CliRunner().invoke(app, ["plot", str(tmp_path), "--top-view-T", "2.5,3,5,10"])
     assert r.exit_code == 0, r.output
-    assert [os.path.basename(p) for p in r.stdout.split()] == ["width_height.png", "top_view.png"]
+    assert [os.path.basename(p) for p in r.stdout.split()] == ["width_height.png", "isotropy.png",
+                                                              "top_view.png"]
     panels = [t for t in titles if t.startswith("T = ")]
     assert [t.split(", clumped")[0] for t in panels] == ["T = 2.5", "T = 3", "T = 4 (asked 5, 10)"]
     notes = [ln for ln in r.stderr.splitlines() if ln.strip()]

@@ -32,7 +32,9 @@ def pair_body(fn):
     """A per-pair body, called once per neighbour: inlined into the CPU loops (numba IR inlining:
     measured 103 -> 74 ms for the half-pair momentum pass at dx = 5e-4, one thread; the gradient
     pair bodies gain nothing from it, 83 -> 89 ms, and stay plain), a device function on the GPU
-    (numba-cuda does not type IR-inlined overloads). One source for both."""
+    (numba-cuda does not type IR-inlined overloads). One source for both. Only for bodies that
+    return values: a body that writes into an array of a tuple, inlined into a ``prange`` loop,
+    lost its writes (numba 0.6x parfors; seen with momentum_row)."""
     def implementation(*args, **kwargs):
         return fn
     overload(fn, jit_options={}, strict=False, target="cpu", inline="always")(implementation)
