@@ -23,8 +23,8 @@ CASES = {
     "ptt-fang2006": ("drop-ptt", ["wall.boundary=fang2006"]),
     "ptt-float32": ("drop-ptt", ["numerics.precision=float32"]),
     "newtonian-paper": ("drop-newtonian", ["numerics.scheme=paper"]),
-    "oldroyd-b-consistent": ("drop-oldroyd-b", ["numerics.wall_velocity=mirror",
-                                                "numerics.wall_polymer_stress=constitutive"]),
+    "oldroyd-b-paper-wall": ("drop-oldroyd-b", ["numerics.wall_velocity=zero",
+                                                "numerics.wall_polymer_stress=shepard"]),
 }
 
 

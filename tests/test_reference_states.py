@@ -1,12 +1,14 @@
 """Regression: 150 steps of six small cases against the states stored in
 tests/data/reference_states.npz (written by ``python tests/reference_states.py write``).
 
-The cases (tests/reference_states.py): the Oldroyd-B drop, PTT with the fang2006 wall, PTT in
-float32, Newtonian with the paper's scheme, Oldroyd-B with the consistent wall (all dx = 2 mm,
-touching the wall), and the periodic Oldroyd-B channel with the consistent wall.
+The cases (tests/reference_states.py): the Oldroyd-B drop (the default scheme, with the consistent
+wall), PTT with the fang2006 wall, PTT in float32, Newtonian with the paper's scheme, Oldroyd-B with
+the paper's wall (all dx = 2 mm, touching the wall), and the periodic Oldroyd-B channel with the
+consistent wall.
 
 Tolerance: on the machine that wrote them the states are reproduced bit for bit (the neighbour
-order, and so every sum, is fixed; the refactor of the passes into vesph.rows kept that). Another
+order, and so every sum, is fixed; the refactor of the passes into vesph.rows kept all six bit for
+bit; the states were rewritten once since, when the default scheme took the consistent wall). Another
 compiler (numba/LLVM version) may contract or reorder floating-point operations differently, so
 the test allows 1e-11 of each field's largest magnitude in float64 (round-off of 150 steps of
 sums of ~100 terms amplified by the pressure's c^2: measured growth of a 1e-16 perturbation over

@@ -12,6 +12,7 @@ from vesph.simulation import Simulation
 from vesph.validation import poiseuille as P
 
 CONSISTENT = {"wall_velocity": "mirror", "wall_polymer_stress": "constitutive"}
+PAPER_WALL = {"wall_velocity": "zero", "wall_polymer_stress": "shepard"}
 
 
 def _steady(model, numerics, n=10):
@@ -48,7 +49,7 @@ def test_steady_channel_is_nearly_steady_with_the_consistent_wall(model):
     #   mirror velocity:                    Newtonian +0.179, +0.001;  Oldroyd-B +0.497, +0.077
     #   mirror + constitutive wall tau:                                Oldroyd-B +0.087, -0.009
     # the bulk layers carry -0.010 either way (the SPH stress divergence at this dx).
-    _, old, _ = _steady(model, {})
+    _, old, _ = _steady(model, PAPER_WALL)
     sim, new, exact = _steady(model, CONSISTENT)
     assert old[0] > 0.5 and old[-1] > 0.5                 # the slip that case 3 measured
     bound = 0.25 if model == "newtonian" else 0.15
@@ -123,6 +124,8 @@ def test_consistent_wall_channel_checkpoint_resumes_bitwise(tmp_path):
     ({"wall_velocity": "mirror"}, {"boundary": "fang2006"}, "wall_velocity = 'mirror'"),
     ({"half_pairs": "momentum", "device": "cuda"}, {}, "not supported by device = 'cuda'"),
     ({"wall_polymer_stress": "constitutive", "wall_viscous": "zero"}, {}, "wall_viscous = 'wall-gradient'"),
+    ({"wall_velocity": "zero"}, {}, "together or not at all"),
+    ({"wall_polymer_stress": "shepard"}, {}, "together or not at all"),
 ])
 def test_consistent_wall_options_refuse_what_they_cannot_do(numerics, wall, words):
     data = {"fluid": {"model": "oldroyd-b"}, "numerics": {"dx": 1e-3, **numerics}, "wall": wall}

@@ -24,17 +24,23 @@ def _source_keyed_cache_dir() -> None:
     """numba's cache of a compiled pass is checked against its own file only, not against the files
     of the row bodies it inlines (rows.py, physics.py): an edit of those alone would keep running
     the old machine code. So the cache lives in a folder named after a hash of every source file
-    of the package (unless NUMBA_CACHE_DIR is set): any change compiles afresh."""
+    of the package that compiles with numba (unless NUMBA_CACHE_DIR is set): any change there compiles
+    afresh, a change elsewhere (the command line, the output) does not."""
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
     import hashlib
     from pathlib import Path
 
+    import re
+
+    compiled = re.compile(rb"@(?:nb\.|numba\.)?njit|register_jitable|cuda\.jit|@pair_body")
     here = Path(__file__).parent
     digest = hashlib.sha1()
     for path in sorted(here.rglob("*.py")):
-        digest.update(path.relative_to(here).as_posix().encode())
-        digest.update(path.read_bytes())
+        text = path.read_bytes()
+        if compiled.search(text):
+            digest.update(path.relative_to(here).as_posix().encode())
+            digest.update(text)
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     import numba
 

@@ -222,12 +222,17 @@ class Domain(_Model):
 SCHEME_DEFAULTS: dict[str, dict[str, Any]] = {
     "paper": {"density": "continuity", "wall_viscous": "zero", "gradient_correction": False, "density_diffusion": 0.0,
               "wall_pressure": "shepard", "wall_tension": True, "negative_pressure": "keep", "artificial_viscosity": 0.0,
-              "density_filter_every": 0},
+              "density_filter_every": 0, "wall_velocity": "zero", "wall_polymer_stress": "shepard"},
     "vesph": {"density": "continuity", "wall_viscous": "wall-gradient", "gradient_correction": True,
               "density_diffusion": 0.1, "wall_pressure": "shepard-compression",
               "wall_tension": False, "negative_pressure": "keep", "artificial_viscosity": 0.2,
-              "density_filter_every": 0},
+              "density_filter_every": 0, "wall_velocity": "mirror", "wall_polymer_stress": "constitutive"},
 }
+# the consistent wall (wall_velocity = "mirror" with wall_polymer_stress = "constitutive") is an
+# option of the improved wall with its velocity gradient; for the fang2006 wall, or a case that
+# sets wall_viscous = "zero", a scheme's defaults leave the paper's wall-out velocity and Shepard
+# wall stress instead (a key given explicitly still wins, and is checked)
+CONSISTENT_WALL_OFF = {"wall_velocity": "zero", "wall_polymer_stress": "shepard"}
 
 
 def _check_supported(device: str, option: str, section: str, key: str, value: Any) -> None:
@@ -277,10 +282,10 @@ class Numerics(_Model):
         "wall-gradient", description="solvent stress at wall particles: 'zero' or 2 eta_s d"
     )
     wall_velocity: Literal["zero", "mirror"] = Field(
-        "zero", description="velocity of the wall-out particles: 'zero' (paper) or 'mirror', the no-slip image -v of the fluid at the point mirrored through the linked wall-on particle (the wall-on velocity gradient then sums over the wall too)"
+        "mirror", description="velocity of the wall-out particles: 'zero' (paper) or 'mirror', the no-slip image -v of the fluid at the point mirrored through the linked wall-on particle (the wall-on velocity gradient then sums over the wall too)"
     )
     wall_polymer_stress: Literal["shepard", "constitutive"] = Field(
-        "shepard", description="polymer stress of the wall-on particles: 'shepard' (paper, eq. 16) or 'constitutive', integrated in time with eq. 12 from the wall-on velocity gradient"
+        "constitutive", description="polymer stress of the wall-on particles: 'shepard' (paper, eq. 16) or 'constitutive', integrated in time with eq. 12 from the wall-on velocity gradient"
     )
     wall_pressure: Literal["shepard", "shepard-compression"] = Field(
         "shepard-compression", description="wall-on pressure: 'shepard' (eq. 16) or at least the EOS pressure of the wall particle's summation density"
@@ -416,6 +421,21 @@ class Case(_Model):
                 _fail("geometry", "depth", depth,
                       f"must be a whole number of numerics.dx = {n.dx:g} m (it is {layers:.6g} dx)")
 
+    @model_validator(mode="before")
+    @classmethod
+    def _consistent_wall_where_it_applies(cls, data: Any) -> Any:
+        """The scheme's consistent-wall defaults only where the wall can take them (see
+        CONSISTENT_WALL_OFF); keys the case gives are left as they are."""
+        if not isinstance(data, dict):
+            return data
+        wall = data.get("wall") if isinstance(data.get("wall"), dict) else {}
+        num = data.get("numerics") if isinstance(data.get("numerics"), dict) else {}
+        if wall.get("boundary") == "fang2006" or num.get("wall_viscous") == "zero":
+            filled = {k: v for k, v in CONSISTENT_WALL_OFF.items() if k not in num}
+            if filled:
+                data = {**data, "numerics": {**num, **filled}}
+        return data
+
     @model_validator(mode="after")
     def _check_consistency(self) -> Case:
         self._check_domain()
@@ -429,6 +449,13 @@ class Case(_Model):
             _fail("numerics", "wall_velocity", "mirror",
                   "is an option of wall.boundary = 'improved' (the fang2006 wall sets the "
                   "velocity of every wall particle itself); set it to 'zero'")
+        if (n.wall_polymer_stress == "constitutive") != (n.wall_velocity == "mirror"):
+            key, value = (("wall_polymer_stress", "constitutive") if n.wall_velocity != "mirror"
+                          else ("wall_velocity", "mirror"))
+            _fail("numerics", key, value,
+                  "the consistent wall is wall_velocity = 'mirror' with wall_polymer_stress = "
+                  "'constitutive', together or not at all (the constitutive wall stress with v = 0 "
+                  "on the wall-out particles sees 0.44 of the wall shear); set both")
         # what the device's backend declares it runs (vesph.backends.SUPPORTS)
         for key, on in (("wall_polymer_stress", "constitutive"), ("wall_velocity", "mirror")):
             if getattr(n, key) == on:

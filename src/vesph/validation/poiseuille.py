@@ -208,7 +208,7 @@ CHANNEL_NUMERICS = {"artificial_stress_b": 0.0}
 # with b = 0, the set-up of the first runs.
 SETUPS = {"consistent": {"wall_velocity": "mirror", "wall_polymer_stress": "constitutive",
                          "artificial_stress_b": 0.5, "artificial_stress_components": "normal"},
-          "paper-wall": {}}
+          "paper-wall": {"wall_velocity": "zero", "wall_polymer_stress": "shepard"}}
 T_END = {"newtonian": 0.6, "oldroyd-b": 2.0}     # s: Newtonian steady within 0.3% by 0.6 s;
                                                   # Oldroyd-B: the overshoot and the first minimum
 
