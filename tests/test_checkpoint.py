@@ -311,7 +311,9 @@ def _all_short(f):      # self-consistent shapes of another case (one fluid part
 
 
 def _as_float32_run(f):   # a float32 run's checkpoint, for this float64 case
-    for name in DATASETS:
+    for name in (*DATASETS, "tau_wall", "dtau_wall"):
+        if name not in f:
+            continue
         a = f[name][()]
         del f[name]
         f[name] = a.astype(np.float32)
