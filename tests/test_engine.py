@@ -145,9 +145,13 @@ def test_wall_particles_do_not_move():
     for _ in range(20):
         sim.step()
     assert sim.step_count == 20
-    # exactly: wall particles are never integrated (no tolerance)
+    # exactly: wall particles are never integrated (no tolerance); the wall-on layer is at rest,
+    # the wall-out particles carry the no-slip image velocity of the consistent wall (the
+    # default) but never move
     assert np.array_equal(sim.x[nf:], x0[nf:])
-    assert (sim.v[nf:] == 0.0).all() and np.array_equal(sim.v[nf:], v0[nf:])
+    assert (sim.v[nf:sim.n_rows] == 0.0).all() and np.array_equal(sim.v[nf:sim.n_rows],
+                                                                 v0[nf:sim.n_rows])
+    assert sim.case.numerics.wall_velocity == "mirror" and np.abs(sim.v[sim.n_rows:]).max() > 0.0
     # fixed density rho0 (the paper's section 2.3)
     assert (rho_wall0 == sim.case.fluid.rho0).all()
     assert np.array_equal(sim.rho[nf:], rho_wall0)

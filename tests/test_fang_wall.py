@@ -146,8 +146,10 @@ def test_fang_drop_run_stays_above_wall_and_conserves_mass():
 def test_improved_wall_unchanged_by_fang_code():
     # regression values of this 150-step run measured before the fang2006 wall was added
     # (commit c942cbf); they agreed bitwise (np.array_equal of x, v, rho, p, tau, L) after it.
-    # rel 1e-12 leaves room for another CPU's round-off only
-    case = load_case("drop-oldroyd-b", CONTACT)
+    # rel 1e-12 leaves room for another CPU's round-off only. The paper's improved wall (the
+    # default scheme takes the consistent wall since; tests/test_reference_states.py holds both)
+    case = load_case("drop-oldroyd-b", CONTACT + ["numerics.wall_velocity=zero",
+                                                  "numerics.wall_polymer_stress=shepard"])
     sim = Simulation(case)
     for _ in range(150):
         sim.step()
