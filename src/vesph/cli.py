@@ -1,4 +1,4 @@
-"""The `vesph` command line: run, resume, info, presets, show, study, plot, bench."""
+"""The `vesph` command line: run, resume, info, presets, show, study, fit, plot, bench."""
 
 import os
 import sys
@@ -152,6 +152,34 @@ def study(file: Path = typer.Argument(..., help="A study TOML file (name, base, 
         typer.echo(f"vesph: not completed: {', '.join(result.failed)} (see {result.summary_csv})",
                    err=True)
         raise typer.Exit(3)
+
+
+@app.command()
+def fit(file: Path = typer.Argument(..., help="A fit TOML file (base, set, [data], [[parameter]], [loss], [budget]; docs/fit.md)."),
+        workers: int = typer.Option(1, "--workers", min=1, help="Evaluations run at once on local processes (set [budget] batch to match)."),
+        out: Optional[Path] = typer.Option(None, "--out", help="Fit folder (default runs/<fit name>)."),
+        dask: Optional[str] = typer.Option(None, "--dask", help="Run the evaluations on the Dask scheduler at this address (pip install 'vesph[study]'); the --out folder must be shared with the workers."),
+        quiet: bool = typer.Option(False, "--quiet", help="No progress output.")):
+    """Fit case parameters to a measured spreading curve; writes fit.json, fit_curve.png, fit_loss.png."""
+    from .fit import load_fit, run_fit
+    from .fit_optimiser import OptimiserMissing
+
+    try:
+        f = load_fit(file)
+        result = run_fit(f, out, workers=workers, dask_address=dask, progress=not quiet)
+    except CaseError as err:             # FitError and CurveError are CaseErrors
+        _fail(str(err))
+    except OptimiserMissing as err:
+        _fail(str(err))
+    except KeyboardInterrupt:
+        _fail("interrupted; rerun the same command to continue: completed evaluations are kept.", 130)
+    best = result.best
+    if best is None:
+        _fail(f"fit {f.name}: no evaluation completed; see {result.fit_json}", 3)
+    values = ", ".join(f"{k} = {v:.6g}" for k, v in best["parameters"].items())
+    typer.echo(f"vesph: fit {f.name}: best {values} (loss {best['loss']:.4g}, {best['run']}); "
+               f"{len(result.ran)} ran, {len(result.skipped)} skipped, {len(result.failed)} failed "
+               f"in {result.wall_s:.0f} s; results in {result.fit_json}")
 
 
 @app.command()
