@@ -55,10 +55,10 @@ from typing import Annotated, Any, Callable, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
 
-from .case import Case, _fmt, _toml_value
+from .case import Case, CaseError, _fmt, _toml_value, load_case
 from .fit_data import Curve, read_curve
 from .fit_loss import MODEL_WIDTH, LossError, curve_loss, model_width_D
-from .fit_optimiser import METHODS, propose, told_loss
+from .fit_optimiser import METHODS, propose, require
 from .output import RUN_JSON_FILE, read_history
 from .study import (Study, StudyError, _base_source, _case_keys, _check_name, _check_set, _load_one,
                     _read_study, _write_json, impact_T, run_study)
@@ -239,19 +239,36 @@ def _check_parameter(p: Parameter, k: int, fit_origin: str, source, common: list
                        "bounds > 0; use scale = \"linear\" or a positive min")
     for bound, value in (("min", p.min), ("max", p.max)):   # the case model's own limits
         item = f"{p.key}={_toml_value(value)}"
-        _load_one(source, [*common, item], {**labels, item: f"{where} ({p.key}) {bound}"},
-                  fit_origin, f"{where} {bound} = {value:g}")
+        try:
+            load_case(source, [*common, item])
+        except CaseError as err:
+            msg = str(err)
+            prefix = f"--set {item}: "
+            msg = msg[len(prefix):] if msg.startswith(prefix) else msg
+            raise FitError(f"{fit_origin}: {where} ({p.key}) {bound} = {value:g}: the case "
+                           f"refuses it: {msg}") from None
 
 
 def load_fit(path: str | os.PathLike) -> Fit:
-    """Load and validate a fit file and read its curve."""
+    """Load and validate a fit file and read its curve; every problem is one FitError line."""
+    try:
+        return _load_fit(path)
+    except FitError:
+        raise
+    except CaseError as err:     # StudyError, CurveError, CaseError: the same one line
+        raise FitError(str(err)) from None
+
+
+def _load_fit(path: str | os.PathLike) -> Fit:
     path = Path(path)
     origin = os.fspath(path)
     data = _read_study(path, origin)
     try:
         spec = FitFile.model_validate(data)
     except ValidationError as exc:
-        raise FitError(_message(exc.errors(include_url=False)[0], data, origin)) from None
+        errors = exc.errors(include_url=False)    # an unknown key first: it explains a missing one
+        errors.sort(key=lambda e: e["type"] != "extra_forbidden")
+        raise FitError(_message(errors[0], data, origin)) from None
     except ValueError as exc:
         raise FitError(f"{origin}: {exc}") from None
     name = _check_name(spec.name, origin, "name")
@@ -403,6 +420,7 @@ def run_fit(fit: Fit, out_dir: str | os.PathLike | None = None, workers: int = 1
     as a kill would).
     """
     t0 = time.perf_counter()
+    require(fit.spec.budget.method)
     out = Path(out_dir) if out_dir is not None else Path("runs") / fit.name
     out.mkdir(parents=True, exist_ok=True)
     b = fit.spec.budget

@@ -27,7 +27,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["METHODS", "OptimiserMissing", "propose", "told_loss"]
+__all__ = ["METHODS", "OptimiserMissing", "propose", "require", "told_loss"]
 
 METHODS = ("gp", "tpe")
 _INSTALL = 'pip install "vesph[fit]"'
@@ -35,6 +35,19 @@ _INSTALL = 'pip install "vesph[fit]"'
 
 class OptimiserMissing(ImportError):
     """The library of the chosen method is not installed."""
+
+
+def require(method: str) -> None:
+    """Raise OptimiserMissing (one line naming the extra to install) if ``method``'s libraries are
+    not installed; a fit checks this before its first run."""
+    import importlib
+
+    needs = {"gp": ("bayes_opt", "bayesian-optimization"), "tpe": ("optuna", "optuna")}
+    for module, dist in (needs[method], ("scipy", "scipy")):
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            raise OptimiserMissing(f"method {method!r} of [budget] needs {dist}: {_INSTALL}") from None
 
 
 def _scaled_bounds(params) -> list[tuple[float, float]]:
@@ -84,8 +97,7 @@ def _propose_gp(params, done_x, done_loss, n, seed, batch_index):
         raise OptimiserMissing(f"method 'gp' needs bayesian-optimization: {_INSTALL}") from None
     names = [f"p{k}" for k in range(len(params))]
     rs = np.random.RandomState(seed * 100_003 + batch_index)
-    acq = acquisition.ConstantLiar(acquisition.ExpectedImprovement(xi=0.01, random_state=rs),
-                                   strategy="min", random_state=rs)
+    acq = acquisition.ConstantLiar(acquisition.ExpectedImprovement(xi=0.01), strategy="min")
     opt = BayesianOptimization(f=None, pbounds=dict(zip(names, _scaled_bounds(params))),
                                acquisition_function=acq, random_state=rs, verbose=0,
                                allow_duplicate_points=True)
