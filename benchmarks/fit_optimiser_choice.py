@@ -84,7 +84,7 @@ def run_optuna(sampler_factory, seed):
     return points
 
 
-def run_bayes_opt(seed, liar=True, alpha=None):
+def run_bayes_opt(seed, liar=True):
     from bayes_opt import BayesianOptimization
     from bayes_opt import acquisition
 
@@ -95,8 +95,6 @@ def run_bayes_opt(seed, liar=True, alpha=None):
                                                 "b": (math.log(EPS[0]), math.log(EPS[1]))},
                                acquisition_function=acq,
                                random_state=seed, allow_duplicate_points=True, verbose=0)
-    if alpha is not None:      # a noise term on the diagonal (normalised log-loss units)
-        opt.set_gp_params(alpha=alpha)
     points = []
     while len(points) < BUDGET:
         if len(points) < 6:
@@ -141,7 +139,6 @@ def main():
         "optuna QMC (Sobol, no model)": lambda s: run_optuna(
             lambda k: optuna.samplers.QMCSampler(seed=k, scramble=True), s),
         "bayesian-optimization (GP, EI, constant liar)": run_bayes_opt,
-        "bayesian-optimization (GP + noise 0.01, EI, liar)": lambda s: run_bayes_opt(s, alpha=0.01),
         "scipy Nelder-Mead (bounded; sequential)": lambda s: run_scipy("Nelder-Mead", s),
         "scipy Powell (bounded; sequential)": lambda s: run_scipy("Powell", s),
         "scipy L-BFGS-B (finite differences; sequential)": lambda s: run_scipy("L-BFGS-B", s),

@@ -117,7 +117,9 @@ def test_killed_mid_run_evaluation_is_resumed(full_fit, tmp_path):
     import shutil
 
     _, full = full_fit
-    fit = load_fit(_fit_file(tmp_path))
+    # the first batch of the same fit (the same seed and initial design: the same two points)
+    two = "[budget]\nevaluations = 2\nbatch = 2\ninitial = 2\n"
+    fit = load_fit(_fit_file(tmp_path, budget=two))
     out = tmp_path / "out"
     out.mkdir()
     for e in full.evaluations[:1]:          # the first completed, copied from the full fit
@@ -130,11 +132,11 @@ def test_killed_mid_run_evaluation_is_resumed(full_fit, tmp_path):
     res = run_fit(fit, out, progress=False)
     actions = [e["action"] for e in res.evaluations]
     assert actions[0] == "skipped" and actions[1] == "resumed"
-    assert [e["loss"] for e in res.evaluations] == [e["loss"] for e in full.evaluations]
+    assert [e["loss"] for e in res.evaluations] == [e["loss"] for e in full.evaluations[:2]]
 
 
 def test_blow_up_is_a_recorded_failure(tmp_path):
-    """Every evaluation blows up (dt far over the acoustic bound): recorded, not raised; the CLI
+    """Every evaluation blows up (dt 6-9 times the acoustic bound): recorded, not raised; the CLI
     exits 3 with one line."""
     params = '[[parameter]]\nkey = "numerics.dt"\nmin = 7e-4\nmax = 1.1e-3\nscale = "linear"\n'
     path = _fit_file(tmp_path, params=params,
