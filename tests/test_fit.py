@@ -273,3 +273,20 @@ def test_missing_optimiser_library(tmp_path, monkeypatch):
         propose("gp", fit.params, [[0.01], [0.02]], [0.1, 0.2], 2, 0, 1, 2)
     r = CliRunner().invoke(app, ["fit", str(path), "--out", str(tmp_path / "o"), "--quiet"])
     assert r.exit_code == 2 and 'pip install "vesph[fit]"' in r.stderr
+
+
+@pytest.mark.parametrize("method", ["gp", "tpe"])
+def test_proposals_are_reproducible_and_within_bounds(tmp_path, method):
+    """The same evaluations on disk give the same next batch (what resuming relies on)."""
+    from vesph.fit_optimiser import propose
+
+    params = '[[parameter]]\nkey = "fluid.lambda1"\nmin = 0.005\nmax = 0.08\n' \
+             '[[parameter]]\nkey = "fluid.epsilon"\nmin = 0.01\nmax = 1.0\nscale = "linear"\n'
+    fit = load_fit(_fit_file(tmp_path, params=params))
+    done = propose(method, fit.params, [], [], 4, 3, 0, 4)
+    losses = [0.3, None, 0.1, 0.2]               # a failure among them
+    a = propose(method, fit.params, done, losses, 2, 3, 2, 4)
+    b = propose(method, fit.params, done, losses, 2, 3, 2, 4)
+    assert a == b and a[0] != a[1]
+    for x in done + a:
+        assert 0.005 <= x[0] <= 0.08 and 0.01 <= x[1] <= 1.0
