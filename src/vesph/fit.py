@@ -488,6 +488,8 @@ def plot_fit(fit: Fit, out: Path, rows: list[dict]) -> list[Path]:
     from .plot import _pyplot
 
     plt = _pyplot()
+    from matplotlib.ticker import NullFormatter
+
     paths = []
     ok = [r for r in rows if r["loss"] is not None]
     w0, w1 = fit.spec.loss.window
@@ -536,6 +538,7 @@ def plot_fit(fit: Fit, out: Path, rows: list[dict]) -> list[Path]:
             getattr(ax, f"set_{axis}scale")("log" if p.scale == "log" else "linear")
             getattr(ax, f"set_{axis}label")(p.key)
             getattr(ax, f"set_{axis}lim")(p.min, p.max)
+            getattr(ax, f"{axis}axis").set_minor_formatter(NullFormatter())
         ax.legend(fontsize=8)
     else:
         fig, axes = plt.subplots(1, len(keys), figsize=(4.6 * len(keys), 4.0), squeeze=False)
@@ -546,8 +549,14 @@ def plot_fit(fit: Fit, out: Path, rows: list[dict]) -> list[Path]:
                 ax.plot([r["parameters"][p.key] for r in fail], [top] * len(fail), "x",
                         color="r", label="failed")
                 ax.legend(fontsize=8)
+            if ok:
+                best = min(ok, key=lambda r: r["loss"])
+                ax.plot(best["parameters"][p.key], best["loss"], "*", ms=14, mfc="none",
+                        mec="r", label="best")
+                ax.legend(fontsize=8)
             ax.set_xscale("log" if p.scale == "log" else "linear")
             ax.set_yscale("log")
+            ax.xaxis.set_minor_formatter(NullFormatter())
             ax.set_xlabel(p.key)
             ax.set_ylabel("loss")
             ax.set_xlim(p.min, p.max)
