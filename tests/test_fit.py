@@ -290,3 +290,29 @@ def test_proposals_are_reproducible_and_within_bounds(tmp_path, method):
     assert a == b and a[0] != a[1]
     for x in done + a:
         assert 0.005 <= x[0] <= 0.08 and 0.01 <= x[1] <= 1.0
+
+
+def test_kill_9_after_first_batch_then_rerun_on_the_command_line(full_fit, tmp_path):
+    """A real SIGKILL of the fit's process right after its first batch (no clean-up runs), then
+    `vesph fit` again: the two completed runs are skipped, the fit ends as an unstopped one."""
+    import os
+    import subprocess
+
+    _, full = full_fit
+    path = _fit_file(tmp_path)
+    out = tmp_path / "out"
+    script = textwrap.dedent(f"""
+        import os, signal
+        from vesph.fit import load_fit, run_fit
+        run_fit(load_fit({str(path)!r}), {str(out)!r}, progress=False,
+                after_batch=lambda rows: os.kill(os.getpid(), signal.SIGKILL))
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], env=dict(os.environ), timeout=600)
+    assert proc.returncode == -9
+    assert json.loads((out / FIT_JSON).read_text())["n_evaluations"] == 2
+    r = CliRunner().invoke(app, ["fit", str(path), "--out", str(out), "--quiet"])
+    assert r.exit_code == 0, r.output
+    assert "2 ran, 2 skipped, 0 failed" in r.output
+    info = json.loads((out / FIT_JSON).read_text())
+    assert [e["action"] for e in info["evaluations"]] == ["skipped", "skipped", "ran", "ran"]
+    assert [e["parameters"] for e in info["evaluations"]] == [e["parameters"] for e in full.evaluations]
