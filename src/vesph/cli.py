@@ -155,10 +155,10 @@ def study(file: Path = typer.Argument(..., help="A study TOML file (name, base, 
 
 
 @app.command()
-def fit(file: Path = typer.Argument(..., help="A fit TOML file (base, set, [data], [[parameter]], [loss], [budget]; docs/fit.md)."),
-        workers: int = typer.Option(1, "--workers", min=1, help="Evaluations run at once on local processes (set [budget] batch to match)."),
+def fit(file: Path = typer.Argument(..., help="A fit TOML file: base, set and the tables data, parameter, loss, budget (docs/fit.md)."),
+        workers: int = typer.Option(1, "--workers", min=1, help="Evaluations run at once on local processes (set the budget table's batch to match)."),
         out: Optional[Path] = typer.Option(None, "--out", help="Fit folder (default runs/<fit name>)."),
-        dask: Optional[str] = typer.Option(None, "--dask", help="Run the evaluations on the Dask scheduler at this address (pip install 'vesph[study]'); the --out folder must be shared with the workers."),
+        dask: Optional[str] = typer.Option(None, "--dask", help="Run the evaluations on the Dask scheduler at this address (needs dask.distributed, the study extra); the --out folder must be shared with the workers."),
         quiet: bool = typer.Option(False, "--quiet", help="No progress output.")):
     """Fit case parameters to a measured spreading curve; writes fit.json, fit_curve.png, fit_loss.png."""
     from .fit import load_fit, run_fit
