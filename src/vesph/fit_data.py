@@ -41,13 +41,14 @@ class Curve:
     path: Path
 
 
-def _column(rows: list[list[str]], header: list[str], name: str, origin: str, key: str) -> np.ndarray:
+def _column(rows: list[list[str]], numbers: list[int], header: list[str], name: str, origin: str,
+            key: str) -> np.ndarray:
     if name not in header:
         raise CurveError(f"{origin}: no column {name!r} (named by [data] {key}); the file's columns: "
                          f"{', '.join(repr(h) for h in header)}")
     j = header.index(name)
     values = []
-    for line, row in enumerate(rows, 2):
+    for line, row in zip(numbers, rows):
         cell = row[j].strip() if j < len(row) else ""
         try:
             v = float(cell)
@@ -79,7 +80,10 @@ def read_curve(path: str | os.PathLike, time: str, time_unit: str, diameter: str
         raise CurveError(f"{origin}: not a UTF-8 text file; the curve must be a CSV") from None
     except OSError as exc:
         raise CurveError(f"{origin}: cannot read: {exc.strerror or exc}") from None
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    kept = [(k, ln) for k, ln in enumerate(text.splitlines(), 1)
+            if ln.strip() and not ln.lstrip().startswith("#")]
+    numbers = [k for k, _ in kept][1:]          # the file's line number of each data row
+    lines = [ln for _, ln in kept]
     if not lines:
         raise CurveError(f"{origin}: empty: needs a header line naming the columns and at least "
                          f"{MIN_POINTS} rows")
@@ -89,23 +93,23 @@ def read_curve(path: str | os.PathLike, time: str, time_unit: str, diameter: str
         raise CurveError(f"{origin}: not a readable CSV file: {exc}") from None
     header = [h.strip() for h in table[0]]
     rows = table[1:]
-    t = _column(rows, header, time, origin, "time")
-    d = _column(rows, header, diameter, origin, "diameter")
-    s = _column(rows, header, uncertainty, origin, "uncertainty") if uncertainty else None
+    t = _column(rows, numbers, header, time, origin, "time")
+    d = _column(rows, numbers, header, diameter, origin, "diameter")
+    s = _column(rows, numbers, header, uncertainty, origin, "uncertainty") if uncertainty else None
     if len(t) < MIN_POINTS:
         raise CurveError(f"{origin}: too short: {len(t)} rows; a curve needs at least {MIN_POINTS}")
     steps = np.diff(t)
     if (steps <= 0).any():
         k = int(np.argmax(steps <= 0))
-        raise CurveError(f"{origin}: column {time!r} is not increasing: line {k + 3} has "
+        raise CurveError(f"{origin}: column {time!r} is not increasing: line {numbers[k + 1]} has "
                          f"{t[k + 1]:g} after {t[k]:g}; sort the rows by time, one row per time")
     if (d <= 0).any():
         k = int(np.argmax(d <= 0))
-        raise CurveError(f"{origin}: line {k + 2}, column {diameter!r} = {d[k]:g}: a diameter "
+        raise CurveError(f"{origin}: line {numbers[k]}, column {diameter!r} = {d[k]:g}: a diameter "
                          "must be > 0")
     if s is not None and (s <= 0).any():
         k = int(np.argmax(s <= 0))
-        raise CurveError(f"{origin}: line {k + 2}, column {uncertainty!r} = {s[k]:g}: an "
+        raise CurveError(f"{origin}: line {numbers[k]}, column {uncertainty!r} = {s[k]:g}: an "
                          "uncertainty must be > 0")
     T = t * V / D if time_unit == "s" else t.copy()
     scale = 1.0 / D if diameter_unit == "m" else 1.0
