@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 
 from vesph.cli import app
 from vesph.fit import FIT_CURVE_PNG, FIT_JSON, FIT_LOSS_PNG, FitError, load_fit, run_fit
-from vesph.fit_data import CurveError, read_curve
+from vesph.fit_data import read_curve
 from vesph.fit_loss import LossError, curve_loss
 from vesph.fit_optimiser import OptimiserMissing, told_loss
 
