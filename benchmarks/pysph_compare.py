@@ -1,17 +1,17 @@
 """vesph against PySPH, side by side in one run, in fluid-particle-steps/s (CPU).
 
-    python benchmarks/pysph_compare.py [--dx 1e-3] [--threads 2] [--pysph-python /tmp/h5/pysph-venv/bin/python]
+    python benchmarks/pysph_compare.py [--dx 1e-3] [--threads 2] [--pysph-python runs/pysph-venv/bin/python]
 
 PySPH (pysph 1.0b2, https://pysph.readthedocs.io) is never a vesph dependency: it lives in a
 separate venv, e.g.
 
-    python3 -m venv /tmp/h5/pysph-venv
-    /tmp/h5/pysph-venv/bin/pip install "numpy<2.3" cython mako cyarray compyle setuptools wheel pytools
-    /tmp/h5/pysph-venv/bin/pip install --no-build-isolation pysph==1.0b2
+    python3 -m venv runs/pysph-venv
+    runs/pysph-venv/bin/pip install "numpy<2.3" cython mako cyarray compyle setuptools wheel pytools
+    runs/pysph-venv/bin/pip install --no-build-isolation pysph==1.0b2
 
 This script exports vesph's particles of the Newtonian drop (vesph.bench.bench_case: the drop just
-above the wall, the same fluid and wall particles), writes a PySPH application into --work (a
-/tmp folder, never the repository) and runs it as a subprocess with OpenMP on: PySPH's WCSPH
+above the wall, the same fluid and wall particles), writes a PySPH application into --work (by
+default runs/pysph-work, a folder git ignores) and runs it as a subprocess with OpenMP on: PySPH's WCSPH
 scheme (WCSPHScheme: cubic spline, h = 1.5 dx, TaitEOS with gamma = 1, i.e. the linear
 p = c^2 (rho - rho0), continuity density, MomentumEquation with the same artificial viscosity
 alpha as vesph's case, LaminarViscosity with nu = eta / rho0, XSPH, gravity, PEC integrator, one
@@ -122,8 +122,8 @@ def main():
     ap.add_argument("--steps", type=int, default=100, help="timed steps (each code)")
     ap.add_argument("--repeat", type=int, default=3, help="vesph blocks of --steps (median)")
     ap.add_argument("--warmup", type=int, default=5)
-    ap.add_argument("--pysph-python", default="/tmp/h5/pysph-venv/bin/python")
-    ap.add_argument("--work", default="/tmp/h5/pysph-work")
+    ap.add_argument("--pysph-python", default="runs/pysph-venv/bin/python")
+    ap.add_argument("--work", default="runs/pysph-work")
     ap.add_argument("--out", default=None)
     a = ap.parse_args()
 

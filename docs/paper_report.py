@@ -4,7 +4,7 @@
     vesph study studies/fig4-convergence.toml --workers 2 --out runs/fig4-convergence
     vesph study studies/fig6-epsilon.toml --workers 2 --out runs/fig6-epsilon
     python benchmarks/table1_walls.py --out runs/table1            (Table 1)
-    python docs/paper_report.py --runs runs > /tmp/paper_tables.md
+    python docs/paper_report.py --runs runs > paper_tables.md
 
 Writes the PNGs into docs/paper/ (through ``vesph.plot`` and two figures of its own: Fig. 4 by
 model with the reference, and the successive-resolution differences), copies each case's

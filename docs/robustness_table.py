@@ -1,8 +1,8 @@
 """Generate the bad-input table of docs/robustness.md by running each command.
 
-    .venv/bin/python docs/robustness_table.py > /tmp/table.md
+    .venv/bin/python docs/robustness_table.py > table.md
 
-Runs in a scratch folder (/tmp/vesph-robustness, removed first) so the messages show short
+Runs in a scratch folder (vesph-robustness in the system temp folder, removed first) so the messages show short
 relative paths. The read-only and disk-full rows mount small tmpfs folders and need root (they
 are left out otherwise). Each vesph run is the coarse dx = 2 mm drop for at most a few hundred
 steps.
@@ -14,13 +14,14 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import h5py
 
 VESPH = str(Path(sys.executable).with_name("vesph"))
-SCRATCH = Path("/tmp/vesph-robustness")
+SCRATCH = Path(tempfile.gettempdir()) / "vesph-robustness"
 TINY = "--set numerics.dx=2e-3 --set 'drop.center=[0,0,0.0125]' --set numerics.threads=1"
 SHORT = f"{TINY} --set run.t_end=0.004 --set run.output_every=1e-4 --quiet"
 rows = []

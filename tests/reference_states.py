@@ -57,8 +57,7 @@ def state_after(name, steps=STEPS):
     sim = Simulation(case_of(name))
     for _ in range(steps):
         sim.step()
-    if hasattr(sim, "sync_host"):
-        sim.sync_host()
+    sim.sync_host()
     return {f: np.array(getattr(sim, f)) for f in FIELDS}
 
 

@@ -136,7 +136,6 @@ class Simulation:
                                                   origin64, period64)
         if not self.wall_mirror:     # the wall-on rows' L adds wall neighbours with "mirror" only
             wstart, wnbr = np.zeros(lay.n_wall_on + 1, np.int64), np.empty(0, np.int32)
-        self.rho_wall_static = rho_static.astype(ft)
         normal = np.zeros((self.tau_wall.shape[0], 3), ft)
         if self.wall_tau:
             normal = wall_on_normals(lay.x, lay.link, nf, nr).astype(ft)
@@ -147,7 +146,6 @@ class Simulation:
         if self.fang:
             m64, rho64 = fang_static(lay.x, nf, n.dx, self.mass, self.h, origin64, period64)
             fang_mirror, fang_rho = m64.astype(ft), rho64.astype(ft)
-        self.wall_normal = normal
 
         t = self.typed
         self.st = State(self.x, self.v, self.rho, self.p, self.tau, self.L, self.s, self.R,
@@ -158,7 +156,7 @@ class Simulation:
         self.ker = Kernel(t(self.h), t(self.mass), t(self.w_dx), t(self.n_exp))
         self.opt = typed_tuple(Options, ft, **options_of(case))
         self.geo = Geometry(self.period, self.box_origin, self.gravity)
-        self.wl = Walls(lay.link, normal, self.rho_wall_static, wstart, wnbr, out_mirror,
+        self.wl = Walls(lay.link, normal, rho_static.astype(ft), wstart, wnbr, out_mirror,
                         fang_mirror, fang_rho)
         self.passes = scheme.rate_passes(case)
         self.timings = {}

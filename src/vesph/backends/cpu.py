@@ -12,6 +12,7 @@ import numba as nb
 import numpy as np
 
 from .. import rows
+from ..neighbours import build_neighbour_list, build_point_list, half_pair_list
 from ..params import Neighbours
 from ..physics import (add9, density_diffusion_pair, kernel_dwdr, like, separation,
                        velocity_gradient_pair)
@@ -326,8 +327,6 @@ class CpuBackend:
                 and max_displacement(s.n_fluid, s.x, s.x_ref, s.period) < 0.5 * s.skin):
             return
         s.before_rebuild()
-        from ..neighbours import build_neighbour_list, build_point_list, half_pair_list
-
         nf = s.n_fluid
         s.x_ref[:] = s.x[:nf]
         radius = 2.0 * s.h + s.skin

@@ -30,13 +30,13 @@ from ..device import check_device, cuda
 from ..geometry import domain_bounds
 from ..neighbours import _scan_point, _scan_row
 from ..params import Neighbours, Rates, State, Walls
+from . import CUDA_SUPPORTS
 
 THREADS = 128                   # threads per block of the particle kernels
 SCAN_BLOCK = 256                # threads per block of the prefix sum
 LIST_ROOM = 1.2                 # a neighbour list's device array holds this times its pairs
 
-SUPPORTS = {"periodic": True, "fang2006": True, "wall_velocity=mirror": True,
-            "wall_polymer_stress=constitutive": True, "half_pairs": False}
+SUPPORTS = CUDA_SUPPORTS        # declared in vesph.backends (no numba.cuda import to validate a case)
 
 
 def _blocks(n, threads=THREADS):
