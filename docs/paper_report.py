@@ -24,6 +24,7 @@ from vesph.case import load_case
 from vesph.output import read_history
 from vesph.plot import plot
 from vesph.validation.drop import extrema, reference_width
+from vesph.widths import continuum_width_D
 
 OUT = Path(__file__).resolve().parent / "paper"
 
@@ -94,7 +95,7 @@ def fig4(study_dir):
         case = load_case(folder / "case.toml")
         h = read_history(folder)
         D = case.drop.diameter
-        curves.setdefault(r["fluid.model"], []).append((case.numerics.dx, h["T"], h["width_x"] / D))
+        curves.setdefault(r["fluid.model"], []).append((case.numerics.dx, h["T"], continuum_width_D(h, case)))
     Tr, wr = reference_width()
     for ax, model in zip(axes, ("newtonian", "oldroyd-b")):
         for dx, T, w in sorted(curves.get(model, []), reverse=True):

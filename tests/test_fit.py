@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from vesph import widths
 from vesph.cli import app
 from vesph.fit import FIT_CURVE_PNG, FIT_JSON, FIT_LOSS_PNG, FitError, load_fit, run_fit
 from vesph.fit_data import read_curve
@@ -74,7 +75,7 @@ def test_tiny_fit_writes_fit_json_and_plots(full_fit):
     losses = [e["loss"] for e in info["evaluations"]]
     assert all(isinstance(v, float) and v > 0 for v in losses)
     assert info["best"]["loss"] == min(losses)
-    assert info["loss"]["model_width"] == "(width_x + dx) / D"
+    assert info["loss"]["model_width"] == widths.DEFINITION
     lam = [e["parameters"]["fluid.lambda1"] for e in info["evaluations"]]
     assert all(0.005 <= v <= 0.08 for v in lam) and len(set(lam)) == 4
     unc = info["uncertainty"]

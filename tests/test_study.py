@@ -139,7 +139,9 @@ def test_run_writes_folders_and_summary(ran):
     assert [float(r["fluid.lambda1"]) for r in rows] == [0.02, 0.04]
     for r in rows:
         assert r["status"] == "completed" and r["action"] == "ran"
-        assert 1.0 <= float(r["max_width_D"]) < 1.1           # the drop has barely touched down
+        # the drop has barely touched down; the continuum width (vesph.widths) of the lattice sphere
+        # at dx = D / 10 is 0.99 D: its 7.5-degree windows off the lattice axes end inside R - dx/2
+        assert 0.97 <= float(r["max_width_D"]) < 1.1
         assert 0.0 <= float(r["T_max"]) <= 0.1 + 1e-9          # T = t V / D, t_end = 0.002 s
         assert r["min_width_D"] == "" and r["S"] == ""         # no contraction yet: empty
         assert 0.9 < float(r["final_height_D"]) < 1.15

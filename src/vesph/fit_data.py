@@ -121,7 +121,7 @@ def curve_from_run(run_dir: str | os.PathLike, out: str | os.PathLike) -> Path:
     """Write the continuum width of a run folder (:func:`vesph.fit_loss.model_width_D`) as a CSV
     with the columns ``T`` and ``width_D``."""
     from .case import load_case
-    from .fit_loss import model_width_D
+    from .fit_loss import MODEL_WIDTH, model_width_D
     from .output import read_history
 
     run_dir = Path(run_dir)
@@ -133,7 +133,7 @@ def curve_from_run(run_dir: str | os.PathLike, out: str | os.PathLike) -> Path:
         fl = case.fluid
         f.write(f"# vesph run {case.name}: model {fl.model}, lambda1 = {fl.lambda1:g} s, epsilon = "
                 f"{fl.epsilon:g}, eta_p = {fl.eta_p:g} Pa s, dx = {case.numerics.dx:g} m, "
-                f"scheme {case.numerics.scheme}\n# continuum width (width_x + dx) / D against T\n")
+                f"scheme {case.numerics.scheme}\n# continuum width against T: {MODEL_WIDTH}\n")
         f.write("T,width_D\n")
         for T, v in zip(hist["T"], w):
             f.write(f"{T:.6g},{v:.6g}\n")

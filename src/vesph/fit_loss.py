@@ -1,9 +1,8 @@
 """The loss of a fit: how far one run's spreading curve is from the measured one.
 
-The model curve is the run's continuum width over D. Today that is ``(width_x + dx) / D`` (the
-particle-centre extent of history.csv plus one particle's cube, half a dx on each side, as
-:mod:`vesph.validation.drop` compares with Figueiredo et al. 2016); :func:`model_width_D` is the
-one place that defines it, so that a better definition (issue 13) changes it here.
+The model curve is the run's continuum width over D, the one definition of :mod:`vesph.widths`
+(history.csv's ``width_continuum``: the azimuthally averaged outer extent plus dx), the same width
+that the plots and :mod:`vesph.validation.drop` compare with Figueiredo et al. (2016).
 
 The loss is the rms, over the measured points with T inside the window, of
 (model - data) / sigma, the model linearly interpolated onto the data's T; sigma is the data's
@@ -16,9 +15,11 @@ import math
 
 import numpy as np
 
+from .widths import DEFINITION, continuum_width_D
+
 __all__ = ["MODEL_WIDTH", "LossError", "curve_loss", "model_width_D"]
 
-MODEL_WIDTH = "(width_x + dx) / D"   # the definition in words, written into fit.json
+MODEL_WIDTH = DEFINITION   # the definition in words, written into fit.json (vesph.widths)
 
 
 class LossError(ValueError):
@@ -26,8 +27,8 @@ class LossError(ValueError):
 
 
 def model_width_D(hist: dict[str, np.ndarray], case) -> np.ndarray:
-    """The continuum width / D of a run's history rows: (width_x + dx) / D."""
-    return (hist["width_x"] + case.numerics.dx) / case.drop.diameter
+    """The continuum width / D of a run's history rows (:func:`vesph.widths.continuum_width_D`)."""
+    return continuum_width_D(hist, case)
 
 
 def window_mask(T: np.ndarray, window: tuple[float, float]) -> np.ndarray:

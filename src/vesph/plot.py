@@ -2,7 +2,7 @@
 
 ``plot(path)`` writes into the folder:
 
-* ``width_height.png``: width/D and height/D against T = tV/D (one curve per case of a study;
+* ``width_height.png``: the continuum width / D (vesph.widths) and height/D against T = tV/D (one curve per case of a study;
   an optional reference width/D curve, a two-column T, width/D text file, in black);
 * ``isotropy.png``: the lattice's imprint against T, one curve per case (history.csv's
   ``anisotropy`` and ``paired_fraction``, vesph.isotropy), with issue 13's bars (2% and 5%)
@@ -28,6 +28,7 @@ import numpy as np
 
 from .case import CaseError, load_case
 from .clumping import clump_fraction
+from .widths import continuum_width_D
 from .output import CASE_FILE, HISTORY_FILE, OutputError, read_history
 
 __all__ = ["PlotError", "PlotNote", "plot", "DEFAULT_TOP_VIEW_T"]
@@ -114,7 +115,7 @@ def _history_plot(runs, out: Path, reference: Path | None) -> Path:
             continue
         D = case.drop.diameter
         name = _label(params) if params else label
-        ax_w.plot(hist["T"], hist["width_x"] / D, label=name)
+        ax_w.plot(hist["T"], continuum_width_D(hist, case), label=name)
         ax_h.plot(hist["T"], hist["height"] / D, label=name)
         drawn += 1
     if drawn == 0:
@@ -123,7 +124,7 @@ def _history_plot(runs, out: Path, reference: Path | None) -> Path:
     if reference is not None:
         Tr, wr = _reference(reference)
         ax_w.plot(Tr, wr, color="black", lw=2, label=f"reference ({reference.name})")
-    ax_w.set(xlabel="T = tV/D", ylabel="width / D", title="spreading width")
+    ax_w.set(xlabel="T = tV/D", ylabel="continuum width / D", title="spreading width")
     ax_h.set(xlabel="T = tV/D", ylabel="height / D", title="height")
     for ax in (ax_w, ax_h):
         ax.grid(alpha=0.3)

@@ -38,6 +38,7 @@ from .case import Case, CaseError, _fmt, _toml_value, case_from_dict, case_to_di
 from .case import load_case, preset_names, read_toml_file
 from .checkpoint import CHECKPOINT_FILE, CheckpointError, read_checkpoint
 from .output import CASE_FILE, HISTORY_FILE, RUN_JSON_FILE, _atomic_write, read_history
+from .widths import continuum_width_D
 
 __all__ = ["Study", "StudyError", "StudyResult", "load_study", "run_study", "summary_rows",
            "STUDY_JSON", "SUMMARY_CSV", "SUMMARY_JSON"]
@@ -546,7 +547,7 @@ def run_metrics(folder: Path, case: Case) -> dict[str, Any]:
     if hist["T"].size == 0:
         return row
     D = case.drop.diameter
-    T, w = hist["T"], hist["width_x"] / D
+    T, w = hist["T"], continuum_width_D(hist, case)
     ex = extrema(T, w, t_impact=impact_T(case))
     if ex is None:       # fewer than 3 rows after the impact: the largest width so far
         k = int(w.argmax())

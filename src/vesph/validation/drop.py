@@ -1,8 +1,8 @@
 """Validation case 5: the Oldroyd-B drop's width against Figueiredo et al. (2016).
 
-The reference (digitised, shipped in ``data/``) is the continuum width of the drop. vesph's history
-holds particle-centre extents; a particle stands for a cube of side dx, so the comparable continuum
-width is ``width_x + dx`` (half a cube beyond the outermost centre on each side). Both are reported.
+The reference (digitised, shipped in ``data/``) is the continuum width of the drop. vesph's
+continuum width is :mod:`vesph.widths`' (history.csv's ``width_continuum``: the azimuthally averaged
+outer extent of the particle centres plus dx); the particle-centre width_x is reported beside it.
 """
 
 from importlib import resources
@@ -10,6 +10,7 @@ from importlib import resources
 import numpy as np
 
 from ..output import read_history
+from ..widths import continuum_width
 
 
 def reference_width():
@@ -66,7 +67,8 @@ def compare(run_dir, diameter=0.02, dx=None, window=(1.5, 5.0)):
     T = h["T"]
     out = {"dx": dx, "T_end": float(T[-1]), "wall": wall_label(num)}
     Tr, wr = reference_width()
-    for label, w in (("centre", h["width_x"] / diameter), ("continuum", (h["width_x"] + dx) / diameter)):
+    continuum, out["continuum_definition"] = continuum_width(h, dx)
+    for label, w in (("centre", h["width_x"] / diameter), ("continuum", continuum / diameter)):
         ex = extrema(T, w)
         sel = (T >= window[0]) & (T <= min(window[1], T[-1], Tr[-1]))
         err = w[sel] - np.interp(T[sel], Tr, wr)

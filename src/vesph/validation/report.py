@@ -22,6 +22,7 @@ from . import constitutive as cm  # noqa: E402
 from . import drop as dp  # noqa: E402
 from . import operators as op  # noqa: E402
 from ..output import read_history  # noqa: E402
+from ..widths import continuum_width  # noqa: E402
 
 ETA_P, LAMBDA1 = 3.6, 0.02
 COMMAND = "python -m vesph.validation.report"
@@ -106,8 +107,8 @@ def _drop_section(img, run_dirs):
     for d in run_dirs:
         r = dp.compare(d)
         h = read_history(d)
-        ax.plot(h["T"], (h["width_x"] + r["dx"]) / 0.02,
-                label=f"vesph dx = {r['dx']:g} m, {r['wall']} (width + dx)")
+        ax.plot(h["T"], continuum_width(h, r["dx"])[0] / 0.02,
+                label=f"vesph dx = {r['dx']:g} m, {r['wall']}")
         rows.append(r)
     ax.set(xlabel="T = t V / D", ylabel="width / D", title="Oldroyd-B drop: Re = 5, Wi = 1, beta = 0.1")
     ax.legend()
@@ -124,11 +125,10 @@ def _drop_section(img, run_dirs):
 
     lines = ["`vesph run drop-oldroyd-b --set numerics.dx=DX --set run.t_end=0.1 --set run.snapshot_every=0.01`",
              "(the consistent wall: add `--set numerics.wall_velocity=mirror --set numerics.wall_polymer_stress=constitutive`),",
-             f"then `{COMMAND} --drop-runs RUN_DIR ...`. vesph's history holds particle-centre extents; a particle",
-             "stands for a cube of side dx, so the continuum width compared is `width_x + dx` (the centre width is",
-             "given too). At T = 0 the centre width is exactly D (the lattice points at +-D/2 lie on the sphere),",
-             "so the centre measure matches the continuum before impact and width + dx bounds it from above in a",
-             "thin lamella. History rows every 1e-3 s, i.e. every 0.05 in T.", "",
+             f"then `{COMMAND} --drop-runs RUN_DIR ...`. The width compared is the continuum width of",
+             "vesph.widths (history.csv's `width_continuum`: the fluid's outer extent averaged over 24 azimuthal",
+             "windows, plus half a spacing on each side; `width_x + dx` for runs older than that column);",
+             "the particle-centre width_x is given too. History rows every 1e-3 s, i.e. every 0.05 in T.", "",
              "![drop](validation/drop_width.png)", "",
              "| run | width measure | max width/D | T of max | min width/D | T of min | max error 1.5 <= T <= 5 | RMS error |",
              "|---|---|---|---|---|---|---|---|",
