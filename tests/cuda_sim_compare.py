@@ -42,12 +42,17 @@ CASES = {
                                            "numerics.wall_polymer_stress=constitutive"]),
     # the periodic channel of validation case 3 (H/dx = 4, 7 x 7 dx periodic), driven by a body force
     "channel-consistent": (None, []),
+    # the isotropy remedies, the vesph scheme's defaults for a drop, given explicitly: the shell
+    # packing, eq. 14 in principal axes, particle shifting with the rho and tau corrections
+    "oldroyd-b-remedies": ("drop-oldroyd-b", TINY + [
+        "numerics.packing=shells", "numerics.artificial_stress_frame=principal",
+        "numerics.shifting=2.0", "numerics.shifting_correct=true"]),
 }
 # (case, precision) pairs: every option in float64; the full vesph scheme and the fang2006 wall
 # also in float32
 RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64", "ptt-vesph-filter@float32",
         "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32", "ptt-consistent@float64",
-        "channel-consistent@float64")
+        "channel-consistent@float64", "oldroyd-b-remedies@float64", "oldroyd-b-remedies@float32")
 RATES = ("dv", "drho", "dtau", "L", "p", "tau", "s", "R", "v")
 STATE = ("x", "v", "rho", "tau", "p", "dv", "drho", "dtau")
 

@@ -1,7 +1,8 @@
 """Checkpoint, resume, interruption (SIGINT/SIGTERM/SIGKILL) and bad checkpoints (issue 7).
 
-All runs are the coarse drop of test_engine (dx = 2 mm, 515 fluid particles, one thread) for
-300 steps of 1e-5 s, checkpointed every 20 steps: a few seconds each once numba's cache is warm.
+All runs are the coarse drop of test_engine (dx = 2 mm, 524 fluid particles in shells, one
+thread) for 300 steps of 1e-5 s, checkpointed every 20 steps: a few seconds each once numba's
+cache is warm.
 """
 
 import json
@@ -330,7 +331,7 @@ BAD = {
     "foreign": (lambda p: h5py.File(p, "w").close(), "not a vesph checkpoint"),
     "format": (lambda p: _edit_checkpoint(p, _set_format), f"reads format {FORMAT_VERSION} only"),
     "missing": (lambda p: _edit_checkpoint(p, _drop_dtau), "missing datasets dtau"),
-    "shape": (lambda p: _edit_checkpoint(p, _short_x), "dataset 'x' has shape (514, 3), expected (515, 3)"),
+    "shape": (lambda p: _edit_checkpoint(p, _short_x), "dataset 'x' has shape (523, 3), expected (524, 3)"),
     "other-case": (lambda p: _edit_checkpoint(p, _all_short), "not this run's checkpoint"),
     "absent": (lambda p: p.unlink(), "no such file"),
     "other-precision": (lambda p: _edit_checkpoint(p, _as_float32_run),

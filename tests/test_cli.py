@@ -64,11 +64,16 @@ def test_show_unknown_preset(cli):
 
 
 def test_info_prints_the_paper_counts(cli):
-    r = cli("info", "drop-oldroyd-b")
+    # the paper's counts are those of its cubic lattice (the vesph scheme packs the drop in
+    # shells: round(V_sphere / dx^3) = 268,083 fluid particles)
+    r = cli("info", "drop-oldroyd-b", "--set", "numerics.packing=lattice")
     assert r.exit_code == 0
     for number in ("267761", "58081", "174243", "500085"):
         assert number in r.stdout
     assert "fluid 267761" in r.stdout and "total 500085" in r.stdout
+    r = cli("info", "drop-oldroyd-b")
+    assert r.exit_code == 0
+    assert "fluid 268083" in r.stdout and "total 500407" in r.stdout
 
 
 def test_info_typo_key(cli):

@@ -41,7 +41,8 @@ HERE = Path(__file__).parent
 RTOL = {"float64": 1e-10, "float32": 1e-3}
 RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64",
         "ptt-vesph-filter@float32", "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32",
-        "ptt-consistent@float64", "channel-consistent@float64")
+        "ptt-consistent@float64", "channel-consistent@float64", "oldroyd-b-remedies@float64",
+        "oldroyd-b-remedies@float32")
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +58,7 @@ def sim_results():
 def test_cuda_rates_and_three_steps_match_cpu(sim_results, run):
     res = sim_results[run]
     rtol = RTOL[run.split("@")[1]]
-    assert res["n_fluid"] >= 80
+    assert res["n_fluid"] >= 60
     bad = {k: v for k, v in res.items() if not k.startswith("n_") and not v <= rtol}
     assert not bad, f"CUDA (simulator) vs CPU beyond rtol {rtol}: {bad}"
 

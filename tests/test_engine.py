@@ -174,6 +174,9 @@ RUN_OVERRIDES = [
     "run.t_end=0.006",                              # 600 steps of 1e-5 s: contact, some spreading
     "run.output_every=1e-4",
     "run.snapshot_every=2e-3",
+    # the lattice, invariant under x <-> y (test_run_is_symmetric_in_x_and_y; the default shell
+    # packing's random rotations are not)
+    "numerics.packing=lattice",
     ONE_THREAD,
 ]
 
@@ -212,7 +215,8 @@ def test_run_no_particle_crosses_the_wall(drop_run):
 def test_run_is_symmetric_in_x_and_y(drop_run):
     _, result = drop_run
     hist = vesph.read_history(result.path)
-    # the set-up (drop, lattice, wall, gravity) is invariant under x <-> y; only the order of
+    # the set-up (drop, lattice, wall, gravity; eq. 14 in principal axes and the shifting are
+    # frame invariant) is invariant under x <-> y; only the order of
     # floating-point sums differs (cells are visited x-major), which perturbs at round-off and
     # grows over the run (measured 1.7e-16 relative at 600 steps, 7e-15 at 1200). 1e-9 relative leaves 5 orders
     # of margin and still catches any genuine x/y asymmetry (which starts at O(dx) = 1e-1 D).

@@ -8,7 +8,8 @@ from vesph.geometry import FLUID, WALL_ON, WALL_OUT, build_layout, count_particl
 
 
 def _case(dx: str, *more):
-    return load_case("drop-oldroyd-b", [f"numerics.dx={dx}", *more])
+    # the paper's lattice (the vesph scheme packs the drop in shells: tests/test_isotropy_remedies.py)
+    return load_case("drop-oldroyd-b", [f"numerics.dx={dx}", "numerics.packing=lattice", *more])
 
 
 def test_counts_dx_2_5e4_exact():

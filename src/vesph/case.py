@@ -222,17 +222,26 @@ class Domain(_Model):
 SCHEME_DEFAULTS: dict[str, dict[str, Any]] = {
     "paper": {"density": "continuity", "wall_viscous": "zero", "gradient_correction": False, "density_diffusion": 0.0,
               "wall_pressure": "shepard", "wall_tension": True, "negative_pressure": "keep", "artificial_viscosity": 0.0,
-              "density_filter_every": 0, "wall_velocity": "zero", "wall_polymer_stress": "shepard"},
+              "density_filter_every": 0, "wall_velocity": "zero", "wall_polymer_stress": "shepard",
+              "packing": "lattice", "artificial_stress_frame": "components", "shifting": 0.0},
     "vesph": {"density": "continuity", "wall_viscous": "wall-gradient", "gradient_correction": True,
               "density_diffusion": 0.1, "wall_pressure": "shepard-compression",
               "wall_tension": False, "negative_pressure": "keep", "artificial_viscosity": 0.2,
-              "density_filter_every": 0, "wall_velocity": "mirror", "wall_polymer_stress": "constitutive"},
+              "density_filter_every": 0, "wall_velocity": "mirror", "wall_polymer_stress": "constitutive",
+              "packing": "shells", "artificial_stress_frame": "principal", "shifting": 2.0},
 }
 # the consistent wall (wall_velocity = "mirror" with wall_polymer_stress = "constitutive") is an
 # option of the improved wall with its velocity gradient; for the fang2006 wall, or a case that
 # sets wall_viscous = "zero", a scheme's defaults leave the paper's wall-out velocity and Shepard
 # wall stress instead (a key given explicitly still wins, and is checked)
 CONSISTENT_WALL_OFF = {"wall_velocity": "zero", "wall_polymer_stress": "shepard"}
+# the isotropy remedies (docs/isotropy.md) are the drop's: the channel and the layer start on
+# their own lattice (no sphere to pack) and have no impact speed to scale the shift, so a scheme's
+# defaults leave them the lattice and no shifting; and the artificial stress on the normal
+# components only (artificial_stress_components = "normal", the channel's set-up) is a
+# component-by-component form, so a scheme leaves it in components (docs/numerics.md)
+ISOTROPY_OFF_WITHOUT_DROP = {"packing": "lattice", "shifting": 0.0}
+PRINCIPAL_OFF_FOR_NORMAL = {"artificial_stress_frame": "components"}
 
 
 def _check_supported(device: str, option: str, section: str, key: str, value: Any) -> None:
@@ -310,6 +319,21 @@ class Numerics(_Model):
     )
     density_diffusion: float = Field(
         0.1, ge=0, le=1, description="delta-SPH density diffusion coefficient delta, 0 = off"
+    )
+    packing: Literal["lattice", "shells"] = Field(
+        "shells", description="initial packing of the drop: 'lattice' (paper, the cubic lattice clipped to the sphere) or 'shells' (isotropic: concentric shells of radius (k + 1/2) dx, Fibonacci-spiral points, counts by shell volume, mass rho0 V_sphere / N)"
+    )
+    artificial_stress_frame: Literal["components", "principal"] = Field(
+        "principal", description="eq. 14 component by component in the x, y, z frame (paper) or on the principal stresses (Gray, Monaghan & Swift 2001: frame invariant, no sideways force on a symmetric drop)"
+    )
+    shifting: float = Field(
+        2.0, ge=0, description="particle shifting coefficient A, 0 = off: dr = -A h U dt sum_j V_j (1 + 0.2 (W_ij / W(dx))^4) grad W_ij each step (Sun et al. 2017), U = shifting_speed, the normal part removed near the free surface"
+    )
+    shifting_speed: Annotated[float | Literal["drop"], _number_or("drop")] = Field(
+        "drop", description="the speed U of the shift, m/s: 'drop' = |drop.velocity| (a drop case only)"
+    )
+    shifting_correct: bool = Field(
+        True, description="after a shift, correct rho and tau by the Taylor term dr . grad phi"
     )
     threads: int = Field(0, ge=0, description="numba threads, 0 = all cores")
     half_pairs: Literal["auto", "none", "momentum", "all"] = Field(
@@ -425,15 +449,24 @@ class Case(_Model):
     @classmethod
     def _consistent_wall_where_it_applies(cls, data: Any) -> Any:
         """The scheme's consistent-wall defaults only where the wall can take them (see
-        CONSISTENT_WALL_OFF); keys the case gives are left as they are."""
+        CONSISTENT_WALL_OFF), its isotropy remedies only where they apply
+        (ISOTROPY_OFF_WITHOUT_DROP, PRINCIPAL_OFF_FOR_NORMAL); keys the case gives are left as
+        they are."""
         if not isinstance(data, dict):
             return data
         wall = data.get("wall") if isinstance(data.get("wall"), dict) else {}
         num = data.get("numerics") if isinstance(data.get("numerics"), dict) else {}
+        off = {}
         if wall.get("boundary") == "fang2006" or num.get("wall_viscous") == "zero":
-            filled = {k: v for k, v in CONSISTENT_WALL_OFF.items() if k not in num}
-            if filled:
-                data = {**data, "numerics": {**num, **filled}}
+            off.update(CONSISTENT_WALL_OFF)
+        geometry = data.get("geometry") if isinstance(data.get("geometry"), dict) else {}
+        if geometry.get("kind", "drop") != "drop":
+            off.update(ISOTROPY_OFF_WITHOUT_DROP)
+        if num.get("artificial_stress_components") == "normal":
+            off.update(PRINCIPAL_OFF_FOR_NORMAL)
+        filled = {k: v for k, v in off.items() if k not in num}
+        if filled:
+            data = {**data, "numerics": {**num, **filled}}
         return data
 
     @model_validator(mode="after")
@@ -456,12 +489,29 @@ class Case(_Model):
                   "the consistent wall is wall_velocity = 'mirror' with wall_polymer_stress = "
                   "'constitutive', together or not at all (the constitutive wall stress with v = 0 "
                   "on the wall-out particles sees 0.44 of the wall shear); set both")
+        if n.artificial_stress_frame == "principal" and n.artificial_stress_components == "normal":
+            _fail("numerics", "artificial_stress_frame", "principal",
+                  "acts on every principal stress; artificial_stress_components = 'normal' is a "
+                  "component-by-component form: set artificial_stress_frame = 'components'")
+        if n.packing == "shells" and self.geometry.kind != "drop":
+            _fail("numerics", "packing", "shells",
+                  f"packs the drop; geometry.kind = '{self.geometry.kind}' starts on its lattice: "
+                  "set packing = 'lattice'")
+        if n.shifting > 0 and n.shifting_speed == "drop" and self.geometry.kind != "drop":
+            _fail("numerics", "shifting_speed", "drop",
+                  f"geometry.kind = '{self.geometry.kind}' has no drop speed: give the speed U of "
+                  "the shift in m/s, or set numerics.shifting = 0")
         # what the device's backend declares it runs (vesph.backends.SUPPORTS)
         for key, on in (("wall_polymer_stress", "constitutive"), ("wall_velocity", "mirror")):
             if getattr(n, key) == on:
                 _check_supported(n.device, f"{key}={on}", "numerics", key, on)
         if self.wall.boundary == "fang2006":
             _check_supported(n.device, "fang2006", "wall", "boundary", "fang2006")
+        if n.shifting > 0:
+            _check_supported(n.device, "shifting", "numerics", "shifting", n.shifting)
+        if n.artificial_stress_frame == "principal":
+            _check_supported(n.device, "artificial_stress_frame=principal", "numerics",
+                             "artificial_stress_frame", "principal")
         if n.half_pairs in ("momentum", "all"):
             _check_supported(n.device, "half_pairs", "numerics", "half_pairs", n.half_pairs)
         if self.geometry.kind != "drop":

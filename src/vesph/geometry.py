@@ -60,6 +60,59 @@ def drop_positions(diameter: float, center, dx: float) -> np.ndarray:
     return np.asarray(center, dtype=np.float64) + dx * offsets.astype(np.float64)
 
 
+SHELL_SEED = 12345     # the shells' pseudo-random rotations: fixed, so that a layout is reproducible
+
+
+def shell_count(diameter: float, dx: float) -> int:
+    """Fluid particles of the shell packing: N = round(V_sphere / dx^3)."""
+    return int(round(np.pi / 6.0 * diameter ** 3 / dx ** 3))
+
+
+def drop_positions_shells(diameter: float, center, dx: float) -> np.ndarray:
+    """An isotropic packing of the drop (numerics.packing = "shells"), shape (n_fluid, 3), m.
+
+    Concentric shells k = 0 .. K-1 (K = round(D / (2 dx)), spacing a = D / (2 K), close to dx) of
+    radius (k + 1/2) a; shell k holds the share of N = :func:`shell_count` particles proportional
+    to its volume 4/3 pi ((k + 1)^3 - k^3) a^3 (largest-remainder rounding), spread by a
+    Fibonacci spiral, each shell turned by a pseudo-random rotation (uniform on SO(3), fixed seed)
+    so that the shells' spirals do not line up. The particle mass rho0 V_sphere / N
+    (vesph.simulation.particle_mass) makes the drop's mass exact.
+    """
+    R = 0.5 * diameter
+    K = max(1, int(round(R / dx)))
+    N = shell_count(diameter, dx)
+    a = R / K
+    shell = np.arange(1, K + 1) ** 3 - np.arange(K) ** 3
+    share = shell / shell.sum() * N
+    counts = np.floor(share).astype(int)
+    counts[np.argsort(-(share - counts), kind="stable")[:N - counts.sum()]] += 1
+    rng = np.random.default_rng(SHELL_SEED)
+    golden = np.pi * (3.0 - np.sqrt(5.0))
+    pts = []
+    for k, n in enumerate(counts):
+        i = np.arange(n) + 0.5
+        z = 1.0 - 2.0 * i / n
+        rxy = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+        th = golden * i
+        p = np.stack([rxy * np.cos(th), rxy * np.sin(th), z], axis=1)
+        q = rng.normal(size=4)          # a random unit quaternion: a uniform random rotation
+        q /= np.linalg.norm(q)
+        w, b, c, d = q
+        rot = np.array([[w*w + b*b - c*c - d*d, 2*(b*c - w*d), 2*(b*d + w*c)],
+                        [2*(b*c + w*d), w*w - b*b + c*c - d*d, 2*(c*d - w*b)],
+                        [2*(b*d - w*c), 2*(c*d + w*b), w*w - b*b - c*c + d*d]])
+        pts.append((k + 0.5) * a * p @ rot.T)
+    return np.asarray(center, dtype=np.float64) + np.concatenate(pts)
+
+
+def _drop(case) -> np.ndarray:
+    """The drop's fluid positions of numerics.packing, (n_fluid, 3) m."""
+    d, dx = case.drop, case.numerics.dx
+    if case.numerics.packing == "shells":
+        return drop_positions_shells(d.diameter, d.center, dx)
+    return drop_positions(d.diameter, d.center, dx)
+
+
 def wall_positions(half_width: float, dx: float, layers: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Wall-on lattice on z = 0 over |x|, |y| <= half_width (centred on the axis) and its wall-out copies.
 
@@ -117,9 +170,19 @@ def build_layout(case) -> Layout:
     if case.geometry.kind != "drop":
         return _periodic_layout(case)
     dx = case.numerics.dx
-    xf = drop_positions(case.drop.diameter, case.drop.center, dx)
+    xf = _drop(case)
     x_on, x_out, link = wall_positions(case.wall.half_width, dx, case.wall.layers)
     return _layout(xf, x_on, x_out, link)
+
+
+def particle_mass(case, n_fluid) -> float:
+    """The mass of every particle, kg: rho0 dx^3 on a lattice; for the drop's shell packing
+    (numerics.packing = "shells") rho0 V_sphere / n_fluid, so that the drop's mass is exact (the
+    wall's particles take the same mass)."""
+    f, n = case.fluid, case.numerics
+    if case.geometry.kind == "drop" and n.packing == "shells":
+        return f.rho0 * np.pi / 6.0 * case.drop.diameter ** 3 / n_fluid
+    return f.rho0 * n.dx ** 3
 
 
 def domain_bounds(case) -> tuple[np.ndarray, np.ndarray]:
@@ -144,7 +207,8 @@ def count_particles(case) -> dict[str, int]:
         return {"fluid": lay.n_fluid, "wall-on": lay.n_wall_on, "wall-out": lay.n_wall_out,
                 "total": lay.n_total}
     dx = case.numerics.dx
-    nf = _lattice_offsets(0.5 * case.drop.diameter / dx).shape[0]
+    nf = (shell_count(case.drop.diameter, dx) if case.numerics.packing == "shells"
+          else _lattice_offsets(0.5 * case.drop.diameter / dx).shape[0])
     n_side = 2 * int(np.floor(case.wall.half_width / dx + 1e-9)) + 1
     non = n_side * n_side
     nout = non * case.wall.layers

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from .geometry import count_particles
+from .geometry import count_particles, particle_mass
 from .stability import choose_dt, stability_bounds
 
 # Floats and flag bytes held per particle by the engine (x, v, p, rho, tau, L, s, R; bool flags),
@@ -29,7 +29,7 @@ def case_summary(case) -> dict:
     per_particle = FLOATS_PER_PARTICLE * np.dtype(n.dtype).itemsize + FLAG_BYTES_PER_PARTICLE
     memory = (counts["total"] * per_particle
               + (counts["fluid"] + counts["wall-on"]) * pairs_per_row * BYTES_PER_PAIR)
-    return {"counts": counts, "h": n.h, "mass": case.fluid.rho0 * n.dx ** 3, "dt": dt,
+    return {"counts": counts, "h": n.h, "mass": particle_mass(case, counts["fluid"]), "dt": dt,
             "bounds": stability_bounds(case), "steps": steps, "memory_bytes": memory,
             "fluid_particle_steps": counts["fluid"] * steps,
             "estimated_s": counts["fluid"] * steps / NOMINAL_RATE}

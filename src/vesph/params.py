@@ -13,6 +13,7 @@ Groups:
 * :class:`Material` the fluid (eqs. 3, 7, 8).
 * :class:`Kernel` the smoothing kernel and the particle mass.
 * :class:`Options` the numerical options of :mod:`vesph.case` ``[numerics]`` as numbers and flags.
+* :class:`Shift`  the particle shifting of numerics.shifting.
 * :class:`Geometry` the periodic box and the body force.
 * :class:`Walls`  the improved wall's fixed arrays (links, normals, static sums).
 * :class:`Neighbours` a compressed neighbour list: row i's neighbours are nbr[start[i]:start[i+1]].
@@ -73,7 +74,8 @@ class Options(NamedTuple):
     wall_gradient: wall-on L (wall_viscous = "wall-gradient"); wall_compression: wall_pressure =
     "shepard-compression"; shepard_tau: the wall-on tau is the Shepard average (else state of
     its own, wall_polymer_stress = "constitutive"); polymer: a polymer stress (not Newtonian);
-    clip_negative: negative_pressure = "clip"; kick_rho: continuity density.
+    clip_negative: negative_pressure = "clip"; kick_rho: continuity density; principal: eq. 14
+    in the principal axes of sigma (artificial_stress_frame = "principal").
     """
     delta: float
     alpha: float
@@ -89,6 +91,15 @@ class Options(NamedTuple):
     polymer: bool
     clip_negative: bool
     kick_rho: bool
+    principal: bool
+
+
+class Shift(NamedTuple):
+    """numerics.shifting: D = A h U dt m^2 (U = |drop.velocity|), dx m (the step's cap SHIFT_MAX dx),
+    correct: rho and tau corrected by dr . grad phi (numerics.shifting_correct)."""
+    D: float
+    dx: float
+    correct: bool
 
 
 class Geometry(NamedTuple):
@@ -140,7 +151,17 @@ def options_of(case) -> dict:
         wall_compression=n.wall_pressure == "shepard-compression",
         shepard_tau=not (polymer and n.wall_polymer_stress == "constitutive"),
         polymer=polymer, clip_negative=n.negative_pressure == "clip",
-        kick_rho=n.density == "continuity")
+        kick_rho=n.density == "continuity",
+        principal=n.artificial_stress_frame == "principal")
+
+
+def shift_of(case, dt) -> dict:
+    """The :class:`Shift` of a case at time step dt (s) as a dict of Python values."""
+    n = case.numerics
+    speed = n.shifting_speed
+    if speed == "drop":
+        speed = sum(v * v for v in case.drop.velocity) ** 0.5
+    return dict(D=n.shifting * n.h * speed * dt, dx=n.dx, correct=bool(n.shifting_correct))
 
 
 def typed_tuple(cls, dtype, **values):
@@ -178,7 +199,7 @@ def tuples_of(values: dict):
     defaults = dict(delta=0.0, alpha=0.0, b=0.0, b_shear=None, det_min=CORRECTION_DET_MIN,
                     use_art=None, wall_tension=True, correct=True, wall_gradient=False,
                     wall_compression=False, shepard_tau=True, polymer=True, clip_negative=False,
-                    kick_rho=True)
+                    kick_rho=True, principal=False)
     o = {k: get(k, d) for k, d in defaults.items()}
     o["b_shear"] = o["b"] if o["b_shear"] is None else o["b_shear"]
     o["use_art"] = o["b"] > 0.0 if o["use_art"] is None else o["use_art"]

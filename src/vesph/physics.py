@@ -373,3 +373,155 @@ def separation_to(points, k, x, j, period):
     dz = minimum_image(points[k, 2] - x[j, 2], period[2])
     return dx, dy, dz, math.sqrt(dx * dx + dy * dy + dz * dz)
 
+
+
+# --------------------------------------------------------------------------------------------
+# Artificial stress in the principal axes of sigma (numerics.artificial_stress_frame =
+# "principal"): eq. 14 applied to the principal stresses (Gray, Monaghan & Swift 2001)
+# --------------------------------------------------------------------------------------------
+
+
+@register_jitable
+def sym3_eigenvalues(a, b, c, d, e, f):
+    """Eigenvalues l0 <= l1 <= l2 of the symmetric [[a, d, e], [d, b, f], [e, f, c]]
+    (trigonometric closed form, Smith 1961)."""
+    p1 = d * d + e * e + f * f
+    q = (a + b + c) / like(a, 3.0)
+    p2 = (a - q) * (a - q) + (b - q) * (b - q) + (c - q) * (c - q) + like(a, 2.0) * p1
+    if p2 <= like(a, 0.0):
+        return q, q, q
+    p = math.sqrt(p2 / like(a, 6.0))
+    ba = (a - q) / p
+    bb = (b - q) / p
+    bc = (c - q) / p
+    bd = d / p
+    be = e / p
+    bf = f / p
+    r = (ba * (bb * bc - bf * bf) - bd * (bd * bc - bf * be) + be * (bd * bf - bb * be)) / like(a, 2.0)
+    r = min(max(r, like(a, -1.0)), like(a, 1.0))
+    phi = math.acos(r) / like(a, 3.0)
+    l2 = q + like(a, 2.0) * p * math.cos(phi)
+    l0 = q + like(a, 2.0) * p * math.cos(phi + like(a, 2.0 * math.pi / 3.0))
+    return l0, like(a, 3.0) * q - l0 - l2, l2
+
+
+@register_jitable
+def sym3_eigenvector(a, b, c, d, e, f, lam):
+    """Unit eigenvector of the symmetric matrix (as in :func:`sym3_eigenvalues`) for a simple
+    eigenvalue lam: the largest cross product of two rows of A - lam I."""
+    r0x = a - lam
+    r0y = d
+    r0z = e
+    r1x = d
+    r1y = b - lam
+    r1z = f
+    r2x = e
+    r2y = f
+    r2z = c - lam
+    ax = r0y * r1z - r0z * r1y
+    ay = r0z * r1x - r0x * r1z
+    az = r0x * r1y - r0y * r1x
+    bx = r0y * r2z - r0z * r2y
+    by = r0z * r2x - r0x * r2z
+    bz = r0x * r2y - r0y * r2x
+    cx = r1y * r2z - r1z * r2y
+    cy = r1z * r2x - r1x * r2z
+    cz = r1x * r2y - r1y * r2x
+    na = ax * ax + ay * ay + az * az
+    nb = bx * bx + by * by + bz * bz
+    nc = cx * cx + cy * cy + cz * cz
+    if nb > na and nb >= nc:
+        ax = bx
+        ay = by
+        az = bz
+        na = nb
+    elif nc > na:
+        ax = cx
+        ay = cy
+        az = cz
+        na = nc
+    z = like(a, 0.0)
+    if na <= z:
+        return z, z, z
+    s = like(a, 1.0) / math.sqrt(na)
+    return ax * s, ay * s, az * s
+
+
+@register_jitable
+def principal_artificial_stress(sxx, syy, szz, sxy, sxz, syz, rho, b):
+    """Eq. 14 in the principal axes of sigma: R = -b sigma_+ / rho^2, sigma_+ = sum over the
+    positive principal stresses l_k of l_k v_k v_k^T (Gray, Monaghan & Swift 2001), six components
+    (xx, yy, zz, xy, xz, yz). Frame invariant: eq. 14 component by component acts on sigma_xy only
+    where it is positive, which a reflection of the axes does not preserve (a mirror-symmetric
+    drop got a net sideways force); this form commutes with rotations and reflections.
+
+    sigma_+ without a full eigen-decomposition: 0 if no l_k > 0 (first by Gershgorin's discs);
+    sigma if all are; l2 v2 v2^T if only l2 > 0; sigma - l0 v0 v0^T if only l0 <= 0 (the vector
+    of a simple eigenvalue, from cross products, so a double eigenvalue needs no vectors).
+    """
+    z = like(rho, 0.0)
+    k = -b / (rho * rho)
+    if (sxx + abs(sxy) + abs(sxz) <= z and syy + abs(sxy) + abs(syz) <= z
+            and szz + abs(sxz) + abs(syz) <= z):
+        return z, z, z, z, z, z
+    l0, l1, l2 = sym3_eigenvalues(sxx, syy, szz, sxy, sxz, syz)
+    if l2 <= z:
+        return z, z, z, z, z, z
+    if l0 > z:
+        return k * sxx, k * syy, k * szz, k * sxy, k * sxz, k * syz
+    if l1 <= z:       # one positive principal stress
+        vx, vy, vz = sym3_eigenvector(sxx, syy, szz, sxy, sxz, syz, l2)
+        c = k * l2
+        return c * vx * vx, c * vy * vy, c * vz * vz, c * vx * vy, c * vx * vz, c * vy * vz
+    vx, vy, vz = sym3_eigenvector(sxx, syy, szz, sxy, sxz, syz, l0)   # two positive
+    return (k * (sxx - l0 * vx * vx), k * (syy - l0 * vy * vy), k * (szz - l0 * vz * vz),
+            k * (sxy - l0 * vx * vy), k * (sxz - l0 * vx * vz), k * (syz - l0 * vy * vz))
+
+
+# --------------------------------------------------------------------------------------------
+# Particle shifting (numerics.shifting): Sun et al. (2017), with the free-surface treatment of
+# Lind et al. (2012) / Sun et al. (2017): the normal part removed near the surface
+# --------------------------------------------------------------------------------------------
+
+SHIFT_R = 0.2           # R of the anti-clumping term R (W_ij / W(dx))^4 (Sun et al. 2017)
+SHIFT_SURFACE = 0.75    # lambda below this: near the free surface, the normal part of dr removed
+SHIFT_FREE = 0.4        # lambda below this: a free (splash) particle, not shifted
+SHIFT_MAX = 0.1         # |dr| at most this times dx per step
+
+
+@register_jitable
+def shifting_weight(w_ij, w_dx):
+    """1 + R (W_ij / W(dx))^4 of Sun et al. (2017), dimensionless (R = SHIFT_R)."""
+    f = w_ij / w_dx
+    f = f * f
+    return like(w_ij, 1.0) + like(w_ij, SHIFT_R) * f * f
+
+
+@register_jitable
+def surface_shift(ux, uy, uz, lam, cx, cy, cz, dx):
+    """The shift (m) of a particle from its bulk shift u = -D sum_j V_j (1 + R f^4) grad_i W_ij:
+    0 where lam (the smallest eigenvalue of the symmetric part of sum_j V_j x_ji (x) grad_i W_ij;
+    1 in a full support) < SHIFT_FREE (a free particle); where lam < SHIFT_SURFACE, u less its
+    part along the surface normal n = -grad C / |grad C| (grad C = (cx, cy, cz) = sum_j V_j
+    grad_i W_ij); |u| at most SHIFT_MAX dx."""
+    z = like(dx, 0.0)
+    if lam < like(dx, SHIFT_FREE):
+        return z, z, z
+    if lam < like(dx, SHIFT_SURFACE):
+        cn = math.sqrt(cx * cx + cy * cy + cz * cz)
+        if cn > z:
+            nx = -cx / cn
+            ny = -cy / cn
+            nz = -cz / cn
+            un = ux * nx + uy * ny + uz * nz
+            ux -= un * nx
+            uy -= un * ny
+            uz -= un * nz
+    u = math.sqrt(ux * ux + uy * uy + uz * uz)
+    umax = like(dx, SHIFT_MAX) * dx
+    if u > umax:
+        s = umax / u
+        ux *= s
+        uy *= s
+        uz *= s
+    return ux, uy, uz

@@ -24,8 +24,9 @@ from .physics import (add9, artificial_stress, artificial_stress_factor, artific
                       continuity_pair, corrected_gradient, density_diffusion_pair, eos_pressure,
                       kernel_dwdr, kernel_gradient, kernel_w, like, minimum_image, mirror_gradient,
                       momentum_pair, no_slip_gradient, no_slip_velocity, pair_stress,
-                      ptt_stress_rate, separation, separation_to, shepard_weight, total_stress,
-                      velocity_gradient_pair, wall_shepard_pressure)
+                      principal_artificial_stress, ptt_stress_rate, separation, separation_to,
+                      shepard_weight, shifting_weight, surface_shift, sym3_eigenvalues,
+                      total_stress, velocity_gradient_pair, wall_shepard_pressure)
 
 
 def pair_body(fn):
@@ -348,14 +349,19 @@ def fang_row(k, first_wall, pl, st, geo, wl, ker, mat, opt):
 
 @register_jitable
 def stress_row(i, st, mat, opt):
-    """s_i = sigma_i / rho_i^2 (eq. 3) and R_i (eq. 14); has_tension_i: some R_i component is non-zero."""
+    """s_i = sigma_i / rho_i^2 (eq. 3) and R_i (eq. 14: component by component, or with
+    opt.principal in the principal axes of sigma, physics.principal_artificial_stress);
+    has_tension_i: some R_i component is non-zero."""
     tau = st.tau
     L = st.L
     sg = total_stress(st.p[i], tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
                       mat.eta_s, L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
                       L[i, 7], L[i, 8])
     rho = st.rho[i]
-    ra = artificial_stress(sg[0], sg[1], sg[2], sg[3], sg[4], sg[5], rho, opt.b, opt.b_shear)
+    if opt.principal:
+        ra = principal_artificial_stress(sg[0], sg[1], sg[2], sg[3], sg[4], sg[5], rho, opt.b)
+    else:
+        ra = artificial_stress(sg[0], sg[1], sg[2], sg[3], sg[4], sg[5], rho, opt.b, opt.b_shear)
     z = like(mat.eta_s, 0.0)
     inv_rho2 = like(mat.eta_s, 1.0) / (rho * rho)
     any_r = False
@@ -455,6 +461,107 @@ def wall_stress_rate_row(k, n_fluid, st, rt, wl, mat):
                         mat.eta_p, mat.lambda1, mat.epsilon)
     for a in range(6):
         rt.dtau_wall[k, a] = t[a]
+
+
+# --------------------------------------------------------------------------------------------
+# Particle shifting (numerics.shifting; Sun et al. 2017, free-surface treatment)
+# --------------------------------------------------------------------------------------------
+
+
+@register_jitable
+def shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, dr, dphi):
+    """Fluid row i: its shift dr[i] (3, m) and the Taylor corrections dphi[i] (7): dr . grad rho
+    and, for a polymer, dr . grad tau (6 components).
+
+    dr = -D sum_j V_j (1 + R (W_ij / W(dx))^4) grad_i W_ij over fluid and wall neighbours
+    (D = shift.D = A h U dt, m^2; physics.shifting_weight), then physics.surface_shift with
+    lambda = the smallest eigenvalue of the symmetric part of sum_j V_j x_ji (x) grad_i W_ij and
+    grad C = sum_j V_j grad_i W_ij. grad phi = sum_j V_j (phi_j - phi_i) grad_i W_ij over the fluid
+    neighbours (raw, uncorrected; the wall's rho and tau are not the fluid's)."""
+    h = ker.h
+    mass = ker.mass
+    z = like(h, 0.0)
+    support = like(h, 2.0) * h
+    half = like(h, 0.5)
+    start, nbr = nl
+    x = st.x
+    rho = st.rho
+    tau = st.tau
+    period = geo.period
+    sx = sy = sz = z            # the shifting gradient
+    cx = cy = cz = z            # grad C
+    m00 = m11 = m22 = m01 = m02 = m12 = z
+    rx = ry = rz = z            # grad rho
+    a0 = a1 = a2 = b0 = b1 = b2 = c0 = c1 = c2 = z     # grad tau_xx, tau_yy, tau_zz
+    d0 = d1 = d2 = e0 = e1 = e2 = f0 = f1 = f2 = z     # grad tau_xy, tau_xz, tau_yz
+    for k in range(start[i], start[i + 1]):
+        j = nbr[k]
+        dx, dy, dz, r = separation(x, i, j, period)
+        if r >= support or r == z:
+            continue
+        gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+        vol = mass / rho[j]
+        wx = vol * gx
+        wy = vol * gy
+        wz = vol * gz
+        fw = shifting_weight(kernel_w(r, h), ker.w_dx)
+        sx += fw * wx
+        sy += fw * wy
+        sz += fw * wz
+        cx += wx
+        cy += wy
+        cz += wz
+        # sum V x_ji (x) g, x_ji = -x_ij: its symmetric part
+        m00 -= dx * wx
+        m11 -= dy * wy
+        m22 -= dz * wz
+        m01 -= half * (dx * wy + dy * wx)
+        m02 -= half * (dx * wz + dz * wx)
+        m12 -= half * (dy * wz + dz * wy)
+        if j < n_fluid:
+            q = rho[j] - rho[i]
+            rx += q * wx
+            ry += q * wy
+            rz += q * wz
+            if opt.polymer:
+                q = tau[j, 0] - tau[i, 0]
+                a0 += q * wx; a1 += q * wy; a2 += q * wz
+                q = tau[j, 1] - tau[i, 1]
+                b0 += q * wx; b1 += q * wy; b2 += q * wz
+                q = tau[j, 2] - tau[i, 2]
+                c0 += q * wx; c1 += q * wy; c2 += q * wz
+                q = tau[j, 3] - tau[i, 3]
+                d0 += q * wx; d1 += q * wy; d2 += q * wz
+                q = tau[j, 4] - tau[i, 4]
+                e0 += q * wx; e1 += q * wy; e2 += q * wz
+                q = tau[j, 5] - tau[i, 5]
+                f0 += q * wx; f1 += q * wy; f2 += q * wz
+    lam = sym3_eigenvalues(m00, m11, m22, m01, m02, m12)[0]
+    ux, uy, uz = surface_shift(-shift.D * sx, -shift.D * sy, -shift.D * sz, lam, cx, cy, cz,
+                               shift.dx)
+    dr[i, 0] = ux
+    dr[i, 1] = uy
+    dr[i, 2] = uz
+    dphi[i, 0] = ux * rx + uy * ry + uz * rz
+    dphi[i, 1] = ux * a0 + uy * a1 + uz * a2
+    dphi[i, 2] = ux * b0 + uy * b1 + uz * b2
+    dphi[i, 3] = ux * c0 + uy * c1 + uz * c2
+    dphi[i, 4] = ux * d0 + uy * d1 + uz * d2
+    dphi[i, 5] = ux * e0 + uy * e1 + uz * e2
+    dphi[i, 6] = ux * f0 + uy * f1 + uz * f2
+
+
+@register_jitable
+def apply_shift_row(i, st, opt, shift, dr, dphi):
+    """x_i += dr_i; with shift.correct, rho_i += dr_i . grad rho_i and (a polymer) tau_i +=
+    dr_i . grad tau_i (the first-order Taylor term: the fields move with the particle)."""
+    for a in range(3):
+        st.x[i, a] += dr[i, a]
+    if shift.correct:
+        st.rho[i] += dphi[i, 0]
+        if opt.polymer:
+            for a in range(6):
+                st.tau[i, a] += dphi[i, 1 + a]
 
 
 # --------------------------------------------------------------------------------------------

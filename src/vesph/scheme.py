@@ -20,11 +20,22 @@ wall_stress_rate    numerics.wall_polymer_stress = "constitutive": d tau/dt of t
 ================== =========================================================================
 
 The step (kick-drift-kick leapfrog, one rate evaluation per step, rho and tau kicked with v):
-``STEP`` below; then, every numerics.density_filter_every steps, the Shepard density filter.
+``STEP`` below, with numerics.shifting > 0 the shift after the drift (:func:`step_stages`: the
+neighbour list, then every fluid particle's shift dr and its Taylor corrections from the drifted
+state, a sync point, then x, rho, tau moved); then, every numerics.density_filter_every steps,
+the Shepard density filter.
 """
 
 STEP = (("kick", 0.5), ("drift", 1.0), ("rates", None), ("kick", 0.5))
 """The stages of one step: (stage, fraction of dt); "rates" runs :func:`rate_passes`."""
+
+
+def step_stages(case) -> tuple:
+    """The stages of one step of ``case``: STEP, with ("shift", None) after the drift when
+    numerics.shifting > 0 (the rates then see the shifted particles)."""
+    if case.numerics.shifting <= 0:
+        return STEP
+    return STEP[:2] + (("shift", None),) + STEP[2:]
 
 
 def rate_passes(case) -> tuple[str, ...]:

@@ -25,9 +25,9 @@ from . import scheme
 from .backends import make_backend
 from .case import SEARCH_SKIN
 from .diagnostics import fluid_diagnostics
-from .geometry import build_layout, domain_bounds
-from .params import (Geometry, Kernel, Material, Options, Rates, State, Walls, options_of,
-                     typed_tuple)
+from .geometry import build_layout, domain_bounds, particle_mass
+from .params import (Geometry, Kernel, Material, Options, Rates, Shift, State, Walls, options_of,
+                     shift_of, typed_tuple)
 from .physics import eos_density, kernel_w
 from .stability import choose_dt, likely_cause
 from .wall_setup import fang_static, out_mirror_points, wall_on_normals, wall_on_static
@@ -101,7 +101,7 @@ class Simulation:
         self.dtau = np.zeros((nf, 6), ft)
 
         self.h = n.h
-        self.mass = f.rho0 * n.dx ** 3
+        self.mass = particle_mass(case, nf)
         self.dt = choose_dt(case)
         self.polymer = f.model != "newtonian"
         # Newtonian: eta = eta_s + eta_p is the solvent viscosity and there is no polymer stress
@@ -155,10 +155,15 @@ class Simulation:
                             t(f.lambda1), t(f.epsilon))
         self.ker = Kernel(t(self.h), t(self.mass), t(self.w_dx), t(self.n_exp))
         self.opt = typed_tuple(Options, ft, **options_of(case))
+        # numerics.shifting: D = A h U dt (m^2); dr (nf, 3) and dphi (nf, 7) the shift's scratch
+        self.shift = typed_tuple(Shift, ft, **shift_of(case, self.dt))
+        self.dr = np.zeros((nf, 3), ft)
+        self.dphi = np.zeros((nf, 7), ft)
         self.geo = Geometry(self.period, self.box_origin, self.gravity)
         self.wl = Walls(lay.link, normal, rho_static.astype(ft), wstart, wnbr, out_mirror,
                         fang_mirror, fang_rho)
         self.passes = scheme.rate_passes(case)
+        self.stages = scheme.step_stages(case)
         self.timings = {}
         self.backend = make_backend(self)
         self.compute_rates()
@@ -201,10 +206,12 @@ class Simulation:
                                likely_cause(self.case, self.dt))
 
     def step(self):
-        """Advance one time step dt: the stages of :data:`vesph.scheme.STEP`."""
-        for stage, fraction in scheme.STEP:
+        """Advance one time step dt: the stages of :func:`vesph.scheme.step_stages`."""
+        for stage, fraction in self.stages:
             if stage == "rates":
                 self.compute_rates()
+            elif stage == "shift":
+                self._run("shift")
             else:
                 self._run(stage, fraction * self.dt)
         self.step_count += 1

@@ -10,7 +10,8 @@ from . import cpu
 # the CUDA backend's declaration stands here, not in backends/cuda.py, so that validating a case
 # does not import numba.cuda; backends/cuda.py takes it from here
 CUDA_SUPPORTS = {"periodic": True, "fang2006": True, "wall_velocity=mirror": True,
-                 "wall_polymer_stress=constitutive": True, "half_pairs": False}
+                 "wall_polymer_stress=constitutive": True, "half_pairs": False,
+                 "shifting": True, "artificial_stress_frame=principal": True}
 SUPPORTS = {"cpu": cpu.SUPPORTS, "cuda": CUDA_SUPPORTS}
 
 

@@ -19,7 +19,8 @@ from ..physics import (add9, density_diffusion_pair, kernel_dwdr, like, separati
 
 # The options this backend runs (see vesph.backends.SUPPORTED): all of them.
 SUPPORTS = {"periodic": True, "fang2006": True, "wall_velocity=mirror": True,
-            "wall_polymer_stress=constitutive": True, "half_pairs": True}
+            "wall_polymer_stress=constitutive": True, "half_pairs": True,
+            "shifting": True, "artificial_stress_frame=principal": True}
 
 
 @nb.njit(parallel=True, cache=True)
@@ -105,6 +106,19 @@ def drift_pass(n_fluid, dt, st, geo, periodic):
     """rows.drift_row, then (periodic) rows.wrap_row, for the fluid."""
     for i in nb.prange(n_fluid):
         rows.drift_row(i, dt, st)
+    if periodic:
+        for i in nb.prange(n_fluid):
+            rows.wrap_row(i, st.x, geo)
+
+
+@nb.njit(parallel=True, cache=True)
+def shift_pass(n_fluid, nl, st, geo, ker, opt, shift, dr, dphi, periodic):
+    """rows.shifting_row for the fluid (every shift from the unshifted state), then
+    rows.apply_shift_row and (periodic) rows.wrap_row."""
+    for i in nb.prange(n_fluid):
+        rows.shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, dr, dphi)
+    for i in nb.prange(n_fluid):
+        rows.apply_shift_row(i, st, opt, shift, dr, dphi)
     if periodic:
         for i in nb.prange(n_fluid):
             rows.wrap_row(i, st.x, geo)
@@ -410,6 +424,13 @@ class CpuBackend:
     def drift(self, dt):
         s = self.sim
         drift_pass(s.n_fluid, s.typed(dt), s.st, s.geo, s.periodic)
+
+    def shift(self):
+        """numerics.shifting: the neighbour list, then every fluid particle shifted (shift_pass)."""
+        s = self.sim
+        self.neighbours()
+        shift_pass(s.n_fluid, self.nl, s.st, s.geo, s.ker, s.opt, s.shift, s.dr, s.dphi,
+                   s.periodic)
 
     def density_filter(self):
         """Shepard filter: rho_i = sum_j m_j W_ij / sum_j (m_j / rho_j) W_ij."""

@@ -239,6 +239,20 @@ if cuda is not None:
             rows.wall_kick_row(i, n_fluid, half_dt, st, rt)
 
     @cuda.jit
+    def _shifting(n_fluid, nl, st, geo, ker, opt, shift, dr, dphi):
+        i = cuda.grid(1)
+        if i < n_fluid:
+            rows.shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, dr, dphi)
+
+    @cuda.jit
+    def _apply_shift(n_fluid, st, geo, opt, shift, dr, dphi, periodic):
+        i = cuda.grid(1)
+        if i < n_fluid:
+            rows.apply_shift_row(i, st, opt, shift, dr, dphi)
+            if periodic:
+                rows.wrap_row(i, st.x, geo)
+
+    @cuda.jit
     def _drift(n_fluid, dt, st, geo, periodic):
         i = cuda.grid(1)
         if i < n_fluid:
@@ -281,6 +295,8 @@ class CudaBackend:
         self.mass_sum = cuda.device_array(nf, dtype=sim.dtype)
         self.volume_sum = cuda.device_array(nf, dtype=sim.dtype)
         self._disp = cuda.device_array(1, dtype=sim.dtype)
+        self.dr = _device(sim.dr)           # the shift's scratch (numerics.shifting)
+        self.dphi = _device(sim.dphi)
         self._grid(sim)
         self.nl = self.pl_fang = self.pl_out = None
 
@@ -493,6 +509,17 @@ class CudaBackend:
         n = max(s.n_fluid, s.dtau_wall.shape[0])
         _kick[_blocks(n), THREADS](s.n_fluid, s.dtau_wall.shape[0], s.typed(half_dt), self.st,
                                    self.rt, s.opt)
+
+    def shift(self):
+        """numerics.shifting: the neighbour list, every shift from the unshifted state, then x,
+        rho, tau moved (two kernels: the sync point between them)."""
+        s = self.sim
+        self.neighbours()
+        nf = s.n_fluid
+        _shifting[_blocks(nf), THREADS](nf, self.nl, self.st, self.geo, s.ker, s.opt, s.shift,
+                                        self.dr, self.dphi)
+        _apply_shift[_blocks(nf), THREADS](nf, self.st, self.geo, s.opt, s.shift, self.dr,
+                                           self.dphi, s.periodic)
 
     def drift(self, dt):
         s = self.sim

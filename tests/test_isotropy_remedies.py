@@ -1,0 +1,200 @@
+"""The isotropy remedies of the vesph scheme (docs/isotropy.md): the shell packing of the drop,
+eq. 14 in principal axes (Gray, Monaghan & Swift 2001) and particle shifting (Sun et al. 2017)."""
+
+import math
+
+import numba
+import numpy as np
+import pytest
+
+from vesph import physics as ph
+from vesph.backends import cpu
+from vesph.case import load_case
+from vesph.geometry import FLUID, build_layout, count_particles, particle_mass, shell_count
+from vesph.isotropy import anisotropy
+from vesph.neighbours import build_neighbour_list
+from vesph.params import Shift, tuples_of, typed_tuple
+from vesph.simulation import Simulation
+
+DROP = ["numerics.dx=2e-3", "drop.center=[0.0, 0.0, 0.0125]", "wall.half_width=0.02",
+        "numerics.threads=2"]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _restore_numba_threads():
+    n = numba.get_num_threads()
+    yield
+    numba.set_num_threads(n)
+
+
+# -- the shell packing -----------------------------------------------------------------------
+
+@pytest.mark.parametrize("dx", ["1e-3", "7e-4"])
+def test_shell_packing_count_mass_and_volume(dx):
+    case = load_case("drop-oldroyd-b", [f"numerics.dx={dx}"])
+    assert case.numerics.packing == "shells"           # the vesph scheme's default
+    lay = build_layout(case)
+    D, R, h = case.drop.diameter, case.drop.diameter / 2, float(dx)
+    n = lay.n_fluid
+    # N = round(V / dx^3), and `vesph info` counts what a run builds
+    assert n == shell_count(D, h) == round(math.pi / 6 * D ** 3 / h ** 3)
+    assert count_particles(case) == {"fluid": n, "wall-on": lay.n_wall_on,
+                                     "wall-out": lay.n_wall_out, "total": lay.n_total}
+    # the mass is exact: n m = rho0 V_sphere
+    assert math.isclose(n * particle_mass(case, n), case.fluid.rho0 * math.pi / 6 * D ** 3, rel_tol=1e-14)
+    xf = lay.x[:n] - np.array(case.drop.center)
+    r = np.linalg.norm(xf, axis=1)
+    K = round(R / h)
+    a = R / K
+    # every particle on a shell (k + 1/2) a, each shell's count in proportion to its volume
+    k = np.round(r / a - 0.5).astype(int)
+    np.testing.assert_allclose(r, (k + 0.5) * a, rtol=1e-12)
+    counts = np.bincount(k, minlength=K)
+    share = (np.arange(1, K + 1) ** 3 - np.arange(K) ** 3) / K ** 3 * n
+    assert np.abs(counts - share).max() < 1.0
+    # a round, centred drop: the centroid within 1% of dx of the centre, the T = 0 anisotropy
+    # 0.15% (the cubic lattice: 5.9%)
+    assert np.linalg.norm(xf.mean(axis=0)) < 0.01 * h
+    assert anisotropy(lay.x[:n], case.drop.center) < 0.005
+    assert xf[:, 2].min() + case.drop.center[2] > 0.0
+    # the paper's scheme keeps the lattice
+    paper = load_case("drop-oldroyd-b", [f"numerics.dx={dx}", "numerics.scheme=paper"])
+    assert paper.numerics.packing == "lattice"
+    assert count_particles(paper)["fluid"] != n
+
+
+# -- eq. 14 in principal axes ---------------------------------------------------------------
+
+def _matrix(s):
+    xx, yy, zz, xy, xz, yz = s
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+def _six(m):
+    return (m[0, 0], m[1, 1], m[2, 2], m[0, 1], m[0, 2], m[1, 2])
+
+
+def test_principal_equals_components_for_a_diagonal_stress():
+    rho, b = 1010.0, 0.5
+    for diag in ((3.0, -2.0, 5.0), (-1.0, -2.0, -3.0), (4.0, 4.0, 1.0), (2.0, -1.0, -1.0)):
+        s = diag + (0.0, 0.0, 0.0)
+        got = ph.principal_artificial_stress(*s, rho, b)
+        want = ph.artificial_stress(*s, rho, b, b)
+        # equal up to round-off (the two-positive branch forms sigma - l0 v0 v0^T)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-14 * np.abs(want).max() + 1e-300)
+
+
+@pytest.mark.parametrize("signs", [(1, 1, 1), (1, -1, -1), (1, 1, -1), (-1, -1, -1)])
+def test_principal_artificial_stress_is_rotation_invariant(signs):
+    rng = np.random.default_rng(sum(signs) + 7)
+    rho, b = 990.0, 0.5
+    for _ in range(20):
+        lam = np.array(signs) * rng.uniform(0.5, 3.0, 3) * 100.0
+        q0, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        sigma = q0 @ np.diag(lam) @ q0.T
+        # the closed form: R = -b sigma_+ / rho^2
+        want = -b / rho ** 2 * (q0 @ np.diag(np.maximum(lam, 0.0)) @ q0.T)
+        got = _matrix(ph.principal_artificial_stress(*_six(sigma), rho, b))
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max() + 1e-300)
+        # R(Q sigma Q^T) = Q R(sigma) Q^T, a reflection included
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        q[:, 0] *= -1.0
+        rot = _matrix(ph.principal_artificial_stress(*_six(q @ sigma @ q.T), rho, b))
+        np.testing.assert_allclose(rot, q @ got @ q.T, rtol=0,
+                                   atol=1e-12 * np.abs(got).max() + 1e-300)
+
+
+def _mean_sideways(frame, steps=10):
+    """mean dv_x, mean dv_y and mean |dv_x| (m/s^2) of the lattice drop in contact after ``steps``."""
+    sim = Simulation(load_case("drop-oldroyd-b", DROP + [
+        "numerics.packing=lattice", "numerics.shifting=0",
+        f"numerics.artificial_stress_frame={frame}"]))
+    for _ in range(steps):
+        sim.step()
+    dv = sim.dv
+    return dv[:, 0].mean(), dv[:, 1].mean(), np.abs(dv[:, 0]).mean()
+
+
+def test_principal_axes_keep_a_mirror_symmetric_drop_on_its_axis():
+    # the lattice drop is mirror symmetric in x and y: its net sideways force must vanish. Eq. 14
+    # component by component acts on sigma_xy only where it is positive, which a reflection does
+    # not preserve (measured 1e-6 of mean |dv_x|); in principal axes it is round-off (< 1e-14)
+    ax, ay, scale = _mean_sideways("principal")
+    assert abs(ax) < 1e-12 * scale and abs(ay) < 1e-12 * scale
+    ax, ay, scale = _mean_sideways("components")
+    assert abs(ax) > 1e-7 * scale and abs(ay) > 1e-7 * scale
+
+
+# -- particle shifting ------------------------------------------------------------------------
+
+DX = 1e-3
+H = 1.5 * DX
+
+
+def _cloud(jitter, n_side=10, seed=3):
+    rng = np.random.default_rng(seed)
+    g = np.arange(n_side, dtype=np.float64)
+    I, J, K = np.meshgrid(g, g, g, indexing="ij")
+    x = np.stack([I.ravel(), J.ravel(), K.ravel()], axis=1) * DX
+    x += rng.uniform(-jitter, jitter, x.shape) * DX
+    n = x.shape[0]
+    start, nbr = build_neighbour_list(x, np.full(n, FLUID, np.int8), n, n, 2.2 * H, 2.2 * H,
+                                      np.zeros(3), np.zeros(3))
+    return x, start, nbr
+
+
+def _shift(x, start, nbr, rho, tau, D=0.2 * H * H, correct=True):
+    n = x.shape[0]
+    a = dict(x=x, rho=rho, tau=tau, start=start, nbr=nbr, mass=1000.0 * DX ** 3, h=H,
+             w_dx=ph.kernel_w(DX, H))
+    st, rt, mat, ker, opt, geo, wl, nl = tuples_of(a)
+    shift = typed_tuple(Shift, np.float64, D=D, dx=DX, correct=correct)
+    dr, dphi = np.zeros((n, 3)), np.zeros((n, 7))
+    cpu.shift_pass(n, nl, st, geo, ker, opt, shift, dr, dphi, False)
+    return dr
+
+
+def _interior(x, n_side=10):
+    lo, hi = 3 * DX, (n_side - 4) * DX
+    return ((x > lo) & (x < hi)).all(axis=1)
+
+
+def test_shifting_leaves_a_lattice_and_moves_the_fields_with_the_particles():
+    # a perfect lattice: no shift in its interior (grad C = 0 in a full support)
+    x, start, nbr = _cloud(0.0)
+    n = x.shape[0]
+    dr = _shift(x, start, nbr, np.full(n, 1000.0), np.zeros((n, 6)))
+    inner = _interior(x)
+    assert np.abs(dr[inner]).max() < 1e-12 * DX
+    assert np.abs(dr).max() > 1e-4 * DX               # the cloud's faces do move (the test can fail)
+    assert np.abs(dr).max() <= 0.1 * DX * (1 + 1e-12)
+    # a jittered lattice with linear rho and tau: the corrected fields are the fields at the new
+    # positions (the first-order Taylor term is exact for a linear field, up to the raw SPH
+    # gradient's error), and the shift orders the interior (the spread of grad C falls)
+    x, start, nbr = _cloud(0.15)
+    x0 = x.copy()
+    grad = np.array([2.0e3, -1.0e3, 0.5e3])                   # kg/m^3 per m
+    rho = 1000.0 + x @ grad
+    tau = np.outer(x @ grad, np.arange(1.0, 7.0))
+    dr = _shift(x, start, nbr, rho, tau)
+    inner = _interior(x0)
+    moved = np.linalg.norm(dr[inner], axis=1)
+    assert moved.mean() > 1e-3 * DX
+    np.testing.assert_allclose(x, x0 + dr, rtol=0, atol=1e-18)
+    want = 1000.0 + x[inner] @ grad
+    change = np.abs(dr[inner] @ grad).max()
+    assert np.abs(rho[inner] - want).max() < 0.1 * change
+    assert np.abs(tau[inner, 5] - 6.0 * (x[inner] @ grad)).max() < 0.6 * change
+
+
+def test_shifting_run_conserves_mass_and_particles():
+    case = load_case("drop-oldroyd-b", DROP)
+    assert case.numerics.shifting == 2.0 and case.numerics.shifting_correct
+    sim = Simulation(case)
+    m0 = sim.diagnostics()["mass"]
+    for _ in range(5):
+        sim.step()
+    d = sim.diagnostics()
+    assert d["mass"] == m0 == sim.n_fluid * sim.mass
+    assert d["n_nonfinite"] == 0
+    assert np.abs(sim.dr).max() > 1e-6 * case.numerics.dx      # the shift did act
