@@ -198,3 +198,41 @@ def test_shifting_run_conserves_mass_and_particles():
     assert d["mass"] == m0 == sim.n_fluid * sim.mass
     assert d["n_nonfinite"] == 0
     assert np.abs(sim.dr).max() > 1e-6 * case.numerics.dx      # the shift did act
+
+
+# -- where the remedies apply (vesph.case) ------------------------------------------------------
+
+def _channel(**numerics):
+    from vesph.validation import poiseuille as P
+
+    return P.channel_case("oldroyd-b", 10, 0.01, numerics)
+
+
+def test_the_scheme_applies_the_remedies_to_the_drop_only():
+    n = load_case("drop-oldroyd-b", DROP).numerics
+    assert (n.packing, n.artificial_stress_frame, n.shifting) == ("shells", "principal", 2.0)
+    n = load_case("drop-oldroyd-b", DROP + ["numerics.scheme=paper"]).numerics
+    assert (n.packing, n.artificial_stress_frame, n.shifting) == ("lattice", "components", 0.0)
+    n = load_case("drop-oldroyd-b", DROP + ["numerics.scheme=paper",
+                                            "numerics.shifting=1.5"]).numerics
+    assert n.shifting == 1.5                           # an explicit value wins
+    n = _channel().numerics
+    assert (n.packing, n.artificial_stress_frame, n.shifting) == ("lattice", "principal", 0.0)
+    n = _channel(artificial_stress_components="normal").numerics
+    assert n.artificial_stress_frame == "components"
+    assert _channel(shifting=2.0, shifting_speed=1e-3).numerics.shifting == 2.0
+
+
+@pytest.mark.parametrize("numerics, words", [
+    ({"packing": "shells"}, ("packing", "shells", "lattice")),
+    ({"shifting": 2.0}, ("shifting_speed", "m/s")),
+    ({"artificial_stress_components": "normal", "artificial_stress_frame": "principal"},
+     ("artificial_stress_frame", "components")),
+])
+def test_remedies_where_they_do_not_apply_are_one_line_errors(numerics, words):
+    from vesph.case import CaseError
+
+    with pytest.raises(CaseError) as err:
+        _channel(**numerics)
+    text = str(err.value)
+    assert all(w in text for w in words), text

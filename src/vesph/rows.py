@@ -518,7 +518,7 @@ def shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, dr, dphi):
         m01 -= half * (dx * wy + dy * wx)
         m02 -= half * (dx * wz + dz * wx)
         m12 -= half * (dy * wz + dz * wy)
-        if j < n_fluid:
+        if shift.correct and j < n_fluid:
             q = rho[j] - rho[i]
             rx += q * wx
             ry += q * wy
