@@ -128,7 +128,8 @@ def test_fang_drop_run_stays_above_wall_and_conserves_mass():
     sim = Simulation(load_case("drop-oldroyd-b", CONTACT + ["wall.boundary=fang2006"]))
     nf = sim.n_fluid
     x_wall = sim.x[nf:].copy()
-    mass0 = sim.diagnostics()["mass"]
+    d0 = sim.diagnostics()
+    mass0 = d0["mass"]
     for _ in range(300):
         sim.step()
     d = sim.diagnostics()
@@ -140,16 +141,20 @@ def test_fang_drop_run_stays_above_wall_and_conserves_mass():
     speed = np.linalg.norm(sim.v[nf:], axis=1)
     far = np.hypot(x_wall[:, 0], x_wall[:, 1]) > 0.02
     assert speed.max() > 0.1 and (speed[far] == 0.0).all()
-    assert d["width_r"] > sim.case.drop.diameter          # it began to spread (measured 1.007 D)
+    # it began to spread (measured 1.007 times its start, D - dx in shells, D on the lattice)
+    assert d["width_r"] > 1.004 * d0["width_r"]
 
 
 def test_improved_wall_unchanged_by_fang_code():
     # regression values of this 150-step run measured before the fang2006 wall was added
     # (commit c942cbf); they agreed bitwise (np.array_equal of x, v, rho, p, tau, L) after it.
     # rel 1e-12 leaves room for another CPU's round-off only. The paper's improved wall (the
-    # default scheme takes the consistent wall since; tests/test_reference_states.py holds both)
+    # default scheme takes the consistent wall since, tests/test_reference_states.py holds both;
+    # and the drop's isotropy remedies, held at the values of then: lattice, components, no shift)
     case = load_case("drop-oldroyd-b", CONTACT + ["numerics.wall_velocity=zero",
-                                                  "numerics.wall_polymer_stress=shepard"])
+                                                  "numerics.wall_polymer_stress=shepard",
+                                                  "numerics.packing=lattice", "numerics.shifting=0",
+                                                  "numerics.artificial_stress_frame=components"])
     sim = Simulation(case)
     for _ in range(150):
         sim.step()

@@ -139,7 +139,8 @@ def test_run_writes_folders_and_summary(ran):
     assert [float(r["fluid.lambda1"]) for r in rows] == [0.02, 0.04]
     for r in rows:
         assert r["status"] == "completed" and r["action"] == "ran"
-        assert 1.0 <= float(r["max_width_D"]) < 1.1           # the drop has barely touched down
+        # the drop has barely touched down (particle centres: the shell drop starts at D - dx)
+        assert 0.85 <= float(r["max_width_D"]) < 1.1
         assert 0.0 <= float(r["T_max"]) <= 0.1 + 1e-9          # T = t V / D, t_end = 0.002 s
         assert r["min_width_D"] == "" and r["S"] == ""         # no contraction yet: empty
         assert 0.9 < float(r["final_height_D"]) < 1.15
