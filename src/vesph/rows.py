@@ -478,7 +478,7 @@ def shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, dr, dphi):
     lambda = the smallest eigenvalue of the symmetric part of sum_j V_j x_ji (x) grad_i W_ij and
     grad C = sum_j V_j grad_i W_ij. With shift.correct, grad phi = sum_j V_j (phi_j - phi_i)
     grad_i W_ij over the fluid neighbours (raw, uncorrected; the wall's rho and tau are not the
-    fluid's); else dphi[i] is left as it is (unused)."""
+    fluid's); else dphi[i] = 0."""
     h = ker.h
     mass = ker.mass
     z = like(h, 0.0)
