@@ -20,10 +20,11 @@ assert os.environ.get("NUMBA_ENABLE_CUDASIM") == "1", "run with NUMBA_ENABLE_CUD
 import vesph  # noqa: E402
 from vesph.simulation import Simulation  # noqa: E402
 
-# 123 fluid + 147 wall particles, the drop one dx above the wall-on layer (fluid-wall pairs at once)
+# 113 fluid (shells; 123 on the lattice) + 147 wall particles, the drop one dx above the wall-on
+# layer (fluid-wall pairs at once)
 TINY = ["numerics.dx=2.5e-3", "drop.diameter=0.015", "drop.center=[0,0,0.01]",
         "wall.half_width=0.0075", "wall.layers=2"]
-# 81 fluid + 75 wall particles
+# 65 fluid (shells; 81 on the lattice) + 75 wall particles
 TINIER = ["numerics.dx=2.5e-3", "drop.diameter=0.0125", "drop.center=[0,0,0.00875]",
           "wall.half_width=0.00625", "wall.layers=2"]
 CASES = {
