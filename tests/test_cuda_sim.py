@@ -1,11 +1,12 @@
 """The CUDA backend (vesph.backends.cuda) against the CPU backend, under numba's CUDA simulator.
 
-No GPU is needed: tests/cuda_sim_compare.py runs in a subprocess with NUMBA_ENABLE_CUDASIM=1
-(it must be set before numba.cuda is imported). The simulator is slow (pure Python threads), so
-the cases are tiny (113 fluid in shells + 147 wall, 65 + 75 particles; the paper scheme's lattice
-81 + 75; a channel of 147 fluid particles) and short (one rate evaluation, 3 steps): every option, the fang2006 wall, the consistent wall
-(mirror wall-out velocity, constitutive wall-on stress), a periodic channel and the drop's
-isotropy remedies (shell packing, eq. 14 in principal axes, shifting).
+No GPU is needed: tests/cuda_sim_compare.py runs in a subprocess with NUMBA_ENABLE_CUDASIM=1 (it
+must be set before numba.cuda is imported). The simulator is slow (pure Python threads), so the
+cases are tiny (113 fluid in shells + 147 wall, 65 + 75 particles; the paper scheme's lattice 81 +
+75; a channel of 147 fluid particles) and short (one rate evaluation, 3 steps): every option, the
+fang2006 wall, the consistent wall (mirror wall-out velocity, constitutive wall-on stress), a
+periodic channel and the drop's isotropy remedies (shell packing, eq. 14 in principal axes,
+shifting).
 
 Tolerance, float64 (both backends in numerics.precision = "float64"): every array agrees with the
 CPU's to RTOL[float64] = 1e-10 of the array's largest magnitude. The two backends run the same
