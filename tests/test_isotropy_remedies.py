@@ -236,3 +236,21 @@ def test_remedies_where_they_do_not_apply_are_one_line_errors(numerics, words):
         _channel(**numerics)
     text = str(err.value)
     assert all(w in text for w in words), text
+
+
+def test_a_resolved_case_of_before_the_remedies_resumes_as_it_ran(tmp_path):
+    # a run folder's case.toml written before these keys existed: every [numerics] key of then
+    # and none of the new ones; it ran the lattice, components, no shifting
+    from vesph.case import case_to_toml
+
+    text = case_to_toml(load_case("drop-oldroyd-b", DROP))
+    new = ("packing", "artificial_stress_frame", "shifting", "shifting_speed", "shifting_correct")
+    old = "\n".join(line for line in text.splitlines()
+                    if not line.split("=")[0].strip() in new) + "\n"
+    path = tmp_path / "case.toml"
+    path.write_text(old)
+    n = load_case(path).numerics
+    assert (n.packing, n.artificial_stress_frame, n.shifting) == ("lattice", "components", 0.0)
+    path.write_text(text)                               # a resolved case of now: as it says
+    n = load_case(path).numerics
+    assert (n.packing, n.artificial_stress_frame, n.shifting) == ("shells", "principal", 2.0)

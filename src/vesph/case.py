@@ -242,6 +242,16 @@ CONSISTENT_WALL_OFF = {"wall_velocity": "zero", "wall_polymer_stress": "shepard"
 # component-by-component form, so a scheme leaves it in components (docs/numerics.md)
 ISOTROPY_OFF_WITHOUT_DROP = {"packing": "lattice", "shifting": 0.0}
 PRINCIPAL_OFF_FOR_NORMAL = {"artificial_stress_frame": "components"}
+# a fully resolved case (a run folder's case.toml, a checkpoint's case) written before the
+# isotropy remedies existed lists every [numerics] key of then and none of theirs: it ran the
+# lattice, components and no shifting, and `vesph resume` must go on so
+ISOTROPY_BEFORE = {"packing": "lattice", "artificial_stress_frame": "components", "shifting": 0.0}
+RESOLVED_NUMERICS_BEFORE_ISOTROPY = frozenset((
+    "dx", "h_factor", "sound_speed", "dt", "artificial_stress_b", "artificial_stress_components",
+    "artificial_stress_n", "gravity", "scheme", "wall_viscous", "wall_velocity",
+    "wall_polymer_stress", "wall_pressure", "gradient_correction", "wall_tension",
+    "negative_pressure", "density", "artificial_viscosity", "density_filter_every",
+    "density_diffusion", "threads", "half_pairs", "device", "precision"))
 
 
 def _check_supported(device: str, option: str, section: str, key: str, value: Any) -> None:
@@ -450,13 +460,16 @@ class Case(_Model):
     def _consistent_wall_where_it_applies(cls, data: Any) -> Any:
         """The scheme's consistent-wall defaults only where the wall can take them (see
         CONSISTENT_WALL_OFF), its isotropy remedies only where they apply
-        (ISOTROPY_OFF_WITHOUT_DROP, PRINCIPAL_OFF_FOR_NORMAL); keys the case gives are left as
-        they are."""
+        (ISOTROPY_OFF_WITHOUT_DROP, PRINCIPAL_OFF_FOR_NORMAL; a resolved case of before them:
+        ISOTROPY_BEFORE); keys the case gives are left as they are."""
         if not isinstance(data, dict):
             return data
         wall = data.get("wall") if isinstance(data.get("wall"), dict) else {}
         num = data.get("numerics") if isinstance(data.get("numerics"), dict) else {}
         off = {}
+        if RESOLVED_NUMERICS_BEFORE_ISOTROPY.issubset(num) and not any(
+                k in num for k in (*ISOTROPY_BEFORE, "shifting_speed", "shifting_correct")):
+            off.update(ISOTROPY_BEFORE)          # a resolved case of before (see above)
         if wall.get("boundary") == "fang2006" or num.get("wall_viscous") == "zero":
             off.update(CONSISTENT_WALL_OFF)
         geometry = data.get("geometry") if isinstance(data.get("geometry"), dict) else {}
