@@ -1,9 +1,8 @@
 """What the drop's isotropy remedies (docs/isotropy.md) do to the cases without a drop: the
 start-up Poiseuille channel (validation case 3, Oldroyd-B, consistent set-up, alpha = 0.2) and
 the hydrostatic layer (case 4, delta = 0), each with the scheme's own choice and with the remedy
-forced on. The vesph scheme leaves the channel and the layer the lattice and no shifting, and the
-channel (artificial_stress_components = "normal") eq. 14 in components (vesph.case,
-ISOTROPY_OFF_WITHOUT_DROP, PRINCIPAL_OFF_FOR_NORMAL); the layer takes the principal axes.
+forced on. The vesph scheme leaves the channel and the layer the lattice, eq. 14 in components and
+no shifting (vesph.case, ISOTROPY_OFF_WITHOUT_DROP, PRINCIPAL_OFF_FOR_NORMAL).
 
     python benchmarks/remedies_non_drop.py [--cache FOLDER] [--channel-cells 30] [--layer-cells 10]
         [--only channel|layer]
@@ -39,9 +38,10 @@ def channel_rows(n_cells, cache):
 def layer_rows(n_cells, cache):
     speed = math.sqrt(HS.GRAVITY * HS.H)
     runs = {
-        "components (before)": {"artificial_stress_frame": "components"},
-        "scheme's choice (principal axes, no shifting)": {},
-        "principal + shifting forced, A = 2, U = sqrt(g H)": {"shifting": 2.0,
+        "scheme's choice (components, no shifting: as before)": {},
+        "principal axes forced": {"artificial_stress_frame": "principal"},
+        "principal + shifting forced, A = 2, U = sqrt(g H)": {"artificial_stress_frame": "principal",
+                                                               "shifting": 2.0,
                                                                "shifting_speed": speed},
     }
     for label, extra in runs.items():

@@ -217,7 +217,8 @@ def test_the_scheme_applies_the_remedies_to_the_drop_only():
                                             "numerics.shifting=1.5"]).numerics
     assert n.shifting == 1.5                           # an explicit value wins
     n = _channel().numerics
-    assert (n.packing, n.artificial_stress_frame, n.shifting) == ("lattice", "principal", 0.0)
+    assert (n.packing, n.artificial_stress_frame, n.shifting) == ("lattice", "components", 0.0)
+    assert _channel(artificial_stress_frame="principal").numerics.artificial_stress_frame == "principal"
     n = _channel(artificial_stress_components="normal").numerics
     assert n.artificial_stress_frame == "components"
     assert _channel(shifting=2.0, shifting_speed=1e-3).numerics.shifting == 2.0

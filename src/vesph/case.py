@@ -236,11 +236,14 @@ SCHEME_DEFAULTS: dict[str, dict[str, Any]] = {
 # wall stress instead (a key given explicitly still wins, and is checked)
 CONSISTENT_WALL_OFF = {"wall_velocity": "zero", "wall_polymer_stress": "shepard"}
 # the isotropy remedies (docs/isotropy.md) are the drop's: the channel and the layer start on
-# their own lattice (no sphere to pack) and have no impact speed to scale the shift, so a scheme's
-# defaults leave them the lattice and no shifting; and the artificial stress on the normal
-# components only (artificial_stress_components = "normal", the channel's set-up) is a
-# component-by-component form, so a scheme leaves it in components (docs/numerics.md)
-ISOTROPY_OFF_WITHOUT_DROP = {"packing": "lattice", "shifting": 0.0}
+# their own lattice (no sphere to pack) and have no impact speed to scale the shift, and forced on
+# (measured, docs/isotropy.md) shifting made the layer and the channel worse and the principal
+# axes the channel (10.8% against 3.8%), so a scheme's defaults leave them the lattice, eq. 14 in
+# components and no shifting; and the artificial stress on the normal components only
+# (artificial_stress_components = "normal", the channel's set-up) is a component-by-component
+# form, so a scheme leaves it in components (docs/numerics.md)
+ISOTROPY_OFF_WITHOUT_DROP = {"packing": "lattice", "artificial_stress_frame": "components",
+                             "shifting": 0.0}
 PRINCIPAL_OFF_FOR_NORMAL = {"artificial_stress_frame": "components"}
 # a fully resolved case (a run folder's case.toml, a checkpoint's case) written before the
 # isotropy remedies existed lists every [numerics] key of then and none of theirs: it ran the
