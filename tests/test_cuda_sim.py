@@ -1,10 +1,12 @@
 """The CUDA backend (vesph.backends.cuda) against the CPU backend, under numba's CUDA simulator.
 
-No GPU is needed: tests/cuda_sim_compare.py runs in a subprocess with NUMBA_ENABLE_CUDASIM=1
-(it must be set before numba.cuda is imported). The simulator is slow (pure Python threads), so
-the cases are tiny (123 fluid + 147 wall, 81 + 75 particles, a channel of 147 fluid particles) and
-short (one rate evaluation, 3 steps): every option, the fang2006 wall, the consistent wall
-(mirror wall-out velocity, constitutive wall-on stress) and a periodic channel.
+No GPU is needed: tests/cuda_sim_compare.py runs in a subprocess with NUMBA_ENABLE_CUDASIM=1 (it
+must be set before numba.cuda is imported). The simulator is slow (pure Python threads), so the
+cases are tiny (113 fluid in shells + 147 wall, 65 + 75 particles; the paper scheme's lattice 81 +
+75; a channel of 147 fluid particles) and short (one rate evaluation, 3 steps): every option, the
+fang2006 wall, the consistent wall (mirror wall-out velocity, constitutive wall-on stress), a
+periodic channel and the drop's isotropy remedies (shell packing, eq. 14 in principal axes,
+shifting).
 
 Tolerance, float64 (both backends in numerics.precision = "float64"): every array agrees with the
 CPU's to RTOL[float64] = 1e-10 of the array's largest magnitude. The two backends run the same
@@ -41,7 +43,8 @@ HERE = Path(__file__).parent
 RTOL = {"float64": 1e-10, "float32": 1e-3}
 RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64",
         "ptt-vesph-filter@float32", "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32",
-        "ptt-consistent@float64", "channel-consistent@float64")
+        "ptt-consistent@float64", "channel-consistent@float64", "oldroyd-b-remedies@float64",
+        "oldroyd-b-remedies@float32")
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +60,7 @@ def sim_results():
 def test_cuda_rates_and_three_steps_match_cpu(sim_results, run):
     res = sim_results[run]
     rtol = RTOL[run.split("@")[1]]
-    assert res["n_fluid"] >= 80
+    assert res["n_fluid"] >= 60
     bad = {k: v for k, v in res.items() if not k.startswith("n_") and not v <= rtol}
     assert not bad, f"CUDA (simulator) vs CPU beyond rtol {rtol}: {bad}"
 
