@@ -73,7 +73,7 @@ def test_uniform_periodic_lattice_is_the_same_everywhere(n):
     from vesph.params import Kernel, Neighbours
 
     cpu.kernel_sums_pass(nf, Neighbours(start, nbr), x, period, rho,
-                         Kernel(H, 1000.0 * DX ** 3, 1.0, 1.0), mass_sum, vol_sum)
+                         Kernel(H, 1000.0 * DX ** 3, 1.0, 1.0, 1.0), mass_sum, vol_sum)
     assert np.ptp(mass_sum) < 1e-12 * mass_sum.mean()
     assert mass_sum.mean() == pytest.approx(lattice_density(1000.0, DX, H), rel=1e-12)
     # the lists are symmetric: j lists i whenever i lists j

@@ -290,3 +290,23 @@ def test_float32_arguments_give_float32_results(name):
 def test_like_follows_the_argument_type():
     assert type(ph.like(np.float32(1.0), 0.25)) is np.float32
     assert type(ph.like(1.0, 0.25)) is float and type(ph.like(np.float64(1.0), 0.25)) is float
+
+
+def test_density_diffusion_leaves_the_hydrostatic_state_alone():
+    """Fourtakas et al. (2019): with the hydrostatic difference taken out, the delta-SPH term of
+    any pair in the hydrostatic density field rho0 (1 - g (z - z0) / c^2) is zero (round-off),
+    where Molteni & Colagrossi's form is not (it is what drove the layer's wall layer 13% low)."""
+    from vesph.physics import density_diffusion_pair, hydrostatic_density_step
+
+    rho0, c, g = 1000.0, 5.0, np.array([0.0, 0.0, -9.81])
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        xi, xj = rng.uniform(0.0, 0.02, 3), rng.uniform(0.0, 0.02, 3)
+        rho_i, rho_j = (rho0 * (1.0 + g[2] * (x[2] - 0.02) / c ** 2) for x in (xi, xj))
+        d = xi - xj
+        r = float(np.linalg.norm(d))
+        dh = hydrostatic_density_step(rho0, c, g, d[0], d[1], d[2])
+        plain = density_diffusion_pair(0.1, 1.5e-3, c, rho_i, rho_j, 0.0, 1e-9, r, -1e6)
+        fixed = density_diffusion_pair(0.1, 1.5e-3, c, rho_i, rho_j, dh, 1e-9, r, -1e6)
+        assert abs(fixed) <= 1e-12 * max(abs(plain), 1e-300) or abs(fixed) < 1e-15
+        assert abs(plain) > 0.0 or abs(d[2]) < 1e-12

@@ -311,6 +311,15 @@ class Numerics(_Model):
     density_diffusion: float = Field(
         0.1, ge=0, le=1, description="delta-SPH density diffusion coefficient delta, 0 = off"
     )
+    density_diffusion_hydrostatic: bool = Field(
+        False, description="take the hydrostatic density difference -rho0 g.x_ij / c^2 out of the delta-SPH term (Fourtakas et al. 2019), so that its one-sided sums at the wall and the free surface leave the hydrostatic state alone"
+    )
+    wall_no_slip_gradient: bool = Field(
+        False, description="the wall-on velocity gradient (of the solvent stress 2 eta_s d, and of the polymer rate of wall_polymer_stress = 'constitutive', which always uses it) is its no-slip part t n^T: no d(v.n)/dn, no derivative along the wall"
+    )
+    wall_hydrostatic: bool = Field(
+        False, description="the wall-on pressure's hydrostatic term of Adami, Hu & Adams (2012): each fluid neighbour's p_j + rho_j g . (x_wall - x_j) in the Shepard average (eq. 16)"
+    )
     threads: int = Field(0, ge=0, description="numba threads, 0 = all cores")
     half_pairs: Literal["auto", "none", "momentum", "all"] = Field(
         "auto", description="pair passes that evaluate each fluid-fluid pair once (Newton's third law): 'none', 'momentum', 'all' (momentum and gradient), 'auto' = the device's fastest ('momentum' on cpu, 'none' on cuda); changes results at round-off only"

@@ -57,11 +57,13 @@ class Material(NamedTuple):
 
 
 class Kernel(NamedTuple):
-    """h m, mass kg (every particle), w_dx = W(dx, h) 1/m^3 and n_exp of eq. 13."""
+    """h m, mass kg (every particle), w_dx = W(dx, h) 1/m^3, n_exp of eq. 13 and sum_scale: the
+    factor rho0 / sum_j m W_ij of a full lattice that scales a summation density to rho0 there."""
     h: float
     mass: float
     w_dx: float
     n_exp: float
+    sum_scale: float
 
 
 class Options(NamedTuple):
@@ -72,7 +74,10 @@ class Options(NamedTuple):
     wall_tension: fluid-wall pairs see negative pressures; correct: gradient correction;
     wall_gradient: wall-on L (wall_viscous = "wall-gradient"); wall_compression: wall_pressure =
     "shepard-compression"; shepard_tau: the wall-on tau is the Shepard average (else state of
-    its own, wall_polymer_stress = "constitutive"); polymer: a polymer stress (not Newtonian);
+    its own, wall_polymer_stress = "constitutive"); wall_hydrostatic, diffusion_hydrostatic: the
+    hydrostatic terms of the wall pressure and of the density diffusion (numerics.wall_hydrostatic,
+    numerics.density_diffusion_hydrostatic); wall_no_slip: the wall-on L is its no-slip part
+    (numerics.wall_no_slip_gradient); polymer: a polymer stress (not Newtonian);
     clip_negative: negative_pressure = "clip"; kick_rho: continuity density.
     """
     delta: float
@@ -86,6 +91,9 @@ class Options(NamedTuple):
     wall_gradient: bool
     wall_compression: bool
     shepard_tau: bool
+    wall_hydrostatic: bool
+    diffusion_hydrostatic: bool
+    wall_no_slip: bool
     polymer: bool
     clip_negative: bool
     kick_rho: bool
@@ -139,6 +147,9 @@ def options_of(case) -> dict:
         wall_gradient=n.wall_viscous == "wall-gradient",
         wall_compression=n.wall_pressure == "shepard-compression",
         shepard_tau=not (polymer and n.wall_polymer_stress == "constitutive"),
+        wall_hydrostatic=bool(n.wall_hydrostatic),
+        diffusion_hydrostatic=bool(n.density_diffusion_hydrostatic),
+        wall_no_slip=bool(n.wall_no_slip_gradient) and n.wall_viscous == "wall-gradient",
         polymer=polymer, clip_negative=n.negative_pressure == "clip",
         kick_rho=n.density == "continuity")
 
@@ -174,10 +185,11 @@ def tuples_of(values: dict):
                       eta_s=get("eta_s", 0.4), eta_p=get("eta_p", 3.6),
                       lambda1=get("lambda1", 0.02), epsilon=get("epsilon", 0.0))
     ker = typed_tuple(Kernel, ft, h=values["h"], mass=values["mass"], w_dx=get("w_dx", 1.0),
-                      n_exp=get("n_exp", 1.0))
+                      n_exp=get("n_exp", 1.0), sum_scale=get("sum_scale", 1.0))
     defaults = dict(delta=0.0, alpha=0.0, b=0.0, b_shear=None, det_min=CORRECTION_DET_MIN,
                     use_art=None, wall_tension=True, correct=True, wall_gradient=False,
-                    wall_compression=False, shepard_tau=True, polymer=True, clip_negative=False,
+                    wall_compression=False, shepard_tau=True, wall_hydrostatic=False,
+                    diffusion_hydrostatic=False, wall_no_slip=False, polymer=True, clip_negative=False,
                     kick_rho=True)
     o = {k: get(k, d) for k, d in defaults.items()}
     o["b_shear"] = o["b"] if o["b_shear"] is None else o["b_shear"]

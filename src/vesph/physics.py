@@ -177,13 +177,25 @@ def continuity_pair(m_j, vx_ij, vy_ij, vz_ij, gx, gy, gz):
 
 
 @register_jitable
-def density_diffusion_pair(delta, h, c, rho_i, rho_j, vol_j, r, dwdr):
+def density_diffusion_pair(delta, h, c, rho_i, rho_j, drho_h, vol_j, r, dwdr):
     """delta-SPH density diffusion (Molteni & Colagrossi 2009), the j-term, kg/m^3/s.
 
-    D_i = 2 delta h c sum_j (rho_j - rho_i) (x_ji . grad_i W_ij) / r^2 V_j, with x_ji . grad_i W = -r dW/dr.
-    Not in the paper: a named option of vesph (numerics.density_diffusion).
+    D_i = 2 delta h c sum_j ((rho_j - rho_i) - drho_h) (x_ji . grad_i W_ij) / r^2 V_j, with
+    x_ji . grad_i W = -r dW/dr; drho_h = rho^H_j - rho^H_i, the hydrostatic part of the density
+    difference (:func:`hydrostatic_density_step`, Fourtakas et al. 2019), or 0 (Molteni &
+    Colagrossi's form). Not in the paper: a named option of vesph (numerics.density_diffusion).
     """
-    return like(r, 2.0) * delta * h * c * (rho_j - rho_i) * (-dwdr / r) * vol_j
+    return like(r, 2.0) * delta * h * c * ((rho_j - rho_i) - drho_h) * (-dwdr / r) * vol_j
+
+
+@register_jitable
+def hydrostatic_density_step(rho0, c, g, dx, dy, dz):
+    """rho^H_j - rho^H_i = -rho0 g . x_ij / c^2, kg/m^3: the density difference of the hydrostatic
+    state (dp/dx = rho0 g, eq. 8) between j and i, x_ij = x_i - x_j = (dx, dy, dz) m, g (3,) m/s^2.
+    Taken out of the delta-SPH term (numerics.density_diffusion_hydrostatic), the term no longer
+    drives the hydrostatic state away where its sum is one-sided (at a wall, at the free surface):
+    the "dynamic density diffusion" of Fourtakas, Dominguez, Vacondio & Rogers (2019)."""
+    return -rho0 * (g[0] * dx + g[1] * dy + g[2] * dz) / (c * c)
 
 
 @register_jitable
@@ -247,8 +259,9 @@ def shepard_weight(m_j, rho_j, w_ij):
 @register_jitable
 def wall_shepard_pressure(ps, inv, rho_sum, rho0, c, compression):
     """Pressure of a wall particle, Pa: the Shepard average (eq. 16) ps * inv (ps = sum_j w_j p_j,
-    inv = 1 / sum_j w_j) and, with ``compression`` (numerics.wall_pressure =
-    "shepard-compression"), at least the EOS pressure of its summation density rho_sum (kg/m^3)."""
+    or with numerics.wall_hydrostatic sum_j w_j (p_j + rho_j g . x_wj), inv = 1 / sum_j w_j) and,
+    with ``compression`` (numerics.wall_pressure = "shepard-compression"), at least the EOS
+    pressure of its summation density rho_sum (kg/m^3, scaled so that a full lattice has rho0)."""
     pw = ps * inv
     if compression:
         pw = max(pw, eos_pressure(rho_sum, rho0, c))

@@ -25,7 +25,7 @@ from .physics import (add9, artificial_stress, artificial_stress_factor, artific
                       kernel_dwdr, kernel_gradient, kernel_w, like, minimum_image, mirror_gradient,
                       momentum_pair, no_slip_gradient, no_slip_velocity, pair_stress,
                       ptt_stress_rate, separation, separation_to, shepard_weight, total_stress,
-                      velocity_gradient_pair, wall_shepard_pressure)
+                      velocity_gradient_pair, wall_shepard_pressure, hydrostatic_density_step)
 
 
 def pair_body(fn):
@@ -139,8 +139,11 @@ def fluid_gradient_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt):
         dc, lt, mt, gx, gy, gz, vx, vy, vz = gradient_pair(i, j, dx, dy, dz, r, v, rho, ker, opt)
         d += dc
         if opt.delta > z and j < n_fluid:
-            d += density_diffusion_pair(opt.delta, h, mat.c, rho[i], rho[j], ker.mass / rho[j], r,
-                                        kernel_dwdr(r, h))
+            dh = z
+            if opt.diffusion_hydrostatic:
+                dh = hydrostatic_density_step(mat.rho0, mat.c, geo.gravity, dx, dy, dz)
+            d += density_diffusion_pair(opt.delta, h, mat.c, rho[i], rho[j], dh, ker.mass / rho[j],
+                                        r, kernel_dwdr(r, h))
         lsum = add9(lsum, lt)
         if opt.correct:
             msum = add9(msum, mt)
@@ -190,7 +193,10 @@ def wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt):
         w = shepard_weight(mass, rho[j], wk)
         rho_sum += mass * wk
         wsum += w
-        ps += w * p[j]
+        pj = p[j]
+        if opt.wall_hydrostatic:   # Adami, Hu & Adams (2012): + rho_j g . (x_w - x_j)
+            pj += rho[j] * (geo.gravity[0] * dx + geo.gravity[1] * dy + geo.gravity[2] * dz)
+        ps += w * pj
         if opt.shepard_tau:
             t0 += w * tau[j, 0]; t1 += w * tau[j, 1]; t2 += w * tau[j, 2]
             t3 += w * tau[j, 3]; t4 += w * tau[j, 4]; t5 += w * tau[j, 5]
@@ -212,7 +218,8 @@ def wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt):
                                              v[j, 2], opt.correct, lsum, msum)
     if wsum > z:
         inv = like(h, 1.0) / wsum
-        p[i] = wall_shepard_pressure(ps, inv, rho_sum, mat.rho0, mat.c, opt.wall_compression)
+        p[i] = wall_shepard_pressure(ps, inv, rho_sum * ker.sum_scale, mat.rho0, mat.c,
+                                     opt.wall_compression)
         if opt.shepard_tau:
             tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
             tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
@@ -222,6 +229,16 @@ def wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt):
             for a in range(6):
                 tau[i, a] = z
     _store_gradient(i, lsum, msum, opt.correct, opt.det_min, st.L)
+    if opt.wall_no_slip:
+        # numerics.wall_no_slip_gradient: keep only the no-slip part t n^T of L, the one the wall's
+        # polymer rate uses (wall_stress_rate_row), for the solvent stress 2 eta_s d too
+        row = i - n_fluid
+        L = st.L
+        lw = no_slip_gradient(L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
+                              L[i, 7], L[i, 8], wl.normal[row, 0], wl.normal[row, 1],
+                              wl.normal[row, 2])
+        for a in range(9):
+            L[i, a] = lw[a]
 
 
 @register_jitable
@@ -305,7 +322,8 @@ def fang_row(k, first_wall, pl, st, geo, wl, ker, mat, opt):
     lsum = _zero9(z)
     if wsum > z:
         inv = like(h, 1.0) / wsum
-        p[i] = wall_shepard_pressure(ps, inv, rho_sum, mat.rho0, mat.c, opt.wall_compression)
+        p[i] = wall_shepard_pressure(ps, inv, rho_sum * ker.sum_scale, mat.rho0, mat.c,
+                                     opt.wall_compression)
         tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
         tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
         u0 *= inv; u1 *= inv; u2 *= inv       # the fluid velocity at the mirror point

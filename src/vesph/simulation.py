@@ -153,7 +153,8 @@ class Simulation:
         self.rt = Rates(self.dv, self.drho, self.dtau, self.dtau_wall)
         self.mat = Material(t(f.rho0), t(n.sound_speed), t(self.eta_solvent), t(f.eta_p),
                             t(f.lambda1), t(f.epsilon))
-        self.ker = Kernel(t(self.h), t(self.mass), t(self.w_dx), t(self.n_exp))
+        self.ker = Kernel(t(self.h), t(self.mass), t(self.w_dx), t(self.n_exp),
+                          t(self.summation_scale))
         self.opt = typed_tuple(Options, ft, **options_of(case))
         self.geo = Geometry(self.period, self.box_origin, self.gravity)
         self.wl = Walls(lay.link, normal, rho_static.astype(ft), wstart, wnbr, out_mirror,

@@ -14,7 +14,7 @@ import numpy as np
 from .. import rows
 from ..neighbours import build_neighbour_list, build_point_list, half_pair_list
 from ..params import Neighbours
-from ..physics import (add9, density_diffusion_pair, kernel_dwdr, like, separation,
+from ..physics import (add9, density_diffusion_pair, hydrostatic_density_step, kernel_dwdr, like, separation,
                        velocity_gradient_pair)
 
 # The options this backend runs (see vesph.backends.SUPPORTED): all of them.
@@ -236,9 +236,13 @@ def gradient_pass_half(n_fluid, n_rows, nl, hl, gbuf, st, rt, geo, wl, ker, mat,
                 vol = mass / rho[j]
                 fluid_j = j < n_fluid
                 dwdr = z
+                dh = z
                 if opt.delta > z and fluid_j:
                     dwdr = kernel_dwdr(r, h)
-                    d += density_diffusion_pair(opt.delta, h, mat.c, rho[i], rho[j], vol, r, dwdr)
+                    if opt.diffusion_hydrostatic:
+                        dh = hydrostatic_density_step(mat.rho0, mat.c, geo.gravity, dx, dy, dz)
+                    d += density_diffusion_pair(opt.delta, h, mat.c, rho[i], rho[j], dh, vol, r,
+                                                dwdr)
                 lsum = add9(lsum, lt)
                 if opt.correct:
                     msum = add9(msum, mt)
@@ -246,8 +250,8 @@ def gradient_pass_half(n_fluid, n_rows, nl, hl, gbuf, st, rt, geo, wl, ker, mat,
                     q = off + j
                     dj = dc
                     if opt.delta > z:
-                        dj += density_diffusion_pair(opt.delta, h, mat.c, rho[j], rho[i], vol_i, r,
-                                                     dwdr)
+                        dj += density_diffusion_pair(opt.delta, h, mat.c, rho[j], rho[i], -dh,
+                                                     vol_i, r, dwdr)
                     buf[q, 18] += dj
                     lj = velocity_gradient_pair(vol_i, -vx, -vy, -vz, gx, gy, gz)
                     for a in range(9):
