@@ -27,24 +27,23 @@ def test_hydrostatic_needs_the_layer():
 
 
 def test_layer_stays_at_rest_at_coarse_dx():
-    # H / dx = 6 (384 fluid particles) for 0.04 s (400 steps at dt = 0.1 h / c). Measured: no
-    # particle below z = 0.5 dx; speeds <= 0.008 m/s = 0.018 sqrt(g H) (acoustic ringing from the
-    # wall, whose copied pressure lacks the hydrostatic increase below z = 0); layer pressures
-    # within 0.21 rho0 g H, alternating from layer to layer (an odd-even mode that the symmetric
-    # pressure gradient does not see); their depth mean within 0.045 rho0 g H.
+    # H / dx = 6 (384 fluid particles) for 0.04 s (400 steps at dt = 0.1 h / c), the default
+    # scheme. Measured: no particle below z = 0.5 dx; speeds <= 1.2e-3 m/s = 0.0026 sqrt(g H);
+    # layer pressures within 0.029 rho0 g H (the top layer; 0.014 below it), their depth mean
+    # within 0.0016. Before the delta-SPH term left the hydrostatic difference out
+    # (numerics.density_diffusion_hydrostatic) and the wall pressure had its hydrostatic term
+    # (numerics.wall_hydrostatic) the wall layer was 13% low at H/dx = 10 (docs/validation.md).
     case = Hy.layer_case(6, 0.04, Hy.LAYER_NUMERICS)
     r = Hy.run_layer(case, samples=10)
     e = Hy.errors(r, case)
     assert r["n_below_wall"] == 0 and r["min_z"] > 0.5 * case.numerics.dx
-    assert r["max_speed"].max() < 0.04 * e["speed_scale"]
-    assert e["p_max_error"] < 0.3
+    assert r["max_speed"].max() < 0.005 * e["speed_scale"]
+    assert e["p_max_error"] < 0.05 and e["p_max_error_below_top"] < 0.025
     ref = Hy.hydrostatic_pressure(r["z"], Hy.H, case.numerics.dx)
-    assert abs(np.mean(r["p"] - ref)) < 0.08 * SCALE
+    assert abs(np.mean(r["p"] - ref)) < 0.01 * SCALE
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured 5.35% at H/dx = 16: the odd-even pressure mode "
-                   "(docs/validation.md, case 4)")
 def test_layer_at_the_finest_resolution():
     """The stated tolerance: every layer's mean pressure within 2% of rho0 g H at H / dx = 16."""
     r = Hy.run_config(16)

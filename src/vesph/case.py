@@ -222,11 +222,13 @@ class Domain(_Model):
 SCHEME_DEFAULTS: dict[str, dict[str, Any]] = {
     "paper": {"density": "continuity", "wall_viscous": "zero", "gradient_correction": False, "density_diffusion": 0.0,
               "wall_pressure": "shepard", "wall_tension": True, "negative_pressure": "keep", "artificial_viscosity": 0.0,
-              "density_filter_every": 0, "wall_velocity": "zero", "wall_polymer_stress": "shepard"},
+              "density_filter_every": 0, "wall_velocity": "zero", "wall_polymer_stress": "shepard",
+              "density_diffusion_hydrostatic": False, "wall_hydrostatic": False, "wall_no_slip_gradient": False},
     "vesph": {"density": "continuity", "wall_viscous": "wall-gradient", "gradient_correction": True,
               "density_diffusion": 0.1, "wall_pressure": "shepard-compression",
               "wall_tension": False, "negative_pressure": "keep", "artificial_viscosity": 0.2,
-              "density_filter_every": 0, "wall_velocity": "mirror", "wall_polymer_stress": "constitutive"},
+              "density_filter_every": 0, "wall_velocity": "mirror", "wall_polymer_stress": "constitutive",
+              "density_diffusion_hydrostatic": True, "wall_hydrostatic": True, "wall_no_slip_gradient": True},
 }
 # the consistent wall (wall_velocity = "mirror" with wall_polymer_stress = "constitutive") is an
 # option of the improved wall with its velocity gradient; for the fang2006 wall, or a case that
@@ -312,13 +314,13 @@ class Numerics(_Model):
         0.1, ge=0, le=1, description="delta-SPH density diffusion coefficient delta, 0 = off"
     )
     density_diffusion_hydrostatic: bool = Field(
-        False, description="take the hydrostatic density difference -rho0 g.x_ij / c^2 out of the delta-SPH term (Fourtakas et al. 2019), so that its one-sided sums at the wall and the free surface leave the hydrostatic state alone"
+        True, description="take the hydrostatic density difference -rho0 g.x_ij / c^2 out of the delta-SPH term (Fourtakas et al. 2019), so that its one-sided sums at the wall and the free surface leave the hydrostatic state alone"
     )
     wall_no_slip_gradient: bool = Field(
-        False, description="the wall-on velocity gradient (of the solvent stress 2 eta_s d, and of the polymer rate of wall_polymer_stress = 'constitutive', which always uses it) is its no-slip part t n^T: no d(v.n)/dn, no derivative along the wall"
+        True, description="the wall-on velocity gradient (of the solvent stress 2 eta_s d, and of the polymer rate of wall_polymer_stress = 'constitutive', which always uses it) is its no-slip part t n^T: no d(v.n)/dn, no derivative along the wall"
     )
     wall_hydrostatic: bool = Field(
-        False, description="the wall-on pressure's hydrostatic term of Adami, Hu & Adams (2012): each fluid neighbour's p_j + rho_j g . (x_wall - x_j) in the Shepard average (eq. 16)"
+        True, description="the wall-on pressure's hydrostatic term of Adami, Hu & Adams (2012): each fluid neighbour's p_j + rho_j g . (x_wall - x_j) in the Shepard average (eq. 16)"
     )
     threads: int = Field(0, ge=0, description="numba threads, 0 = all cores")
     half_pairs: Literal["auto", "none", "momentum", "all"] = Field(

@@ -136,9 +136,12 @@ class Simulation:
                                                   origin64, period64)
         if not self.wall_mirror:     # the wall-on rows' L adds wall neighbours with "mirror" only
             wstart, wnbr = np.zeros(lay.n_wall_on + 1, np.int64), np.empty(0, np.int32)
-        normal = np.zeros((self.tau_wall.shape[0], 3), ft)
-        if self.wall_tau:
+        # the wall-on normals, for the constitutive wall stress and the no-slip wall-on L
+        # (Options.wall_no_slip); else none
+        if self.wall_tau or (options_of(case)["wall_no_slip"] and not self.fang):
             normal = wall_on_normals(lay.x, lay.link, nf, nr).astype(ft)
+        else:
+            normal = np.zeros((0, 3), ft)
         out_mirror = np.zeros((0, 3), ft)
         if self.wall_mirror:
             out_mirror = out_mirror_points(lay.x, lay.link, nr).astype(ft)

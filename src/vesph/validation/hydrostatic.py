@@ -105,11 +105,12 @@ def errors(result: dict, case) -> dict:
 # --- the production runs, plot and table -------------------------------------------------------
 
 COMMAND = "python -m vesph.validation.hydrostatic"
-# [numerics] of the layer runs (measured, docs/validation.md, case 4): the plain delta-SPH
-# diffusion (Molteni & Colagrossi) has one-sided sums at the wall and at the free surface, where it
-# drives rho away from the hydrostatic gradient (d rho/dt = -244 and +246 kg/m^3/s in the first
-# and last layers at t = 0, H/dx = 10), so it is off.
-LAYER_NUMERICS = {"density_diffusion": 0.0}
+# [numerics] of the layer runs: the default scheme's (docs/validation.md, case 4). Its delta-SPH
+# term leaves the hydrostatic density difference out (numerics.density_diffusion_hydrostatic,
+# Fourtakas et al. 2019): the plain form's one-sided sums at the wall and the free surface drove
+# rho away from the hydrostatic gradient (d rho/dt = -244 and +246 kg/m^3/s in the first and last
+# layers at t = 0, H/dx = 10) and the wall layer 13% low.
+LAYER_NUMERICS: dict = {}
 T_END = 0.3           # s: about 19 acoustic periods 4 H / c
 
 
@@ -144,8 +145,8 @@ def main(argv=None) -> None:
     ap.add_argument("--out", default="docs", help="folder of validation/*.png (default docs)")
     ap.add_argument("--cache", default=None, help="folder for the runs' npz (reused if present)")
     ap.add_argument("--resolutions", nargs="+", type=int, default=[10, 20], help="H / dx")
-    ap.add_argument("--density-diffusion", type=float, nargs="+", default=[0.0],
-                    help="numerics.density_diffusion of the runs (0: LAYER_NUMERICS)")
+    ap.add_argument("--density-diffusion", type=float, nargs="+", default=[0.1],
+                    help="numerics.density_diffusion of the runs (0.1: the default scheme's)")
     a = ap.parse_args(argv)
     out = Path(a.out) / "validation"
     out.mkdir(parents=True, exist_ok=True)
