@@ -148,8 +148,12 @@ def test_improved_wall_unchanged_by_fang_code():
     # (commit c942cbf); they agreed bitwise (np.array_equal of x, v, rho, p, tau, L) after it.
     # rel 1e-12 leaves room for another CPU's round-off only. The paper's improved wall (the
     # default scheme takes the consistent wall since; tests/test_reference_states.py holds both)
+    # with the wall-audit terms of issue 13 off (they came after these values)
     case = load_case("drop-oldroyd-b", CONTACT + ["numerics.wall_velocity=zero",
-                                                  "numerics.wall_polymer_stress=shepard"])
+                                                  "numerics.wall_polymer_stress=shepard",
+                                                  "numerics.wall_hydrostatic=false",
+                                                  "numerics.density_diffusion_hydrostatic=false",
+                                                  "numerics.wall_no_slip_gradient=false"])
     sim = Simulation(case)
     for _ in range(150):
         sim.step()
