@@ -150,11 +150,15 @@ def test_improved_wall_unchanged_by_fang_code():
     # (commit c942cbf); they agreed bitwise (np.array_equal of x, v, rho, p, tau, L) after it.
     # rel 1e-12 leaves room for another CPU's round-off only. The paper's improved wall (the
     # default scheme takes the consistent wall since, tests/test_reference_states.py holds both;
-    # and the drop's isotropy remedies, held at the values of then: lattice, components, no shift)
+    # and the drop's isotropy remedies and the wall-audit terms of issue 13, held at the values of
+    # then: lattice, components, no shift, no hydrostatic terms, the full wall-on L)
     case = load_case("drop-oldroyd-b", CONTACT + ["numerics.wall_velocity=zero",
                                                   "numerics.wall_polymer_stress=shepard",
                                                   "numerics.packing=lattice", "numerics.shifting=0",
-                                                  "numerics.artificial_stress_frame=components"])
+                                                  "numerics.artificial_stress_frame=components",
+                                                  "numerics.wall_hydrostatic=false",
+                                                  "numerics.density_diffusion_hydrostatic=false",
+                                                  "numerics.wall_no_slip_gradient=false"])
     sim = Simulation(case)
     for _ in range(150):
         sim.step()

@@ -136,9 +136,12 @@ class Simulation:
                                                   origin64, period64)
         if not self.wall_mirror:     # the wall-on rows' L adds wall neighbours with "mirror" only
             wstart, wnbr = np.zeros(lay.n_wall_on + 1, np.int64), np.empty(0, np.int32)
-        normal = np.zeros((self.tau_wall.shape[0], 3), ft)
-        if self.wall_tau:
+        # the wall-on normals, for the constitutive wall stress and the no-slip wall-on L
+        # (Options.wall_no_slip); else none
+        if self.wall_tau or (options_of(case)["wall_no_slip"] and not self.fang):
             normal = wall_on_normals(lay.x, lay.link, nf, nr).astype(ft)
+        else:
+            normal = np.zeros((0, 3), ft)
         out_mirror = np.zeros((0, 3), ft)
         if self.wall_mirror:
             out_mirror = out_mirror_points(lay.x, lay.link, nr).astype(ft)
@@ -153,7 +156,8 @@ class Simulation:
         self.rt = Rates(self.dv, self.drho, self.dtau, self.dtau_wall)
         self.mat = Material(t(f.rho0), t(n.sound_speed), t(self.eta_solvent), t(f.eta_p),
                             t(f.lambda1), t(f.epsilon))
-        self.ker = Kernel(t(self.h), t(self.mass), t(self.w_dx), t(self.n_exp))
+        self.ker = Kernel(t(self.h), t(self.mass), t(self.w_dx), t(self.n_exp),
+                          t(self.summation_scale))
         self.opt = typed_tuple(Options, ft, **options_of(case))
         # numerics.shifting: D = A h U dt (m^2); dr (nf, 3) and dphi (nf, 7) the shift's scratch
         self.shift = typed_tuple(Shift, ft, **shift_of(case, self.dt))
