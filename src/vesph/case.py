@@ -116,20 +116,41 @@ class _Model(BaseModel):
     )
 
 
+# the parameter each polymer model reads besides eta_p and lambda1 (docs/numerics.md,
+# "Constitutive models"); a key given for a model that does not read it is refused
+_MODEL_KEYS = {
+    "newtonian": (), "oldroyd-b": (), "ptt": ("epsilon", "xi"),
+    "ptt-exponential": ("epsilon", "xi"), "giesekus": ("alpha",), "fene-p": ("L2",),
+    "fene-cr": ("L2",),
+}
+_KEY_MODELS = {"epsilon": "'ptt' and 'ptt-exponential'", "xi": "'ptt' and 'ptt-exponential'",
+               "alpha": "'giesekus'", "L2": "'fene-p' and 'fene-cr'"}
+
+
 class Fluid(_Model):
     """Fluid properties."""
 
-    model: Literal["newtonian", "oldroyd-b", "ptt"] = Field(
-        "oldroyd-b", description="constitutive model"
+    model: Literal["newtonian", "oldroyd-b", "ptt", "ptt-exponential", "giesekus", "fene-p",
+                   "fene-cr"] = Field(
+        "oldroyd-b", description="constitutive model (docs/numerics.md, 'Constitutive models')"
     )
     rho0: float = Field(1000.0, gt=0, description="rest density, kg/m^3")
     eta_s: float = Field(0.4, gt=0, description="solvent viscosity, Pa s")
     eta_p: float = Field(
-        3.6, ge=0, description="polymer viscosity, Pa s; > 0 for oldroyd-b and ptt"
+        3.6, ge=0, description="polymer (zero-shear) viscosity, Pa s; > 0 for every polymer model"
     )
     lambda1: float = Field(0.02, gt=0, description="relaxation time, s")
     epsilon: float = Field(
-        0.0, ge=0, description="PTT extensibility, dimensionless; 0 for oldroyd-b"
+        0.0, ge=0, description="PTT extensibility (ptt, ptt-exponential), dimensionless; 0 otherwise"
+    )
+    xi: float = Field(
+        0.0, description="PTT Gordon-Schowalter slip (ptt, ptt-exponential), 0 <= xi <= 1; 0 = upper-convected"
+    )
+    alpha: float = Field(
+        0.0, description="Giesekus mobility (giesekus), 0 <= alpha <= 1; 0 otherwise"
+    )
+    L2: float = Field(
+        0.0, description="FENE extensibility L^2 (fene-p, fene-cr), > 3; 0 otherwise"
     )
 
     @property
@@ -139,13 +160,24 @@ class Fluid(_Model):
 
     @model_validator(mode="after")
     def _check_model(self) -> Fluid:
-        if self.model == "oldroyd-b" and self.epsilon != 0:
-            _fail(
-                "fluid",
-                "epsilon",
-                self.epsilon,
-                "model 'oldroyd-b' requires epsilon = 0; use model = 'ptt' for epsilon > 0",
-            )
+        uses = _MODEL_KEYS[self.model]
+        for key, models in _KEY_MODELS.items():
+            value = getattr(self, key)
+            if value != 0 and key not in uses:
+                if key == "epsilon" and self.model == "oldroyd-b":
+                    hint = "model 'oldroyd-b' requires epsilon = 0; use model = 'ptt' for epsilon > 0"
+                else:
+                    hint = (f"model '{self.model}' does not use {key} (it is a parameter of "
+                            f"{models}): remove it or set fluid.model")
+                _fail("fluid", key, value, hint)
+        if "xi" in uses and not 0 <= self.xi <= 1:
+            _fail("fluid", "xi", self.xi, "must be 0 <= xi <= 1 (PTT Gordon-Schowalter slip; "
+                  "0 = upper-convected, 1 = corotational)")
+        if "alpha" in uses and not 0 <= self.alpha <= 1:
+            _fail("fluid", "alpha", self.alpha, "must be 0 <= alpha <= 1 (Giesekus mobility)")
+        if "L2" in uses and not self.L2 > 3:
+            _fail("fluid", "L2", self.L2, f"must be > 3 for model '{self.model}' (FENE extensibility L^2: the bound of "
+                  "tr c, which is 3 at rest; typical 10 to 1000, e.g. L2 = 100)")
         if self.model != "newtonian" and self.eta_p == 0:
             _fail(
                 "fluid",

@@ -47,13 +47,40 @@ class Rates(NamedTuple):
 
 class Material(NamedTuple):
     """rho0 kg/m^3, c m/s (eq. 8), eta_s Pa s (the solvent viscosity of eq. 3: eta_s + eta_p for a
-    Newtonian fluid), eta_p Pa s, lambda1 s, epsilon (eq. 7)."""
+    Newtonian fluid), eta_p Pa s, lambda1 s, epsilon (eq. 7; PTT, both forms), model (which
+    stress-rate function of :mod:`vesph.physics`: one of the MODEL_* codes, from fluid.model),
+    alpha (Giesekus mobility), l2 (FENE extensibility L^2), xi (PTT Gordon-Schowalter slip)."""
     rho0: float
     c: float
     eta_s: float
     eta_p: float
     lambda1: float
     epsilon: float
+    model: int = 0
+    alpha: float = 0.0
+    l2: float = 0.0
+    xi: float = 0.0
+
+
+# fluid.model -> Material.model: the stress-rate function a row calls (vesph.rows.polymer_stress_rate);
+# "oldroyd-b" is the linear PTT function with epsilon = 0
+MODEL_PTT = 0
+MODEL_PTT_EXPONENTIAL = 1
+MODEL_GIESEKUS = 2
+MODEL_FENE_P = 3
+MODEL_FENE_CR = 4
+MODEL_CODES = {"newtonian": MODEL_PTT, "oldroyd-b": MODEL_PTT, "ptt": MODEL_PTT,
+               "ptt-exponential": MODEL_PTT_EXPONENTIAL, "giesekus": MODEL_GIESEKUS,
+               "fene-p": MODEL_FENE_P, "fene-cr": MODEL_FENE_CR}
+
+
+def material_of(fluid, sound_speed, eta_solvent, dtype) -> Material:
+    """The :class:`Material` of a case's [fluid] section, floats in ``dtype``."""
+    t = dtype
+    return Material(rho0=t(fluid.rho0), c=t(sound_speed), eta_s=t(eta_solvent),
+                    eta_p=t(fluid.eta_p), lambda1=t(fluid.lambda1), epsilon=t(fluid.epsilon),
+                    model=MODEL_CODES[fluid.model], alpha=t(fluid.alpha), l2=t(fluid.L2),
+                    xi=t(fluid.xi))
 
 
 class Kernel(NamedTuple):
@@ -147,8 +174,14 @@ def typed_tuple(cls, dtype, **values):
     """A ``cls`` whose float fields are ``dtype`` scalars and bool fields Python bools."""
     out = {}
     for name in cls._fields:
-        v = values[name]
-        out[name] = v if isinstance(v, (bool, np.bool_, np.ndarray)) else dtype(v)
+        if name not in values and name in cls._field_defaults:
+            v = cls._field_defaults[name]
+        else:
+            v = values[name]
+        if cls.__annotations__[name] in (int, "int"):
+            out[name] = int(v)
+        else:
+            out[name] = v if isinstance(v, (bool, np.bool_, np.ndarray)) else dtype(v)
     return cls(**out)
 
 
@@ -172,7 +205,9 @@ def tuples_of(values: dict):
                get("dtau_wall", z(0, 6)))
     mat = typed_tuple(Material, ft, rho0=get("rho0", 1000.0), c=get("c", 12.5),
                       eta_s=get("eta_s", 0.4), eta_p=get("eta_p", 3.6),
-                      lambda1=get("lambda1", 0.02), epsilon=get("epsilon", 0.0))
+                      lambda1=get("lambda1", 0.02), epsilon=get("epsilon", 0.0),
+                      model=MODEL_CODES[get("model", "oldroyd-b")], alpha=get("alpha", 0.0),
+                      l2=get("l2", 0.0), xi=get("xi", 0.0))
     ker = typed_tuple(Kernel, ft, h=values["h"], mass=values["mass"], w_dx=get("w_dx", 1.0),
                       n_exp=get("n_exp", 1.0))
     defaults = dict(delta=0.0, alpha=0.0, b=0.0, b_shear=None, det_min=CORRECTION_DET_MIN,

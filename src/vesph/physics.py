@@ -134,35 +134,203 @@ def artificial_stress(sxx, syy, szz, sxy, sxz, syz, rho, b, b_shear):
             _tensile_part(sxz, b_shear, inv_rho2), _tensile_part(syz, b_shear, inv_rho2))
 
 
-@register_jitable
-def ptt_stress_rate(txx, tyy, tzz, txy, txz, tyz,
-                    lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
-                    eta_p, lambda1, epsilon):
-    """Linear PTT stress rate (eqs. 7, 12), Pa/s; epsilon = 0 is Oldroyd-B.
+# --------------------------------------------------------------------------------------------
+# Constitutive models: d tau/dt of the polymer stress tau (Pa/s) for a velocity gradient L, one
+# pure function per model (docs/numerics.md, "Constitutive models"), chosen by fluid.model.
+# tau is the state vesph integrates for every model; the FENE models' conformation tensor c is
+# computed from tau where it is needed. Upper-convected derivative:
+#   tau_nabla = d tau/dt - L tau - tau L^T   (d/dt the material derivative of a moving particle)
+# --------------------------------------------------------------------------------------------
 
-    d tau/dt = L tau + tau L^T - f(tr tau)/lambda1 tau + (eta_p/lambda1)(L + L^T),
-    f = 1 + (lambda1 epsilon / eta_p) tr tau.
-    """
-    f = like(txx, 1.0) + (lambda1 * epsilon / eta_p) * (txx + tyy + tzz)
-    k = f / lambda1
-    g = eta_p / lambda1
-    # (L tau)_ab = L_ac tau_cb ; the rate is (L tau) + (L tau)^T
+
+@register_jitable
+def convected_part(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz):
+    """L A + A L^T of a symmetric A (six components, xx, yy, zz, xy, xz, yz) and a 3x3 L (nine,
+    row by row): the upper-convected part of d A/dt. With L = D (symmetric), D A + A D, the
+    Gordon-Schowalter slip term."""
+    # (L A)_ab = L_ac A_cb ; the result is (L A) + (L A)^T
     a_xx = lxx * txx + lxy * txy + lxz * txz
     a_yy = lyx * txy + lyy * tyy + lyz * tyz
     a_zz = lzx * txz + lzy * tyz + lzz * tzz
-    a_xy = lxx * txy + lxy * tyy + lxz * tyz   # (L tau)_xy
-    a_yx = lyx * txx + lyy * txy + lyz * txz   # (L tau)_yx
+    a_xy = lxx * txy + lxy * tyy + lxz * tyz   # (L A)_xy
+    a_yx = lyx * txx + lyy * txy + lyz * txz   # (L A)_yx
     a_xz = lxx * txz + lxy * tyz + lxz * tzz
     a_zx = lzx * txx + lzy * txy + lzz * txz
     a_yz = lyx * txz + lyy * tyz + lyz * tzz
     a_zy = lzx * txy + lzy * tyy + lzz * tyz
     two = like(txx, 2.0)
-    return (two * a_xx - k * txx + two * g * lxx,
-            two * a_yy - k * tyy + two * g * lyy,
-            two * a_zz - k * tzz + two * g * lzz,
-            a_xy + a_yx - k * txy + g * (lxy + lyx),
-            a_xz + a_zx - k * txz + g * (lxz + lzx),
-            a_yz + a_zy - k * tyz + g * (lyz + lzy))
+    return (two * a_xx, two * a_yy, two * a_zz, a_xy + a_yx, a_xz + a_zx, a_yz + a_zy)
+
+
+@register_jitable
+def _slip_part(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz):
+    """D tau + tau D, D = (L + L^T) / 2: the Gordon-Schowalter term (six components)."""
+    half = like(txx, 0.5)
+    dxy = half * (lxy + lyx)
+    dxz = half * (lxz + lzx)
+    dyz = half * (lyz + lzy)
+    return convected_part(txx, tyy, tzz, txy, txz, tyz, lxx, dxy, dxz, dxy, lyy, dyz, dxz, dyz, lzz)
+
+
+@register_jitable
+def _ptt_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+              eta_p, lambda1, f, xi):
+    """The PTT family for a given f: L tau + tau L^T - xi (D tau + tau D) - f/lambda1 tau
+    + (eta_p/lambda1)(L + L^T), Pa/s."""
+    k = f / lambda1
+    g = eta_p / lambda1
+    a = convected_part(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz)
+    two = like(txx, 2.0)
+    r = (a[0] - k * txx + two * g * lxx,
+         a[1] - k * tyy + two * g * lyy,
+         a[2] - k * tzz + two * g * lzz,
+         a[3] - k * txy + g * (lxy + lyx),
+         a[4] - k * txz + g * (lxz + lzx),
+         a[5] - k * tyz + g * (lyz + lzy))
+    if xi != like(xi, 0.0):
+        s = _slip_part(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz)
+        r = (r[0] - xi * s[0], r[1] - xi * s[1], r[2] - xi * s[2], r[3] - xi * s[3],
+             r[4] - xi * s[4], r[5] - xi * s[5])
+    return r
+
+
+@register_jitable
+def ptt_stress_rate(txx, tyy, tzz, txy, txz, tyz,
+                    lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                    eta_p, lambda1, epsilon, xi):
+    """Linear PTT stress rate (eqs. 7, 12), Pa/s; epsilon = 0 is Oldroyd-B, xi = 0 the
+    upper-convected form of the paper (fluid.model = "oldroyd-b", "ptt").
+
+    f tau + lambda1 tau_box = 2 eta_p D, tau_box = tau_nabla + xi (D tau + tau D):
+    d tau/dt = L tau + tau L^T - xi (D tau + tau D) - f/lambda1 tau + (eta_p/lambda1)(L + L^T),
+    f = 1 + (lambda1 epsilon / eta_p) tr tau (Phan-Thien & Tanner 1977; rheoTool guide).
+    """
+    f = like(txx, 1.0) + (lambda1 * epsilon / eta_p) * (txx + tyy + tzz)
+    return _ptt_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                     eta_p, lambda1, f, xi)
+
+
+@register_jitable
+def ptt_exponential_stress_rate(txx, tyy, tzz, txy, txz, tyz,
+                                lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                                eta_p, lambda1, epsilon, xi):
+    """Exponential PTT stress rate, Pa/s (fluid.model = "ptt-exponential"; Phan-Thien 1978).
+
+    As :func:`ptt_stress_rate` with f = exp((lambda1 epsilon / eta_p) tr tau).
+    """
+    f = math.exp((lambda1 * epsilon / eta_p) * (txx + tyy + tzz))
+    return _ptt_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                     eta_p, lambda1, f, xi)
+
+
+@register_jitable
+def giesekus_stress_rate(txx, tyy, tzz, txy, txz, tyz,
+                         lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                         eta_p, lambda1, alpha):
+    """Giesekus stress rate, Pa/s (fluid.model = "giesekus"; Giesekus 1982, Bird et al. 1987).
+
+    tau + lambda1 tau_nabla + (alpha lambda1 / eta_p) tau . tau = 2 eta_p D:
+    d tau/dt = L tau + tau L^T - tau/lambda1 - (alpha/eta_p) tau . tau + (eta_p/lambda1)(L + L^T).
+    """
+    a = convected_part(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz)
+    k = like(txx, 1.0) / lambda1
+    g = eta_p / lambda1
+    m = alpha / eta_p
+    two = like(txx, 2.0)
+    # (tau . tau)_ab = tau_ac tau_cb
+    q_xx = txx * txx + txy * txy + txz * txz
+    q_yy = txy * txy + tyy * tyy + tyz * tyz
+    q_zz = txz * txz + tyz * tyz + tzz * tzz
+    q_xy = txx * txy + txy * tyy + txz * tyz
+    q_xz = txx * txz + txy * tyz + txz * tzz
+    q_yz = txy * txz + tyy * tyz + tyz * tzz
+    return (a[0] - k * txx - m * q_xx + two * g * lxx,
+            a[1] - k * tyy - m * q_yy + two * g * lyy,
+            a[2] - k * tzz - m * q_zz + two * g * lzz,
+            a[3] - k * txy - m * q_xy + g * (lxy + lyx),
+            a[4] - k * txz - m * q_xz + g * (lxz + lzx),
+            a[5] - k * tyz - m * q_yz + g * (lyz + lzy))
+
+
+@register_jitable
+def fene_p_conformation(txx, tyy, tzz, txy, txz, tyz, eta_p, lambda1, l2):
+    """FENE-P conformation c (six components, dimensionless) and f of a polymer stress tau, Pa.
+
+    tau = (eta_p/lambda1)(f c - a I), f = L^2/(L^2 - tr c), a = L^2/(L^2 - 3) (l2 = L^2), so
+    f c = a I + (lambda1/eta_p) tau; with S = tr(f c) = 3 a + (lambda1/eta_p) tr tau,
+    f tr c = S gives f = (L^2 + S)/L^2. Returns (c_xx, ..., c_yz, f).
+    """
+    one = like(txx, 1.0)
+    a = l2 / (l2 - like(txx, 3.0))
+    b = lambda1 / eta_p
+    s = like(txx, 3.0) * a + b * (txx + tyy + tzz)
+    f = (l2 + s) / l2
+    inv = one / f
+    return ((a + b * txx) * inv, (a + b * tyy) * inv, (a + b * tzz) * inv,
+            b * txy * inv, b * txz * inv, b * tyz * inv, f)
+
+
+@register_jitable
+def fene_p_stress_rate(txx, tyy, tzz, txy, txz, tyz,
+                       lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                       eta_p, lambda1, l2):
+    """FENE-P stress rate, Pa/s (fluid.model = "fene-p"; Bird, Dotson & Johnson 1980, in the
+    normalised form of the rheoTool guide), l2 = L^2 > 3.
+
+    lambda1 c_nabla = -(f c - a I), tau = (eta_p/lambda1)(f c - a I), f = L^2/(L^2 - tr c),
+    a = L^2/(L^2 - 3): c_nabla = -tau/eta_p, and
+    d tau/dt = (eta_p/lambda1)(f dc/dt + c df/dt), df/dt = (f^2/L^2) tr(dc/dt).
+    c (from tau, :func:`fene_p_conformation`) is I at rest; eta_p is the zero-shear viscosity.
+    """
+    c = fene_p_conformation(txx, tyy, tzz, txy, txz, tyz, eta_p, lambda1, l2)
+    f = c[6]
+    u = convected_part(c[0], c[1], c[2], c[3], c[4], c[5],
+                       lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz)
+    k = like(txx, 1.0) / eta_p
+    dc = (u[0] - k * txx, u[1] - k * tyy, u[2] - k * tzz, u[3] - k * txy, u[4] - k * txz,
+          u[5] - k * tyz)
+    df = f * f / l2 * (dc[0] + dc[1] + dc[2])
+    g = eta_p / lambda1
+    return (g * (f * dc[0] + c[0] * df), g * (f * dc[1] + c[1] * df), g * (f * dc[2] + c[2] * df),
+            g * (f * dc[3] + c[3] * df), g * (f * dc[4] + c[4] * df), g * (f * dc[5] + c[5] * df))
+
+
+@register_jitable
+def fene_cr_conformation(txx, tyy, tzz, txy, txz, tyz, eta_p, lambda1, l2):
+    """FENE-CR conformation c (six components) and f of a polymer stress tau, Pa.
+
+    tau = (eta_p/lambda1) f (c - I), f = L^2/(L^2 - tr c): with T = (lambda1/eta_p) tr tau,
+    f = (L^2 + T)/(L^2 - 3) and c = I + (lambda1/(eta_p f)) tau. Returns (c_xx, ..., c_yz, f).
+    """
+    one = like(txx, 1.0)
+    b = lambda1 / eta_p
+    f = (l2 + b * (txx + tyy + tzz)) / (l2 - like(txx, 3.0))
+    bf = b / f
+    return (one + bf * txx, one + bf * tyy, one + bf * tzz, bf * txy, bf * txz, bf * tyz, f)
+
+
+@register_jitable
+def fene_cr_stress_rate(txx, tyy, tzz, txy, txz, tyz,
+                        lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                        eta_p, lambda1, l2):
+    """FENE-CR stress rate, Pa/s (fluid.model = "fene-cr"; Chilcott & Rallison 1988, the form
+    of the rheoTool guide), l2 = L^2 > 3.
+
+    lambda1 c_nabla = -f (c - I), tau = (eta_p/lambda1) f (c - I), f = L^2/(L^2 - tr c):
+    d tau/dt = (eta_p/lambda1) f dc/dt + tau (df/dt)/f, df/dt = (f^2/L^2) tr(dc/dt).
+    """
+    c = fene_cr_conformation(txx, tyy, tzz, txy, txz, tyz, eta_p, lambda1, l2)
+    f = c[6]
+    one = like(txx, 1.0)
+    u = convected_part(c[0], c[1], c[2], c[3], c[4], c[5],
+                       lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz)
+    k = f / lambda1
+    dc = (u[0] - k * (c[0] - one), u[1] - k * (c[1] - one), u[2] - k * (c[2] - one),
+          u[3] - k * c[3], u[4] - k * c[4], u[5] - k * c[5])
+    h = f / l2 * (dc[0] + dc[1] + dc[2])          # (df/dt) / f
+    g = eta_p / lambda1 * f
+    return (g * dc[0] + h * txx, g * dc[1] + h * tyy, g * dc[2] + h * tzz,
+            g * dc[3] + h * txy, g * dc[4] + h * txz, g * dc[5] + h * tyz)
 
 
 # --------------------------------------------------------------------------------------------

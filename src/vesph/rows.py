@@ -24,8 +24,11 @@ from .physics import (add9, artificial_stress, artificial_stress_factor, artific
                       continuity_pair, corrected_gradient, density_diffusion_pair, eos_pressure,
                       kernel_dwdr, kernel_gradient, kernel_w, like, minimum_image, mirror_gradient,
                       momentum_pair, no_slip_gradient, no_slip_velocity, pair_stress,
-                      ptt_stress_rate, separation, separation_to, shepard_weight, total_stress,
+                      separation, separation_to, shepard_weight, total_stress,
                       velocity_gradient_pair, wall_shepard_pressure)
+from .physics import (fene_cr_stress_rate, fene_p_stress_rate, giesekus_stress_rate,
+                      ptt_exponential_stress_rate, ptt_stress_rate)
+from .params import MODEL_FENE_CR, MODEL_FENE_P, MODEL_GIESEKUS, MODEL_PTT_EXPONENTIAL
 
 
 def pair_body(fn):
@@ -398,13 +401,36 @@ def pair_acceleration(i, j, dx, dy, dz, r, n_fluid, v, rho, p, s, R, has_tension
 
 
 @register_jitable
+def polymer_stress_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy,
+                        lzz, mat):
+    """d tau/dt (Pa/s) of the polymer stress tau (six components) under L (nine, row by row):
+    the stress-rate function of mat.model (fluid.model, vesph.params.MODEL_CODES)."""
+    if mat.model == MODEL_GIESEKUS:
+        return giesekus_stress_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz,
+                                    lzx, lzy, lzz, mat.eta_p, mat.lambda1, mat.alpha)
+    if mat.model == MODEL_FENE_P:
+        return fene_p_stress_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz,
+                                  lzx, lzy, lzz, mat.eta_p, mat.lambda1, mat.l2)
+    if mat.model == MODEL_FENE_CR:
+        return fene_cr_stress_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz,
+                                   lzx, lzy, lzz, mat.eta_p, mat.lambda1, mat.l2)
+    if mat.model == MODEL_PTT_EXPONENTIAL:
+        return ptt_exponential_stress_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy,
+                                           lyz, lzx, lzy, lzz, mat.eta_p, mat.lambda1,
+                                           mat.epsilon, mat.xi)
+    return ptt_stress_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy,
+                           lzz, mat.eta_p, mat.lambda1, mat.epsilon, mat.xi)
+
+
+@register_jitable
 def stress_rate_row(i, st, rt, mat):
-    """d tau_i/dt (eq. 12) of fluid particle i into rt.dtau[i], Pa/s."""
+    """d tau_i/dt (eq. 12 and the other models of fluid.model) of fluid particle i into
+    rt.dtau[i], Pa/s."""
     tau = st.tau
     L = st.L
-    t = ptt_stress_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
-                        L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
-                        L[i, 7], L[i, 8], mat.eta_p, mat.lambda1, mat.epsilon)
+    t = polymer_stress_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
+                            L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
+                            L[i, 7], L[i, 8], mat)
     for a in range(6):
         rt.dtau[i, a] = t[a]
 
@@ -450,9 +476,8 @@ def wall_stress_rate_row(k, n_fluid, st, rt, wl, mat):
     tau = st.tau
     lw = no_slip_gradient(L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
                           L[i, 7], L[i, 8], wl.normal[k, 0], wl.normal[k, 1], wl.normal[k, 2])
-    t = ptt_stress_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
-                        lw[0], lw[1], lw[2], lw[3], lw[4], lw[5], lw[6], lw[7], lw[8],
-                        mat.eta_p, mat.lambda1, mat.epsilon)
+    t = polymer_stress_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
+                            lw[0], lw[1], lw[2], lw[3], lw[4], lw[5], lw[6], lw[7], lw[8], mat)
     for a in range(6):
         rt.dtau_wall[k, a] = t[a]
 

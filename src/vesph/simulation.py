@@ -26,7 +26,7 @@ from .backends import make_backend
 from .case import SEARCH_SKIN
 from .diagnostics import fluid_diagnostics
 from .geometry import build_layout, domain_bounds
-from .params import (Geometry, Kernel, Material, Options, Rates, State, Walls, options_of,
+from .params import (Geometry, Kernel, Options, Rates, State, Walls, material_of, options_of,
                      typed_tuple)
 from .physics import eos_density, kernel_w
 from .stability import choose_dt, likely_cause
@@ -151,8 +151,7 @@ class Simulation:
         self.st = State(self.x, self.v, self.rho, self.p, self.tau, self.L, self.s, self.R,
                         self.has_tension)
         self.rt = Rates(self.dv, self.drho, self.dtau, self.dtau_wall)
-        self.mat = Material(t(f.rho0), t(n.sound_speed), t(self.eta_solvent), t(f.eta_p),
-                            t(f.lambda1), t(f.epsilon))
+        self.mat = material_of(f, n.sound_speed, self.eta_solvent, self.dtype)
         self.ker = Kernel(t(self.h), t(self.mass), t(self.w_dx), t(self.n_exp))
         self.opt = typed_tuple(Options, ft, **options_of(case))
         self.geo = Geometry(self.period, self.box_origin, self.gravity)
