@@ -40,6 +40,14 @@ CASES = {
     # the consistent wall: mirror wall-out velocity and the constitutive wall-on stress
     "ptt-consistent": ("drop-ptt", TINY + ["numerics.wall_velocity=mirror",
                                            "numerics.wall_polymer_stress=constitutive"]),
+    # the models after the paper's two (fluid.model), with the consistent wall (its wall-on rows
+    # call the model's stress rate too)
+    "fene-p-consistent": ("drop-fene-p", TINIER + ["numerics.wall_velocity=mirror",
+                                                   "numerics.wall_polymer_stress=constitutive"]),
+    "giesekus-consistent": ("drop-giesekus", TINIER + ["numerics.wall_velocity=mirror",
+                                                       "numerics.wall_polymer_stress=constitutive"]),
+    # log-conformation (numerics.stress_formulation): the kicks integrate log c, both backends
+    "fene-p-log": ("drop-fene-p", TINIER + ["numerics.stress_formulation=log-conformation"]),
     # the periodic channel of validation case 3 (H/dx = 4, 7 x 7 dx periodic), driven by a body force
     "channel-consistent": (None, []),
 }
@@ -47,7 +55,8 @@ CASES = {
 # also in float32
 RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64", "ptt-vesph-filter@float32",
         "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32", "ptt-consistent@float64",
-        "channel-consistent@float64")
+        "channel-consistent@float64", "fene-p-consistent@float64", "giesekus-consistent@float64",
+        "fene-p-log@float64")
 RATES = ("dv", "drho", "dtau", "L", "p", "tau", "s", "R", "v")
 STATE = ("x", "v", "rho", "tau", "p", "dv", "drho", "dtau")
 
@@ -59,7 +68,9 @@ def perturb(sim):
     sim.v[:nf] += 0.3 * rng.standard_normal((nf, 3))
     sim.rho[:nf] *= 1.0 + 0.01 * rng.standard_normal(nf)
     if sim.polymer:
-        sim.tau[:nf] = 50.0 * rng.standard_normal((nf, 6))
+        # log-conformation needs a positive-definite c = I + (lambda1/eta_p) tau: a smaller tau
+        log = sim.case.numerics.stress_formulation == "log-conformation"
+        sim.tau[:nf] = (10.0 if log else 50.0) * rng.standard_normal((nf, 6))
     sim.x[:nf] += 0.04 * sim.case.numerics.dx * rng.standard_normal((nf, 3))
 
 

@@ -41,21 +41,38 @@ HERE = Path(__file__).parent
 RTOL = {"float64": 1e-10, "float32": 1e-3}
 RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64",
         "ptt-vesph-filter@float32", "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32",
-        "ptt-consistent@float64", "channel-consistent@float64")
+        "ptt-consistent@float64", "channel-consistent@float64", "fene-p-log@float64")
+# the other models in the direct formulation with the consistent wall (about a minute more of the
+# simulator): pytest -m slow
+SLOW_RUNS = ("fene-p-consistent@float64", "giesekus-consistent@float64")
 
 
-@pytest.fixture(scope="module")
-def sim_results():
+def _simulate(runs):
     env = {**os.environ, "NUMBA_ENABLE_CUDASIM": "1"}
-    proc = subprocess.run([sys.executable, str(HERE / "cuda_sim_compare.py"), *RUNS], env=env,
+    proc = subprocess.run([sys.executable, str(HERE / "cuda_sim_compare.py"), *runs], env=env,
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+@pytest.fixture(scope="module")
+def sim_results():
+    return _simulate(RUNS)
+
+
 @pytest.mark.parametrize("run", RUNS)
 def test_cuda_rates_and_three_steps_match_cpu(sim_results, run):
-    res = sim_results[run]
+    _check(sim_results[run], run)
+
+
+@pytest.mark.slow
+def test_cuda_matches_cpu_for_the_other_models():
+    res = _simulate(SLOW_RUNS)
+    for run in SLOW_RUNS:
+        _check(res[run], run)
+
+
+def _check(res, run):
     rtol = RTOL[run.split("@")[1]]
     assert res["n_fluid"] >= 80
     bad = {k: v for k, v in res.items() if not k.startswith("n_") and not v <= rtol}

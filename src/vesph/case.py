@@ -343,6 +343,9 @@ class Numerics(_Model):
     density_diffusion: float = Field(
         0.1, ge=0, le=1, description="delta-SPH density diffusion coefficient delta, 0 = off"
     )
+    stress_formulation: Literal["direct", "log-conformation"] = Field(
+        "direct", description="what the kicks integrate for a polymer: 'direct' (tau, paper) or 'log-conformation' (psi = log c, Fattal & Kupferman 2004: c stays positive definite at high Weissenberg numbers)"
+    )
     threads: int = Field(0, ge=0, description="numba threads, 0 = all cores")
     half_pairs: Literal["auto", "none", "momentum", "all"] = Field(
         "auto", description="pair passes that evaluate each fluid-fluid pair once (Newton's third law): 'none', 'momentum', 'all' (momentum and gradient), 'auto' = the device's fastest ('momentum' on cpu, 'none' on cuda); changes results at round-off only"
@@ -496,6 +499,13 @@ class Case(_Model):
             _check_supported(n.device, "fang2006", "wall", "boundary", "fang2006")
         if n.half_pairs in ("momentum", "all"):
             _check_supported(n.device, "half_pairs", "numerics", "half_pairs", n.half_pairs)
+        if n.stress_formulation == "log-conformation" and self.fluid.xi != 0:
+            _fail("numerics", "stress_formulation", n.stress_formulation,
+                  f"is not available with the PTT slip fluid.xi = {self.fluid.xi:g} (its "
+                  "Gordon-Schowalter term is not co-axial with c); use 'direct' or xi = 0")
+        if self.fluid.model in ("ptt-exponential", "giesekus", "fene-p", "fene-cr"):
+            _check_supported(n.device, f"model={self.fluid.model}", "fluid", "model",
+                             self.fluid.model)
         if self.geometry.kind != "drop":
             self._check_dt()
             return self

@@ -3,6 +3,9 @@
 import numba as nb
 import numpy as np
 
+from . import rows
+from .physics import symmetric_eigen
+
 
 @nb.njit(parallel=True, cache=True)
 def fluid_diagnostics(n_fluid, x, v, rho, rho0, mass, axis_x, axis_y):
@@ -30,3 +33,20 @@ def fluid_diagnostics(n_fluid, x, v, rho, rho0, mass, axis_x, axis_y):
         if zi < 0.0:
             n_below += 1
     return (xmin, xmax, ymin, ymax, np.sqrt(rmax2), zmax, n_below, np.sqrt(v2max), ke, derr, n_bad)
+
+
+@nb.njit(parallel=True, cache=True)
+def min_conformation_eigenvalue(n_fluid, tau, mat):
+    """The smallest eigenvalue over the fluid of the conformation tensor c of tau
+    (rows.conformation for mat.model; 1 at rest), dimensionless; <= 0 once c has lost positive
+    definiteness (direct stress integration at high Weissenberg numbers). Non-finite tau rows
+    are skipped (a NaN reaches v and rho within a step, where n_bad counts it)."""
+    wmin = np.inf
+    for i in nb.prange(n_fluid):
+        c = rows.conformation(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
+                              mat)
+        e = symmetric_eigen(c[0], c[1], c[2], c[3], c[4], c[5])
+        w = min(e[0], min(e[1], e[2]))
+        if np.isfinite(w):
+            wmin = min(wmin, w)
+    return wmin

@@ -54,9 +54,14 @@ HISTORY_COLUMNS = (
     "width_continuum",
     "anisotropy",
     "paired_fraction",
+    # appended by issue 15: the smallest eigenvalue of the conformation tensor over the fluid
+    # (<= 0: direct stress integration has lost positive definiteness); NaN for a Newtonian fluid
+    "min_conformation_eigenvalue",
 )
 # the columns of history.csv before issue 13: a run folder written with them is upgraded on resume
 OLD_HISTORY_COLUMNS = HISTORY_COLUMNS[:13]
+# every earlier column set (before issue 13, before issue 15): upgraded on resume, NaN padded
+EARLIER_HISTORY_COLUMNS = (HISTORY_COLUMNS[:13], HISTORY_COLUMNS[:16])
 
 CASE_FILE = "case.toml"
 HISTORY_FILE = "history.csv"
@@ -257,9 +262,10 @@ class RunFolder:
                     os.fsync(fh.fileno())
         header = raw.split(b"\n", 1)[0] if b"\n" in raw else b""
         columns = header.decode("utf-8", "replace").strip().split(",")
-        if header and columns == list(OLD_HISTORY_COLUMNS):
-            # written before the issue-13 columns: add them, NaN (not measured) in the old rows
-            pad = ",nan" * (len(HISTORY_COLUMNS) - len(OLD_HISTORY_COLUMNS))
+        if header and any(columns == list(old) for old in EARLIER_HISTORY_COLUMNS):
+            # written before the issue-13 or issue-15 columns: add them, NaN (not measured) in
+            # the old rows
+            pad = ",nan" * (len(HISTORY_COLUMNS) - len(columns))
             lines = raw[: raw.rfind(b"\n") + 1].decode("utf-8").split("\n")[:-1]
             text = ",".join(HISTORY_COLUMNS) + "\n" + "".join(ln + pad + "\n" for ln in lines[1:])
             _atomic_write(hist, text.encode("utf-8"))

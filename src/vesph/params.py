@@ -100,7 +100,8 @@ class Options(NamedTuple):
     wall_gradient: wall-on L (wall_viscous = "wall-gradient"); wall_compression: wall_pressure =
     "shepard-compression"; shepard_tau: the wall-on tau is the Shepard average (else state of
     its own, wall_polymer_stress = "constitutive"); polymer: a polymer stress (not Newtonian);
-    clip_negative: negative_pressure = "clip"; kick_rho: continuity density.
+    clip_negative: negative_pressure = "clip"; kick_rho: continuity density;
+    log_conformation: stress_formulation = "log-conformation" (the kicks integrate log c).
     """
     delta: float
     alpha: float
@@ -116,6 +117,7 @@ class Options(NamedTuple):
     polymer: bool
     clip_negative: bool
     kick_rho: bool
+    log_conformation: bool = False
 
 
 class Geometry(NamedTuple):
@@ -167,7 +169,8 @@ def options_of(case) -> dict:
         wall_compression=n.wall_pressure == "shepard-compression",
         shepard_tau=not (polymer and n.wall_polymer_stress == "constitutive"),
         polymer=polymer, clip_negative=n.negative_pressure == "clip",
-        kick_rho=n.density == "continuity")
+        kick_rho=n.density == "continuity",
+        log_conformation=polymer and n.stress_formulation == "log-conformation")
 
 
 def typed_tuple(cls, dtype, **values):
@@ -213,7 +216,7 @@ def tuples_of(values: dict):
     defaults = dict(delta=0.0, alpha=0.0, b=0.0, b_shear=None, det_min=CORRECTION_DET_MIN,
                     use_art=None, wall_tension=True, correct=True, wall_gradient=False,
                     wall_compression=False, shepard_tau=True, polymer=True, clip_negative=False,
-                    kick_rho=True)
+                    kick_rho=True, log_conformation=False)
     o = {k: get(k, d) for k, d in defaults.items()}
     o["b_shear"] = o["b"] if o["b_shear"] is None else o["b_shear"]
     o["use_art"] = o["b"] > 0.0 if o["use_art"] is None else o["use_art"]

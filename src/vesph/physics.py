@@ -37,6 +37,17 @@ def _like_typed(x, value):
         return lambda x, value: np.float32(value)
     return lambda x, value: np.float64(value)
 
+def float_eps(x):
+    """The machine epsilon of ``x``'s float type: 2^-23 for a float32, 2^-52 else."""
+    return np.float32(np.finfo(np.float32).eps) if isinstance(x, np.float32) else float(np.finfo(np.float64).eps)
+
+
+@overload(float_eps)
+def _float_eps_typed(x):
+    if isinstance(x, types.Float) and x.bitwidth == 32:
+        return lambda x: np.float32(1.1920929e-07)
+    return lambda x: np.float64(2.220446049250313e-16)
+
 # --------------------------------------------------------------------------------------------
 # Kernel: 3D cubic spline (Monaghan & Lattanzio 1985), support radius 2h.
 #   W(q) = 1/(pi h^3) * { 1 - 1.5 q^2 + 0.75 q^3   (0 <= q < 1)
@@ -331,6 +342,191 @@ def fene_cr_stress_rate(txx, tyy, tzz, txy, txz, tyz,
     g = eta_p / lambda1 * f
     return (g * dc[0] + h * txx, g * dc[1] + h * tyy, g * dc[2] + h * tzz,
             g * dc[3] + h * txy, g * dc[4] + h * txz, g * dc[5] + h * tyz)
+
+
+# --------------------------------------------------------------------------------------------
+# Log-conformation (numerics.stress_formulation = "log-conformation"; Fattal & Kupferman 2004):
+# the state integrated is psi = log c, c = R diag(w) R^T; tau follows from c = exp(psi)
+# --------------------------------------------------------------------------------------------
+
+
+@register_jitable
+def _jacobi_rotation(app, aqq, apq):
+    """(c, s, t) of the Jacobi rotation in the (p, q) plane that zeros a_pq (Numerical Recipes,
+    section 11.1): theta = (a_qq - a_pp)/(2 a_pq), t = sgn(theta)/(|theta| + sqrt(theta^2 + 1))."""
+    one = like(app, 1.0)
+    theta = (aqq - app) / (like(app, 2.0) * apq)
+    t = one / (abs(theta) + math.sqrt(theta * theta + one))
+    if theta < like(app, 0.0):
+        t = -t
+    c = one / math.sqrt(t * t + one)
+    return c, t * c, t
+
+
+@register_jitable
+def symmetric_eigen(a00, a11, a22, a01, a02, a12):
+    """Eigenvalues and eigenvectors of the symmetric 3x3 A (six components), by cyclic Jacobi
+    sweeps: (w0, w1, w2, v00, v01, v02, v10, v11, v12, v20, v21, v22) with A = V diag(w) V^T,
+    column k of V (v0k, v1k, v2k) the unit eigenvector of w_k. Scalars only (a GPU thread's
+    registers); converges quadratically, to round-off in 4-6 sweeps (at most 12)."""
+    one = like(a00, 1.0)
+    zero = like(a00, 0.0)
+    v00, v01, v02 = one, zero, zero
+    v10, v11, v12 = zero, one, zero
+    v20, v21, v22 = zero, zero, one
+    eps = float_eps(a00)
+    for _ in range(12):
+        off = abs(a01) + abs(a02) + abs(a12)
+        if off <= eps * eps * (abs(a00) + abs(a11) + abs(a22)) or off == zero:
+            break
+        if a01 != zero:                       # plane (0, 1); the third row/column is 2
+            c, s, t = _jacobi_rotation(a00, a11, a01)
+            a00 -= t * a01
+            a11 += t * a01
+            g = a02
+            a02 = c * g - s * a12
+            a12 = s * g + c * a12
+            a01 = zero
+            v00, v01 = c * v00 - s * v01, s * v00 + c * v01
+            v10, v11 = c * v10 - s * v11, s * v10 + c * v11
+            v20, v21 = c * v20 - s * v21, s * v20 + c * v21
+        if a02 != zero:                       # plane (0, 2); the third is 1
+            c, s, t = _jacobi_rotation(a00, a22, a02)
+            a00 -= t * a02
+            a22 += t * a02
+            g = a01
+            a01 = c * g - s * a12
+            a12 = s * g + c * a12
+            a02 = zero
+            v00, v02 = c * v00 - s * v02, s * v00 + c * v02
+            v10, v12 = c * v10 - s * v12, s * v10 + c * v12
+            v20, v22 = c * v20 - s * v22, s * v20 + c * v22
+        if a12 != zero:                       # plane (1, 2); the third is 0
+            c, s, t = _jacobi_rotation(a11, a22, a12)
+            a11 -= t * a12
+            a22 += t * a12
+            g = a01
+            a01 = c * g - s * a02
+            a02 = s * g + c * a02
+            a12 = zero
+            v01, v02 = c * v01 - s * v02, s * v01 + c * v02
+            v11, v12 = c * v11 - s * v12, s * v11 + c * v12
+            v21, v22 = c * v21 - s * v22, s * v21 + c * v22
+    return a00, a11, a22, v00, v01, v02, v10, v11, v12, v20, v21, v22
+
+
+@register_jitable
+def spectral_compose(e, g0, g1, g2):
+    """V diag(g) V^T (six components) for the eigenvectors of e = symmetric_eigen(...)."""
+    v00, v01, v02, v10, v11, v12, v20, v21, v22 = e[3], e[4], e[5], e[6], e[7], e[8], e[9], e[10], e[11]
+    return (g0 * v00 * v00 + g1 * v01 * v01 + g2 * v02 * v02,
+            g0 * v10 * v10 + g1 * v11 * v11 + g2 * v12 * v12,
+            g0 * v20 * v20 + g1 * v21 * v21 + g2 * v22 * v22,
+            g0 * v00 * v10 + g1 * v01 * v11 + g2 * v02 * v12,
+            g0 * v00 * v20 + g1 * v01 * v21 + g2 * v02 * v22,
+            g0 * v10 * v20 + g1 * v11 * v21 + g2 * v12 * v22)
+
+
+@register_jitable
+def _log_divided_difference(wi, wj):
+    """(log w_j - log w_i)/(w_j - w_i) for w > 0, by its series where w_i, w_j are close:
+    with d = (w_j - w_i)/(w_j + w_i), 2/(w_i + w_j) (1 + d^2/3 + d^4/5 + d^6/7) for |d| < 1e-2."""
+    one = like(wi, 1.0)
+    ssum = wi + wj
+    d = (wj - wi) / ssum
+    if abs(d) < like(wi, 1e-2):
+        d2 = d * d
+        return like(wi, 2.0) / ssum * (one + d2 * (one / like(wi, 3.0)
+                                                  + d2 * (one / like(wi, 5.0) + d2 / like(wi, 7.0))))
+    return (math.log(wj) - math.log(wi)) / (wj - wi)
+
+
+@register_jitable
+def log_conformation_rate(e, s0, s1, s2, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz):
+    """d psi/dt (1/s, six components) of psi = log c (Fattal & Kupferman 2004, eqs. 3.5-3.7 and
+    Proposition 4.1) for the eigen-decomposition e = symmetric_eigen(c) and the source of the
+    model in the eigenbasis, s_k = g(w_k)/w_k for a model c_nabla = g(c) (g co-axial with c).
+
+    With m = V^T L V: d psi/dt = V P V^T, P_kk = 2 m_kk + s_k and, for k != l,
+    P_kl = (w_l m_kl + w_k m_lk) (log w_l - log w_k)/(w_l - w_k) (the rotation Omega psi -
+    psi Omega and the extension 2B of the decomposition L = Omega + B + N c^-1).
+    """
+    w0, w1, w2 = e[0], e[1], e[2]
+    v00, v01, v02, v10, v11, v12, v20, v21, v22 = e[3], e[4], e[5], e[6], e[7], e[8], e[9], e[10], e[11]
+    # L V, then m = V^T (L V)
+    a00 = lxx * v00 + lxy * v10 + lxz * v20
+    a01 = lxx * v01 + lxy * v11 + lxz * v21
+    a02 = lxx * v02 + lxy * v12 + lxz * v22
+    a10 = lyx * v00 + lyy * v10 + lyz * v20
+    a11 = lyx * v01 + lyy * v11 + lyz * v21
+    a12 = lyx * v02 + lyy * v12 + lyz * v22
+    a20 = lzx * v00 + lzy * v10 + lzz * v20
+    a21 = lzx * v01 + lzy * v11 + lzz * v21
+    a22 = lzx * v02 + lzy * v12 + lzz * v22
+    m00 = v00 * a00 + v10 * a10 + v20 * a20
+    m01 = v00 * a01 + v10 * a11 + v20 * a21
+    m02 = v00 * a02 + v10 * a12 + v20 * a22
+    m10 = v01 * a00 + v11 * a10 + v21 * a20
+    m11 = v01 * a01 + v11 * a11 + v21 * a21
+    m12 = v01 * a02 + v11 * a12 + v21 * a22
+    m20 = v02 * a00 + v12 * a10 + v22 * a20
+    m21 = v02 * a01 + v12 * a11 + v22 * a21
+    m22 = v02 * a02 + v12 * a12 + v22 * a22
+    two = like(w0, 2.0)
+    p00 = two * m00 + s0
+    p11 = two * m11 + s1
+    p22 = two * m22 + s2
+    p01 = (w1 * m01 + w0 * m10) * _log_divided_difference(w0, w1)
+    p02 = (w2 * m02 + w0 * m20) * _log_divided_difference(w0, w2)
+    p12 = (w2 * m12 + w1 * m21) * _log_divided_difference(w1, w2)
+    # V P V^T
+    b00 = p00 * v00 + p01 * v01 + p02 * v02          # (V P) row 0
+    b01 = p01 * v00 + p11 * v01 + p12 * v02
+    b02 = p02 * v00 + p12 * v01 + p22 * v02
+    b10 = p00 * v10 + p01 * v11 + p02 * v12
+    b11 = p01 * v10 + p11 * v11 + p12 * v12
+    b12 = p02 * v10 + p12 * v11 + p22 * v12
+    b20 = p00 * v20 + p01 * v21 + p02 * v22
+    b21 = p01 * v20 + p11 * v21 + p12 * v22
+    b22 = p02 * v20 + p12 * v21 + p22 * v22
+    return (b00 * v00 + b01 * v01 + b02 * v02,
+            b10 * v10 + b11 * v11 + b12 * v12,
+            b20 * v20 + b21 * v21 + b22 * v22,
+            b00 * v10 + b01 * v11 + b02 * v12,
+            b00 * v20 + b01 * v21 + b02 * v22,
+            b10 * v20 + b11 * v21 + b12 * v22)
+
+
+@register_jitable
+def ptt_log_source(w, trc, lambda1, epsilon, exponential):
+    """g(w)/w of the PTT forms in the conformation c = I + (lambda1/eta_p) tau (xi = 0):
+    c_nabla = -(f/lambda1)(c - I), f = 1 + epsilon (tr c - 3) or exp(epsilon (tr c - 3)), 1/s."""
+    one = like(w, 1.0)
+    z = epsilon * (trc - like(w, 3.0))
+    f = math.exp(z) if exponential else one + z
+    return f / lambda1 * (one / w - one)
+
+
+@register_jitable
+def giesekus_log_source(w, lambda1, alpha):
+    """g(w)/w of Giesekus in c = I + (lambda1/eta_p) tau: c_nabla = -((c - I) + alpha (c - I)^2)/lambda1, 1/s."""
+    u = w - like(w, 1.0)
+    return -(u + alpha * u * u) / (lambda1 * w)
+
+
+@register_jitable
+def fene_p_log_source(w, trc, lambda1, l2):
+    """g(w)/w of FENE-P: c_nabla = -(f c - a I)/lambda1, f = L^2/(L^2 - tr c), a = L^2/(L^2 - 3), 1/s."""
+    a = l2 / (l2 - like(w, 3.0))
+    f = l2 / (l2 - trc)
+    return (a / w - f) / lambda1
+
+
+@register_jitable
+def fene_cr_log_source(w, trc, lambda1, l2):
+    """g(w)/w of FENE-CR: c_nabla = -f (c - I)/lambda1, f = L^2/(L^2 - tr c), 1/s."""
+    one = like(w, 1.0)
+    return l2 / (l2 - trc) / lambda1 * (one / w - one)
 
 
 # --------------------------------------------------------------------------------------------

@@ -26,8 +26,11 @@ from .physics import (add9, artificial_stress, artificial_stress_factor, artific
                       momentum_pair, no_slip_gradient, no_slip_velocity, pair_stress,
                       separation, separation_to, shepard_weight, total_stress,
                       velocity_gradient_pair, wall_shepard_pressure)
-from .physics import (fene_cr_stress_rate, fene_p_stress_rate, giesekus_stress_rate,
-                      ptt_exponential_stress_rate, ptt_stress_rate)
+from .physics import (fene_cr_conformation, fene_cr_log_source, fene_cr_stress_rate,
+                      fene_p_conformation, fene_p_log_source, fene_p_stress_rate,
+                      giesekus_log_source, giesekus_stress_rate, log_conformation_rate,
+                      ptt_exponential_stress_rate, ptt_log_source, ptt_stress_rate,
+                      spectral_compose, symmetric_eigen)
 from .params import MODEL_FENE_CR, MODEL_FENE_P, MODEL_GIESEKUS, MODEL_PTT_EXPONENTIAL
 
 
@@ -423,14 +426,98 @@ def polymer_stress_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, l
 
 
 @register_jitable
-def stress_rate_row(i, st, rt, mat):
-    """d tau_i/dt (eq. 12 and the other models of fluid.model) of fluid particle i into
-    rt.dtau[i], Pa/s."""
+def conformation(txx, tyy, tzz, txy, txz, tyz, mat):
+    """The conformation tensor c (six components, dimensionless; I at rest) of the polymer
+    stress tau (Pa) for mat.model: c = I + (lambda1/eta_p) tau (Oldroyd-B, PTT, Giesekus), or
+    the FENE models' own relation (physics.fene_p_conformation, physics.fene_cr_conformation)."""
+    if mat.model == MODEL_FENE_P:
+        c = fene_p_conformation(txx, tyy, tzz, txy, txz, tyz, mat.eta_p, mat.lambda1, mat.l2)
+        return c[0], c[1], c[2], c[3], c[4], c[5]
+    if mat.model == MODEL_FENE_CR:
+        c = fene_cr_conformation(txx, tyy, tzz, txy, txz, tyz, mat.eta_p, mat.lambda1, mat.l2)
+        return c[0], c[1], c[2], c[3], c[4], c[5]
+    b = mat.lambda1 / mat.eta_p
+    one = like(b, 1.0)
+    return one + b * txx, one + b * tyy, one + b * tzz, b * txy, b * txz, b * tyz
+
+
+@register_jitable
+def polymer_stress(cxx, cyy, czz, cxy, cxz, cyz, mat):
+    """tau (Pa, six components) of the conformation c for mat.model, the inverse of
+    :func:`conformation`: (eta_p/lambda1)(c - I), (eta_p/lambda1)(f c - a I) (FENE-P) or
+    (eta_p/lambda1) f (c - I) (FENE-CR), f = L^2/(L^2 - tr c), a = L^2/(L^2 - 3)."""
+    g = mat.eta_p / mat.lambda1
+    one = like(g, 1.0)
+    if mat.model == MODEL_FENE_P:
+        f = mat.l2 / (mat.l2 - (cxx + cyy + czz))
+        a = mat.l2 / (mat.l2 - like(g, 3.0))
+        return (g * (f * cxx - a), g * (f * cyy - a), g * (f * czz - a), g * f * cxy,
+                g * f * cxz, g * f * cyz)
+    if mat.model == MODEL_FENE_CR:
+        g = g * mat.l2 / (mat.l2 - (cxx + cyy + czz))
+    return g * (cxx - one), g * (cyy - one), g * (czz - one), g * cxy, g * cxz, g * cyz
+
+
+@register_jitable
+def _log_source(w, trc, mat):
+    """g(w)/w, the model's relaxation in the eigenbasis of c (physics.*_log_source), 1/s."""
+    if mat.model == MODEL_GIESEKUS:
+        return giesekus_log_source(w, mat.lambda1, mat.alpha)
+    if mat.model == MODEL_FENE_P:
+        return fene_p_log_source(w, trc, mat.lambda1, mat.l2)
+    if mat.model == MODEL_FENE_CR:
+        return fene_cr_log_source(w, trc, mat.lambda1, mat.l2)
+    return ptt_log_source(w, trc, mat.lambda1, mat.epsilon, mat.model == MODEL_PTT_EXPONENTIAL)
+
+
+@register_jitable
+def log_conformation_stress_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz,
+                                 lzx, lzy, lzz, mat):
+    """numerics.stress_formulation = "log-conformation": d psi/dt (1/s, six components) of
+    psi = log c, c the conformation of tau (physics.log_conformation_rate)."""
+    c = conformation(txx, tyy, tzz, txy, txz, tyz, mat)
+    e = symmetric_eigen(c[0], c[1], c[2], c[3], c[4], c[5])
+    trc = e[0] + e[1] + e[2]
+    return log_conformation_rate(e, _log_source(e[0], trc, mat), _log_source(e[1], trc, mat),
+                                 _log_source(e[2], trc, mat),
+                                 lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz)
+
+
+@register_jitable
+def _tensor_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                 mat, opt):
+    """The rate the kicks integrate: d tau/dt (direct) or d psi/dt (log-conformation)."""
+    if opt.log_conformation:
+        return log_conformation_stress_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx,
+                                            lyy, lyz, lzx, lzy, lzz, mat)
+    return polymer_stress_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx,
+                               lzy, lzz, mat)
+
+
+@register_jitable
+def log_conformation_kick(tau, i, h, d0, d1, d2, d3, d4, d5, mat):
+    """tau[i] after psi = log c(tau[i]) += h d psi (d0..d5, 1/s, times h s): c = exp(psi) and
+    tau = tau(c), so that c stays positive definite (Fattal & Kupferman 2004)."""
+    c = conformation(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5], mat)
+    e = symmetric_eigen(c[0], c[1], c[2], c[3], c[4], c[5])
+    psi = spectral_compose(e, math.log(e[0]), math.log(e[1]), math.log(e[2]))
+    q = symmetric_eigen(psi[0] + h * d0, psi[1] + h * d1, psi[2] + h * d2, psi[3] + h * d3,
+                        psi[4] + h * d4, psi[5] + h * d5)
+    c = spectral_compose(q, math.exp(q[0]), math.exp(q[1]), math.exp(q[2]))
+    t = polymer_stress(c[0], c[1], c[2], c[3], c[4], c[5], mat)
+    for a in range(6):
+        tau[i, a] = t[a]
+
+
+@register_jitable
+def stress_rate_row(i, st, rt, mat, opt):
+    """d tau_i/dt (eq. 12 and the other models of fluid.model; d psi_i/dt with
+    log-conformation) of fluid particle i into rt.dtau[i], Pa/s (1/s)."""
     tau = st.tau
     L = st.L
-    t = polymer_stress_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
-                            L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
-                            L[i, 7], L[i, 8], mat)
+    t = _tensor_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
+                     L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
+                     L[i, 7], L[i, 8], mat, opt)
     for a in range(6):
         rt.dtau[i, a] = t[a]
 
@@ -461,11 +548,11 @@ def momentum_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt):
     rt.dv[i, 1] = ay
     rt.dv[i, 2] = az
     if opt.polymer:
-        stress_rate_row(i, st, rt, mat)
+        stress_rate_row(i, st, rt, mat, opt)
 
 
 @register_jitable
-def wall_stress_rate_row(k, n_fluid, st, rt, wl, mat):
+def wall_stress_rate_row(k, n_fluid, st, rt, wl, mat, opt):
     """numerics.wall_polymer_stress = "constitutive": d tau/dt (eq. 12, Pa/s) of wall-on particle
     n_fluid + k into rt.dtau_wall[k], from its tau and the no-slip part (physics.no_slip_gradient)
     of its L. A wall particle does not move: its material derivative is the partial one. The
@@ -476,8 +563,8 @@ def wall_stress_rate_row(k, n_fluid, st, rt, wl, mat):
     tau = st.tau
     lw = no_slip_gradient(L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
                           L[i, 7], L[i, 8], wl.normal[k, 0], wl.normal[k, 1], wl.normal[k, 2])
-    t = polymer_stress_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
-                            lw[0], lw[1], lw[2], lw[3], lw[4], lw[5], lw[6], lw[7], lw[8], mat)
+    t = _tensor_rate(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
+                     lw[0], lw[1], lw[2], lw[3], lw[4], lw[5], lw[6], lw[7], lw[8], mat, opt)
     for a in range(6):
         rt.dtau_wall[k, a] = t[a]
 
@@ -488,23 +575,34 @@ def wall_stress_rate_row(k, n_fluid, st, rt, wl, mat):
 
 
 @register_jitable
-def kick_row(i, half_dt, st, rt, opt):
-    """Half kick of v, rho (continuity density) and tau (a polymer) of fluid particle i."""
+def kick_row(i, half_dt, st, rt, mat, opt):
+    """Half kick of v, rho (continuity density) and tau (a polymer; log c with log-conformation)
+    of fluid particle i."""
     for a in range(3):
         st.v[i, a] += half_dt * rt.dv[i, a]
     if opt.kick_rho:
         st.rho[i] += half_dt * rt.drho[i]
     if opt.polymer:
-        for a in range(6):
-            st.tau[i, a] += half_dt * rt.dtau[i, a]
+        d = rt.dtau
+        if opt.log_conformation:
+            log_conformation_kick(st.tau, i, half_dt, d[i, 0], d[i, 1], d[i, 2], d[i, 3],
+                                  d[i, 4], d[i, 5], mat)
+        else:
+            for a in range(6):
+                st.tau[i, a] += half_dt * d[i, a]
 
 
 @register_jitable
-def wall_kick_row(k, n_fluid, half_dt, st, rt):
+def wall_kick_row(k, n_fluid, half_dt, st, rt, mat, opt):
     """Half kick of the wall-on polymer stress of wall-on particle n_fluid + k (constitutive)."""
     i = n_fluid + k
-    for a in range(6):
-        st.tau[i, a] += half_dt * rt.dtau_wall[k, a]
+    d = rt.dtau_wall
+    if opt.log_conformation:
+        log_conformation_kick(st.tau, i, half_dt, d[k, 0], d[k, 1], d[k, 2], d[k, 3], d[k, 4],
+                              d[k, 5], mat)
+    else:
+        for a in range(6):
+            st.tau[i, a] += half_dt * d[k, a]
 
 
 @register_jitable

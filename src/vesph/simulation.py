@@ -24,7 +24,7 @@ import numpy as np
 from . import scheme
 from .backends import make_backend
 from .case import SEARCH_SKIN
-from .diagnostics import fluid_diagnostics
+from .diagnostics import fluid_diagnostics, min_conformation_eigenvalue
 from .geometry import build_layout, domain_bounds
 from .params import (Geometry, Kernel, Options, Rates, State, Walls, material_of, options_of,
                      typed_tuple)
@@ -152,6 +152,8 @@ class Simulation:
                         self.has_tension)
         self.rt = Rates(self.dv, self.drho, self.dtau, self.dtau_wall)
         self.mat = material_of(f, n.sound_speed, self.eta_solvent, self.dtype)
+        # the host's float64 copy, for the history's conformation eigenvalue
+        self.mat64 = material_of(f, n.sound_speed, self.eta_solvent, np.float64)
         self.ker = Kernel(t(self.h), t(self.mass), t(self.w_dx), t(self.n_exp))
         self.opt = typed_tuple(Options, ft, **options_of(case))
         self.geo = Geometry(self.period, self.box_origin, self.gravity)
@@ -257,7 +259,8 @@ class Simulation:
     # ----------------------------------------------------------------------------------------
     def diagnostics(self) -> dict:
         """The history quantities (README, history.csv) at the current state (m, J, kg; wall_s excluded)."""
-        self.sync_host(("x", "v", "rho"))   # check_health reads x too
+        # check_health reads x too; tau for the conformation's smallest eigenvalue
+        self.sync_host(("x", "v", "rho", "tau") if self.polymer else ("x", "v", "rho"))
         c = self.case
         drop = c.geometry.kind == "drop"
         axis = c.drop.center[:2] if drop else self.box_origin[:2] + 0.5 * self.period[:2]
@@ -270,7 +273,16 @@ class Simulation:
                 "width_x": xmax - xmin, "width_y": ymax - ymin, "width_r": 2.0 * rmax,
                 "height": zmax, "n_below_wall": int(n_below), "max_speed": vmax,
                 "kinetic_energy": ke, "mass": self.n_fluid * self.mass,
-                "max_density_error": derr, "n_nonfinite": int(n_bad)}
+                "max_density_error": derr, "n_nonfinite": int(n_bad),
+                "min_conformation_eigenvalue": self._min_conformation_eigenvalue()}
+
+    def _min_conformation_eigenvalue(self) -> float:
+        """The smallest eigenvalue of the conformation tensor over the fluid (NaN: Newtonian)."""
+        if not self.polymer:
+            return math.nan
+        tau = self.tau[: self.n_fluid]
+        return float(min_conformation_eigenvalue(self.n_fluid, tau.astype(np.float64, copy=False),
+                                                 self.mat64))
 
     def snapshot_fields(self) -> dict:
         """Per-particle arrays for a snapshot: position, velocity, density, pressure, tau, kind."""
@@ -291,6 +303,23 @@ class Simulation:
                               f"{diag['max_density_error']:.3g} exceeds {MAX_DENSITY_ERROR}. "
                               f"Likely cause: {cause}")
         self._check_inside(where, cause)
+        w = diag.get("min_conformation_eigenvalue", math.nan)
+        if w <= 0.0:
+            log = c.numerics.stress_formulation == "log-conformation"
+            raise BlowUpError(
+                f"numerical blow-up {where}: the conformation tensor of the polymer stress is no "
+                f"longer positive definite (smallest eigenvalue over the fluid {w:.3g}; "
+                f"fluid.model = '{c.fluid.model}', Wi = lambda1 V / D = "
+                f"{self._weissenberg():.3g}): the high-Weissenberg-number failure of direct "
+                "stress integration. "
+                + ("Likely cause: " + cause if log else
+                   "Set numerics.stress_formulation = 'log-conformation' (it keeps c positive "
+                   "definite), or lower the time step"))
+
+    def _weissenberg(self) -> float:
+        c = self.case
+        speed = math.sqrt(sum(vi * vi for vi in c.drop.velocity))
+        return c.fluid.lambda1 * speed / c.drop.diameter
 
     def _check_inside(self, where, cause):
         """Raise BlowUpError if a fluid particle is outside the domain (or not finite)."""

@@ -10,7 +10,10 @@ from . import cpu
 # the CUDA backend's declaration stands here, not in backends/cuda.py, so that validating a case
 # does not import numba.cuda; backends/cuda.py takes it from here
 CUDA_SUPPORTS = {"periodic": True, "fang2006": True, "wall_velocity=mirror": True,
-                 "wall_polymer_stress=constitutive": True, "half_pairs": False}
+                 "wall_polymer_stress=constitutive": True, "half_pairs": False,
+                 # the models after the paper's two (fluid.model): the same rows.polymer_stress_rate
+                 **{f"model={m}": True for m in ("ptt-exponential", "giesekus", "fene-p",
+                                                 "fene-cr")}}
 SUPPORTS = {"cpu": cpu.SUPPORTS, "cuda": CUDA_SUPPORTS}
 
 

@@ -19,7 +19,8 @@ from ..physics import (add9, density_diffusion_pair, kernel_dwdr, like, separati
 
 # The options this backend runs (see vesph.backends.SUPPORTED): all of them.
 SUPPORTS = {"periodic": True, "fang2006": True, "wall_velocity=mirror": True,
-            "wall_polymer_stress=constitutive": True, "half_pairs": True}
+            "wall_polymer_stress=constitutive": True, "half_pairs": True,
+            **{f"model={m}": True for m in ("ptt-exponential", "giesekus", "fene-p", "fene-cr")}}
 
 
 @nb.njit(parallel=True, cache=True)
@@ -85,19 +86,19 @@ def momentum_pass(n_fluid, nl, st, rt, geo, ker, mat, opt):
 
 
 @nb.njit(parallel=True, cache=True)
-def wall_stress_rate_pass(n_fluid, st, rt, wl, mat):
+def wall_stress_rate_pass(n_fluid, st, rt, wl, mat, opt):
     """rows.wall_stress_rate_row for every wall-on particle (constitutive wall-on stress)."""
     for k in nb.prange(rt.dtau_wall.shape[0]):
-        rows.wall_stress_rate_row(k, n_fluid, st, rt, wl, mat)
+        rows.wall_stress_rate_row(k, n_fluid, st, rt, wl, mat, opt)
 
 
 @nb.njit(parallel=True, cache=True)
-def kick_pass(n_fluid, half_dt, st, rt, opt):
+def kick_pass(n_fluid, half_dt, st, rt, mat, opt):
     """rows.kick_row for the fluid and rows.wall_kick_row for the constitutive wall-on stress."""
     for i in nb.prange(n_fluid):
-        rows.kick_row(i, half_dt, st, rt, opt)
+        rows.kick_row(i, half_dt, st, rt, mat, opt)
     for k in nb.prange(rt.dtau_wall.shape[0]):
-        rows.wall_kick_row(k, n_fluid, half_dt, st, rt)
+        rows.wall_kick_row(k, n_fluid, half_dt, st, rt, mat, opt)
 
 
 @nb.njit(parallel=True, cache=True)
@@ -190,7 +191,7 @@ def momentum_pass_half(n_fluid, hl, st, rt, geo, ker, mat, opt):
         dv[i, 1] = ay
         dv[i, 2] = az
         if opt.polymer:
-            rows.stress_rate_row(i, st, rt, mat)
+            rows.stress_rate_row(i, st, rt, mat, opt)
 
 
 @nb.njit(parallel=True, cache=True)
@@ -400,12 +401,12 @@ class CpuBackend:
 
     def wall_stress_rate(self):
         s = self.sim
-        wall_stress_rate_pass(s.n_fluid, s.st, s.rt, s.wl, s.mat)
+        wall_stress_rate_pass(s.n_fluid, s.st, s.rt, s.wl, s.mat, s.opt)
 
     # -- the stages of the step ---------------------------------------------------------------
     def kick(self, half_dt):
         s = self.sim
-        kick_pass(s.n_fluid, s.typed(half_dt), s.st, s.rt, s.opt)
+        kick_pass(s.n_fluid, s.typed(half_dt), s.st, s.rt, s.mat, s.opt)
 
     def drift(self, dt):
         s = self.sim

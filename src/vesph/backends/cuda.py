@@ -225,18 +225,18 @@ if cuda is not None:
             rows.momentum_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt)
 
     @cuda.jit
-    def _wall_stress_rate(n_wall_on, n_fluid, st, rt, wl, mat):
+    def _wall_stress_rate(n_wall_on, n_fluid, st, rt, wl, mat, opt):
         k = cuda.grid(1)
         if k < n_wall_on:
-            rows.wall_stress_rate_row(k, n_fluid, st, rt, wl, mat)
+            rows.wall_stress_rate_row(k, n_fluid, st, rt, wl, mat, opt)
 
     @cuda.jit
-    def _kick(n_fluid, n_wall_tau, half_dt, st, rt, opt):
+    def _kick(n_fluid, n_wall_tau, half_dt, st, rt, mat, opt):
         i = cuda.grid(1)
         if i < n_fluid:
-            rows.kick_row(i, half_dt, st, rt, opt)
+            rows.kick_row(i, half_dt, st, rt, mat, opt)
         if i < n_wall_tau:
-            rows.wall_kick_row(i, n_fluid, half_dt, st, rt)
+            rows.wall_kick_row(i, n_fluid, half_dt, st, rt, mat, opt)
 
     @cuda.jit
     def _drift(n_fluid, dt, st, geo, periodic):
@@ -485,14 +485,14 @@ class CudaBackend:
         s = self.sim
         n_on = s.dtau_wall.shape[0]
         _wall_stress_rate[_blocks(n_on), THREADS](n_on, s.n_fluid, self.st, self.rt, self.wl,
-                                                  s.mat)
+                                                  s.mat, s.opt)
 
     # -- the stages of the step --------------------------------------------------------------
     def kick(self, half_dt):
         s = self.sim
         n = max(s.n_fluid, s.dtau_wall.shape[0])
         _kick[_blocks(n), THREADS](s.n_fluid, s.dtau_wall.shape[0], s.typed(half_dt), self.st,
-                                   self.rt, s.opt)
+                                   self.rt, s.mat, s.opt)
 
     def drift(self, dt):
         s = self.sim

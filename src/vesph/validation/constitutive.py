@@ -39,9 +39,9 @@ FLUIDS = (
 
 
 @nb.njit(cache=True)
-def _rate(st, rt, mat):
+def _rate(st, rt, mat, opt):
     """The solver's stress-rate row (eq. 12) of the one particle."""
-    rows.stress_rate_row(0, st, rt, mat)
+    rows.stress_rate_row(0, st, rt, mat, opt)
 
 
 @nb.njit(cache=True)
@@ -49,13 +49,13 @@ def _integrate(st, rt, mat, opt, half_dt, n_steps, every, out):
     """The KDK steps of Simulation.step for one particle without a drift: out[k] = tau after
     k * every steps (out[0]: the initial tau)."""
     tau = st.tau
-    rows.stress_rate_row(0, st, rt, mat)
+    rows.stress_rate_row(0, st, rt, mat, opt)
     for a in range(6):
         out[0, a] = tau[0, a]
     for k in range(1, n_steps + 1):
-        rows.kick_row(0, half_dt, st, rt, opt)
-        rows.stress_rate_row(0, st, rt, mat)
-        rows.kick_row(0, half_dt, st, rt, opt)
+        rows.kick_row(0, half_dt, st, rt, mat, opt)
+        rows.stress_rate_row(0, st, rt, mat, opt)
+        rows.kick_row(0, half_dt, st, rt, mat, opt)
         if k % every == 0:
             for a in range(6):
                 out[k // every, a] = tau[0, a]
@@ -65,7 +65,8 @@ def integrate_homogeneous(L, eta_p, lambda1, epsilon, dt, n_steps, every=1, mode
                           **params):
     """Integrate d tau/dt for a constant velocity gradient L (3x3, 1/s) from tau = 0.
 
-    ``model`` is a fluid.model, ``params`` its other keys (alpha, L2, xi). Returns
+    ``model`` is a fluid.model, ``params`` its other keys (alpha, L2, xi) and ``formulation``
+    (numerics.stress_formulation, "direct" or "log-conformation"). Returns
     (t (n_out,), tau (n_out, 6)) sampled every ``every`` steps, s and Pa.
     """
     return _integrate_homogeneous(L, eta_p, lambda1, epsilon, dt, n_steps, every, model, **params)
@@ -76,13 +77,15 @@ def _run(model, L, dt, n_steps, every, eta_p=ETA_P, lambda1=LAMBDA1, epsilon=0.0
     return _integrate_homogeneous(L, eta_p, lambda1, epsilon, dt, n_steps, every, model, **params)
 
 
-def _integrate_homogeneous(L, eta_p, lambda1, epsilon, dt, n_steps, every, model, **params):
+def _integrate_homogeneous(L, eta_p, lambda1, epsilon, dt, n_steps, every, model,
+                           formulation="direct", **params):
     Lf = np.ascontiguousarray(np.asarray(L, dtype=np.float64).reshape(1, 9))
     tau = np.zeros((1, 6))
     st, rt, mat, _, opt, _, _, _ = tuples_of(dict(
         x=np.zeros((1, 3)), tau=tau, L=Lf, h=1.0, mass=1.0, start=None, nbr=None, eta_p=eta_p,
         lambda1=lambda1, epsilon=epsilon, model=model, alpha=params.get("alpha", 0.0),
-        l2=params.get("L2", 0.0), xi=params.get("xi", 0.0), polymer=True, kick_rho=False))
+        l2=params.get("L2", 0.0), xi=params.get("xi", 0.0), polymer=True, kick_rho=False,
+        log_conformation=formulation == "log-conformation"))
     out = np.zeros((n_steps // every + 1, 6))
     _integrate(st, rt, mat, opt, 0.5 * dt, n_steps, every, out)
     return every * dt * np.arange(out.shape[0]), out
@@ -259,7 +262,7 @@ def _unsym6(u):
 
 def startup_reference(model, L, t, eta_p=ETA_P, lambda1=LAMBDA1, **params):
     """tau (len(t), 6) in vesph order (Pa) of a start-up from rest under the constant L, by
-    scipy's solve_ivp (Radau, rtol 1e-11) on the model's matrix equation."""
+    scipy's solve_ivp (DOP853, rtol 1e-11) on the model's matrix equation."""
     from scipy.integrate import solve_ivp
 
     L = np.asarray(L, dtype=np.float64)
@@ -268,7 +271,7 @@ def startup_reference(model, L, t, eta_p=ETA_P, lambda1=LAMBDA1, **params):
     def rhs(_, u):
         return _sym6(reference_rhs(model, _unsym6(u), L, eta_p, lambda1, **params))
 
-    sol = solve_ivp(rhs, (0.0, float(t[-1])), _sym6(S0), method="Radau", t_eval=t, rtol=1e-11,
+    sol = solve_ivp(rhs, (0.0, float(t[-1])), _sym6(S0), method="DOP853", t_eval=t, rtol=1e-11,
                     atol=1e-13)
     if not sol.success:
         raise RuntimeError(f"solve_ivp: {sol.message}")
@@ -289,8 +292,8 @@ def steady_reference(model, L_of, wi, eta_p=ETA_P, lambda1=LAMBDA1, **params):
     def residual(v):
         return _sym6(reference_rhs(model, _unsym6(v), L, eta_p, lambda1, **params))
 
-    sol = solve_ivp(lambda _, v: residual(v), (0.0, 60.0 * lambda1), _sym6(S0), method="Radau",
-                    rtol=1e-10, atol=1e-12)
+    sol = solve_ivp(lambda _, v: residual(v), (0.0, 60.0 * lambda1), _sym6(S0), method="LSODA",
+                    rtol=1e-6, atol=1e-9)
     u, _, ier, msg = fsolve(residual, sol.y[:, -1], full_output=True, xtol=1e-13)
     # fsolve may report slow progress at a converged root: judge by the residual, relative to
     # the size of the terms (|L| |S|)
@@ -353,14 +356,16 @@ def steady_shear_closed_form(model, wi, eta_p=ETA_P, lambda1=LAMBDA1, **params):
 # Every model: vesph against the references
 # ---------------------------------------------------------------------------------------------
 
-def vesph_steady(model, L_of, wi, dt=1e-5, t_end=None, eta_p=ETA_P, lambda1=LAMBDA1, **params):
+def vesph_steady(model, L_of, wi, dt=1e-5, t_end=None, eta_p=ETA_P, lambda1=LAMBDA1,
+                 formulation="direct", **params):
     """vesph's tau (6,) after t_end (default 40 lambda1: steady to round-off) under L_of(Wi/lambda1)."""
     n = int(round((t_end or 40 * lambda1) / dt))
-    _, tau = _run(model, L_of(wi / lambda1), dt, n, n, eta_p, lambda1, **params)
+    _, tau = _run(model, L_of(wi / lambda1), dt, n, n, eta_p, lambda1, formulation=formulation,
+                  **params)
     return tau[-1]
 
 
-def model_steady_shear(model, wi, **params):
+def model_steady_shear(model, wi, formulation="direct", **params):
     """Steady shear at Wi: {"vesph": (eta, Psi1), "solve": (eta, Psi1) of fsolve,
     "closed": (eta, Psi1) of the closed form or None}; eta in Pa s, Psi1 in Pa s^2."""
     rate = wi / LAMBDA1
@@ -368,17 +373,19 @@ def model_steady_shear(model, wi, **params):
     def material(tau):
         return tau[3] / rate, (tau[0] - tau[1]) / rate ** 2
 
-    return {"vesph": material(vesph_steady(model, shear_gradient, wi, **params)),
+    return {"vesph": material(vesph_steady(model, shear_gradient, wi, formulation=formulation,
+                                           **params)),
             "solve": material(steady_reference(model, shear_gradient, wi, **params)),
             "closed": steady_shear_closed_form(model, wi, **params)}
 
 
-def model_steady_extension(model, wi_ext, **params):
+def model_steady_extension(model, wi_ext, formulation="direct", **params):
     """Steady uniaxial extensional viscosity (tau_xx - tau_yy)/rate (Pa s) at Wi_ext = lambda1
     rate: (vesph, fsolve); the Oldroyd-B reference is the closed form 3 eta_p /((1 - 2 Wi)(1 + Wi))
     (Wi_ext < 1/2)."""
     rate = wi_ext / LAMBDA1
-    ours = vesph_steady(model, extension_gradient, wi_ext, t_end=80 * LAMBDA1, **params)
+    ours = vesph_steady(model, extension_gradient, wi_ext, t_end=80 * LAMBDA1,
+                        formulation=formulation, **params)
     if model == "oldroyd-b":
         ref = 3.0 * ETA_P / ((1.0 - 2.0 * wi_ext) * (1.0 + wi_ext))
     else:
@@ -387,7 +394,8 @@ def model_steady_extension(model, wi_ext, **params):
     return (ours[0] - ours[1]) / rate, ref
 
 
-def model_startup_errors(model, wi_shear=2.0, wi_ext=1.0, dt=1e-5, t_end=None, **params):
+def model_startup_errors(model, wi_shear=2.0, wi_ext=1.0, dt=1e-5, t_end=None,
+                         formulation="direct", **params):
     """Start-up from rest, vesph's KDK at dt against solve_ivp, over t_end (default 8 lambda1):
     max |error| relative to the largest magnitude of the reference, for tau_xy and N1 in shear
     at Wi = wi_shear and for tau_xx - tau_yy in uniaxial extension at Wi_ext = wi_ext.
@@ -397,7 +405,7 @@ def model_startup_errors(model, wi_shear=2.0, wi_ext=1.0, dt=1e-5, t_end=None, *
     every = max(1, n // 200)
     out = {}
     for flow, L, wi in (("shear", shear_gradient, wi_shear), ("extension", extension_gradient, wi_ext)):
-        t, tau = _run(model, L(wi / LAMBDA1), dt, n, every, **params)
+        t, tau = _run(model, L(wi / LAMBDA1), dt, n, every, formulation=formulation, **params)
         ref = startup_reference(model, L(wi / LAMBDA1), t, **params)
         if flow == "shear":
             for name, a, b in (("tau_xy", tau[:, 3], ref[:, 3]),

@@ -81,6 +81,98 @@ def _ptt_plots(path):
     return rows
 
 
+WI_SHEAR = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0)
+WI_EXT = (0.1, 0.2, 0.3, 0.45, 0.7, 1.0, 2.0, 5.0, 10.0)
+
+
+def _models_section(img):
+    """Every model of fluid.model (cm.FLUIDS) in steady shear, steady uniaxial extension and
+    start-up; plots and markdown lines."""
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.5))
+    fig2, ax2 = plt.subplots(1, 2, figsize=(11, 4.5))
+    table = []
+    for label, model, prm in cm.FLUIDS:
+        shear = [cm.model_steady_shear(model, wi, **prm) for wi in WI_SHEAR]
+        ref_kind = "closed form" if shear[0]["closed"] is not None else "fsolve"
+        refs = [r["closed"] if r["closed"] is not None else r["solve"] for r in shear]
+        err_shear = max(max(abs(a - b) / abs(b) for a, b in zip(r["vesph"], ref))
+                        for r, ref in zip(shear, refs))
+        line, = ax[0].semilogx(WI_SHEAR, [r[0] / cm.ETA_P for r in refs], "-", label=label)
+        col = line.get_color()
+        ax[0].semilogx(WI_SHEAR, [r["vesph"][0] / cm.ETA_P for r in shear], "o", ms=4, color=col)
+        ax[1].loglog(WI_SHEAR, [r[1] / (2 * cm.ETA_P * cm.LAMBDA1) for r in refs], "-", color=col)
+        ax[1].loglog(WI_SHEAR, [r["vesph"][1] / (2 * cm.ETA_P * cm.LAMBDA1) for r in shear], "o",
+                     ms=4, color=col)
+        wext = [w for w in WI_EXT if model != "oldroyd-b" or w < 0.5]
+        ext = [cm.model_steady_extension(model, w, **prm) for w in wext]
+        err_ext = max(abs(a - b) / abs(b) for a, b in ext)
+        ax[2].loglog(wext, [b / (3 * cm.ETA_P) for _, b in ext], "-", color=col)
+        ax[2].loglog(wext, [a / (3 * cm.ETA_P) for a, _ in ext], "o", ms=4, color=col)
+        wi_ext = 0.3 if model == "oldroyd-b" else 1.0
+        e = cm.model_startup_errors(model, wi_shear=2.0, wi_ext=wi_ext, **prm)
+        t, tau, ref = e["shear curves"]
+        ax2[0].plot(t / cm.LAMBDA1, ref[:, 3] / (cm.ETA_P * 2.0 / cm.LAMBDA1), "-", color=col,
+                    label=label)
+        ax2[0].plot(t[::8] / cm.LAMBDA1, tau[::8, 3] / (cm.ETA_P * 2.0 / cm.LAMBDA1), "o", ms=3,
+                    color=col)
+        t, tau, ref = e["extension curves"]
+        rate = wi_ext / cm.LAMBDA1
+        ax2[1].semilogy(t / cm.LAMBDA1, (ref[:, 0] - ref[:, 1]) / (3 * cm.ETA_P * rate), "-",
+                        color=col, label=label)
+        ax2[1].semilogy(t[::8] / cm.LAMBDA1, (tau[::8, 0] - tau[::8, 1]) / (3 * cm.ETA_P * rate),
+                        "o", ms=3, color=col)
+        table.append((label, model, ref_kind, err_shear, err_ext, e["shear tau_xy"], e["shear N1"],
+                      e["extension tau_xx - tau_yy"], wi_ext))
+    ax[0].set(xlabel="Wi = lambda1 gamma_dot", ylabel="eta_polymer / eta_p",
+              title="Steady shear viscosity (o: vesph)")
+    ax[0].legend(fontsize=7)
+    ax[1].set(xlabel="Wi", ylabel="Psi1 / (2 eta_p lambda1)", title="First normal-stress coefficient")
+    ax[2].set(xlabel="Wi_ext = lambda1 rate", ylabel="eta_E,polymer / (3 eta_p)",
+              title="Steady uniaxial extension (Trouton ratio)")
+    fig.tight_layout()
+    fig.savefig(img / "constitutive_models.png", dpi=110)
+    plt.close(fig)
+    ax2[0].set(xlabel="t / lambda1", ylabel="tau_xy / (eta_p gamma_dot)",
+               title="Start-up of shear, Wi = 2 (lines: solve_ivp, o: vesph)")
+    ax2[0].legend(fontsize=7)
+    ax2[1].set(xlabel="t / lambda1", ylabel="(tau_xx - tau_yy) / (3 eta_p rate)",
+               title="Start-up of uniaxial extension, Wi_ext = 1 (Oldroyd-B 0.3)")
+    fig2.tight_layout()
+    fig2.savefig(img / "constitutive_models_startup.png", dpi=110)
+    plt.close(fig2)
+    lines = ["### Every model of `fluid.model`", "",
+             "Each model's stress-rate function (`vesph.physics`, docs/numerics.md \"Constitutive models\"),",
+             "called through `rows.stress_rate_row` and integrated by the KDK kicks as above (dt = 1e-5 s,",
+             "eta_p = 3.6 Pa s, lambda1 = 0.02 s). References written in `vesph.validation.constitutive`",
+             "independently of vesph.physics, in matrix form and, for FENE-P and FENE-CR, in the",
+             "conformation tensor c (vesph integrates tau): closed-form steady shear for Oldroyd-B,",
+             "Giesekus (Bird, Armstrong & Hassager 1987), FENE-P (a cubic in f) and FENE-CR (a quadratic);",
+             "scipy's fsolve for the PTT forms in shear and for every model in extension (started from",
+             "the solve_ivp state at 60 lambda1); scipy's solve_ivp (DOP853, rtol 1e-11) for the start-ups.",
+             f"Steady values: vesph after 40 lambda1 (shear) and 80 lambda1 (extension), at Wi = "
+             f"{', '.join(f'{w:g}' for w in WI_SHEAR)} (shear) and Wi_ext = "
+             f"{', '.join(f'{w:g}' for w in WI_EXT)} (extension; Oldroyd-B below 1/2). Start-up over 8",
+             "lambda1, shear at Wi = 2, extension at Wi_ext = 1 (Oldroyd-B 0.3); errors are the largest",
+             "difference relative to the largest magnitude of the reference.", "",
+             "![models](validation/constitutive_models.png)", "",
+             "![model start-up](validation/constitutive_models_startup.png)", "",
+             "| fluid | shear reference | steady shear eta, Psi1 | steady extension eta_E | start-up tau_xy | start-up N1 | start-up tau_xx - tau_yy |",
+             "|---|---|---|---|---|---|---|"]
+    for label, model, kind, es, ee, exy, en1, eext, wi_ext in table:
+        lines.append(f"| {label} (`{model}`) | {kind} | {es:.1e} | {ee:.1e} | {exy:.1e} | {en1:.1e} | "
+                     f"{eext:.1e} |")
+    worst = max(max(r[5:8]) for r in table)
+    lines += ["",
+              "- Steady states agree to round-off (the KDK has no truncation error left at a steady state);",
+              f"  the start-ups within {worst:.1e}, the first-order error of the KDK (below 1e-3 for every model).",
+              "- Shear thinning: PTT, exponential PTT and Giesekus thin strongly, FENE-P mildly (at",
+              "  L^2 = 100 from Wi ~ 2), FENE-CR not at all (its shear viscosity is eta_p at every rate).",
+              "- Extension: every model but Oldroyd-B has a bounded steady extensional viscosity; at high",
+              "  rates it approaches 2 eta_p / epsilon (linear PTT), 2 eta_p / alpha (Giesekus) and about",
+              "  2 eta_p L^2 (FENE); the exponential PTT thins in extension too.", ""]
+    return lines
+
+
 def _operator_plot(path, rows, spacings):
     fig, ax = plt.subplots(figsize=(6, 4))
     for kind in ("linear", "quadratic"):
@@ -151,6 +243,7 @@ def write_report(out: Path, drop_runs=()):
     orders = [(dt, cm.shear_startup_error(dt=dt)[0]) for dt in (4e-5, 2e-5, 1e-5)]
     spacings = (1e-3, 5e-4, 2.5e-4)
     op_rows = op.convergence_table(spacings)
+    models_lines = _models_section(img)
     _operator_plot(img / "operators.png", op_rows, spacings)
 
     lines = ["## 1. Constitutive model in homogeneous flow", "",
@@ -169,6 +262,7 @@ def write_report(out: Path, drop_runs=()):
              f"- Steady PTT shear at Wi = 0.2 ... 10 and epsilon = 0.01, 0.25, 1: largest relative difference "
              f"from the scipy solution {max(r[2] for r in ptt_rows):.1e} (round-off).",
              "- Extension: the Oldroyd-B extensional viscosity grows without bound past Wi_ext = 1/2; PTT's stays bounded.", "",
+             *models_lines,
              "## 2. SPH operators", "",
              "Velocity gradient (eq. 11, raw and with the kernel gradient correction of `numerics.gradient_correction`)",
              "and the divergence of eq. 9, on a 1 cm cube of particles, at the particles farther than 2h from its faces;",

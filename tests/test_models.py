@@ -1,0 +1,164 @@
+"""The constitutive models of fluid.model (docs/numerics.md, "Constitutive models"): their case
+keys, presets and stress-rate functions, and the fast part of validation case 1 for each
+(docs/validation.md): steady shear against closed forms or scipy's fsolve, steady uniaxial
+extension against fsolve, start-up of shear and extension against scipy's solve_ivp, all
+integrated by vesph's own stress-rate row and kick."""
+
+import math
+
+import numpy as np
+import pytest
+
+import vesph
+from vesph import physics
+from vesph.case import CaseError
+from vesph.validation import constitutive as cm
+
+NEW_MODELS = ("ptt-exponential", "giesekus", "fene-p", "fene-cr")
+
+
+# --- case keys ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("sets, words", [
+    (["fluid.model=giesekus", "fluid.alpha=1.5"], ["[fluid] alpha = 1.5", "0 <= alpha <= 1",
+                                                   "Giesekus mobility"]),
+    (["fluid.model=giesekus", "fluid.alpha=-0.1"], ["0 <= alpha <= 1"]),
+    (["fluid.model=fene-p", "fluid.L2=3"], ["[fluid] L2 = 3", "must be > 3", "extensibility"]),
+    (["fluid.model=fene-cr"], ["L2 = 0", "must be > 3 for model 'fene-cr'"]),
+    (["fluid.model=ptt", "fluid.epsilon=0.1", "fluid.xi=1.5"], ["0 <= xi <= 1", "slip"]),
+    # a key of another model: refused with the models that use it
+    (["fluid.model=ptt", "fluid.epsilon=0.1", "fluid.alpha=0.2"],
+     ["model 'ptt' does not use alpha", "'giesekus'"]),
+    (["fluid.model=giesekus", "fluid.alpha=0.2", "fluid.L2=50"],
+     ["does not use L2", "'fene-p' and 'fene-cr'"]),
+    (["fluid.model=fene-p", "fluid.L2=50", "fluid.epsilon=0.2"], ["does not use epsilon"]),
+    (["fluid.xi=0.1"], ["model 'oldroyd-b' does not use xi"]),
+])
+def test_model_keys_are_validated_with_one_line_messages(sets, words):
+    with pytest.raises(CaseError) as e:
+        vesph.load_case("drop-oldroyd-b", sets)
+    msg = str(e.value)
+    assert "\n" not in msg
+    for w in words:
+        assert w in msg, msg
+
+
+def test_presets_of_the_new_models():
+    g = vesph.load_case("drop-giesekus")
+    assert (g.fluid.model, g.fluid.alpha, g.fluid.L2, g.fluid.epsilon) == ("giesekus", 0.1, 0, 0)
+    f = vesph.load_case("drop-fene-p")
+    assert (f.fluid.model, f.fluid.L2, f.fluid.alpha) == ("fene-p", 100.0, 0)
+    # the paper's fluid otherwise: same eta_s, eta_p, lambda1 as drop-ptt
+    p = vesph.load_case("drop-ptt")
+    for c in (g, f):
+        assert (c.fluid.eta_s, c.fluid.eta_p, c.fluid.lambda1) == (p.fluid.eta_s, p.fluid.eta_p,
+                                                                   p.fluid.lambda1)
+
+
+def test_resolved_case_of_a_new_model_reads_back(tmp_path):
+    from vesph.case import case_to_toml
+
+    c = vesph.load_case("drop-ptt", ["fluid.model=ptt-exponential", "fluid.xi=0.05"])
+    path = tmp_path / "case.toml"
+    path.write_text(case_to_toml(c))
+    assert vesph.load_case(path) == c
+
+
+# --- the stress-rate functions --------------------------------------------------------------
+
+def _rate(model, tau, L, eta_p=3.6, lambda1=0.02, **p):
+    args = (*tau, *np.asarray(L, float).ravel(), eta_p, lambda1)
+    if model == "ptt":
+        return np.array(physics.ptt_stress_rate(*args, p.get("epsilon", 0.0), p.get("xi", 0.0)))
+    if model == "ptt-exponential":
+        return np.array(physics.ptt_exponential_stress_rate(*args, p["epsilon"], p.get("xi", 0.0)))
+    if model == "giesekus":
+        return np.array(physics.giesekus_stress_rate(*args, p["alpha"]))
+    if model == "fene-p":
+        return np.array(physics.fene_p_stress_rate(*args, p["L2"]))
+    return np.array(physics.fene_cr_stress_rate(*args, p["L2"]))
+
+
+PARAMS = {"ptt": {"epsilon": 0.25, "xi": 0.1}, "ptt-exponential": {"epsilon": 0.25, "xi": 0.1},
+          "giesekus": {"alpha": 0.3}, "fene-p": {"L2": 20.0}, "fene-cr": {"L2": 20.0}}
+
+
+@pytest.mark.parametrize("model", list(PARAMS))
+def test_rate_matches_the_matrix_form_on_random_states(model):
+    """The scalar function of vesph.physics against the matrix form of the validation module
+    (for FENE: d tau/dt = d tau(c)/dc . dc/dt, by a centred difference of tau(c) along dc/dt)."""
+    rng = np.random.default_rng(3)
+    p = PARAMS[model]
+    for _ in range(5):
+        L = rng.standard_normal((3, 3)) * 30.0
+        if model in ("fene-p", "fene-cr"):
+            A = rng.standard_normal((3, 3)) * 0.5
+            C = np.eye(3) + A @ A.T                     # positive definite, tr c < L^2
+            T = cm.reference_stress(model, C, 3.6, 0.02, **p)
+            dC = cm.reference_rhs(model, C, L, 3.6, 0.02, **p)
+            e = 1e-6
+            ref = (cm.reference_stress(model, C + e * dC, 3.6, 0.02, **p)
+                   - cm.reference_stress(model, C - e * dC, 3.6, 0.02, **p)) / (2 * e)
+            tol = 1e-7
+        else:
+            A = rng.standard_normal((3, 3)) * 20.0
+            T = A + A.T
+            ref = cm.reference_rhs(model, T, L, 3.6, 0.02, **p)
+            tol = 1e-12
+        tau = [T[i, j] for i, j in cm._PAIRS]
+        ours = _rate(model, tau, L, **p)
+        want = np.array([ref[i, j] for i, j in cm._PAIRS])
+        assert np.abs(ours - want).max() <= tol * np.abs(want).max()
+
+
+@pytest.mark.parametrize("model", NEW_MODELS)
+def test_rest_is_a_steady_state(model):
+    assert np.all(_rate(model, [0.0] * 6, np.zeros(9), **PARAMS[model]) == 0.0)
+
+
+def test_fene_conformation_is_identity_at_rest_and_inverts_tau():
+    for fn in (physics.fene_p_conformation, physics.fene_cr_conformation):
+        c = fn(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 3.6, 0.02, 100.0)
+        assert np.allclose(c[:6], [1, 1, 1, 0, 0, 0], atol=1e-15)
+    C = np.array([[5.0, 1.0, 0.5], [1.0, 2.0, 0.2], [0.5, 0.2, 1.5]])
+    for model, fn in (("fene-p", physics.fene_p_conformation),
+                      ("fene-cr", physics.fene_cr_conformation)):
+        T = cm.reference_stress(model, C, 3.6, 0.02, L2=30.0)
+        c = fn(*[T[i, j] for i, j in cm._PAIRS], 3.6, 0.02, 30.0)
+        assert np.allclose(c[:6], [C[i, j] for i, j in cm._PAIRS], rtol=1e-12)
+        assert math.isclose(c[6], 30.0 / (30.0 - np.trace(C)), rel_tol=1e-12)
+
+
+# --- validation case 1, every model ---------------------------------------------------------
+
+@pytest.mark.parametrize("label, model, params", cm.FLUIDS, ids=[f[0] for f in cm.FLUIDS])
+def test_steady_shear_matches_reference(label, model, params):
+    # Wi = 2: past the onset of thinning for every model; at steady state vesph's KDK has no
+    # truncation error left (round-off only)
+    r = cm.model_steady_shear(model, 2.0, **params)
+    ref = r["closed"] if r["closed"] is not None else r["solve"]
+    assert np.allclose(r["vesph"], ref, rtol=1e-9, atol=0)
+    if r["closed"] is not None:       # the closed form and the matrix-form solve agree
+        assert np.allclose(r["solve"], r["closed"], rtol=1e-9, atol=0)
+
+
+@pytest.mark.parametrize("label, model, params",
+                         [f for f in cm.FLUIDS if f[1] != "oldroyd-b"], ids=[f[0] for f in cm.FLUIDS[1:]])
+def test_steady_extension_matches_reference_and_is_bounded(label, model, params):
+    ours, ref = cm.model_steady_extension(model, 10.0, **params)
+    assert abs(ours - ref) <= 1e-9 * abs(ref)
+    # bounded (Oldroyd-B has no steady state past Wi_ext = 1/2), below the high-rate limits
+    # 2 eta_p / alpha (Giesekus), 2 eta_p / epsilon (PTT) and 2 eta_p L^2 (FENE)
+    p = params.get("alpha", params.get("epsilon"))
+    limit = 2 * 3.6 * params["L2"] if "L2" in params else 2 * 3.6 / p
+    assert 0 < ours < limit
+
+
+@pytest.mark.parametrize("label, model, params", cm.FLUIDS, ids=[f[0] for f in cm.FLUIDS])
+def test_startup_matches_solve_ivp(label, model, params):
+    # shear at Wi = 2, extension at Wi_ext = 1 (past the coil-stretch transition; Oldroyd-B,
+    # unbounded there, at 0.3); KDK is first order: measured 0.4-3e-4 at dt = 1e-5
+    e = cm.model_startup_errors(model, wi_shear=2.0, wi_ext=0.3 if model == "oldroyd-b" else 1.0,
+                                **params)
+    bad = {k: v for k, v in e.items() if "curves" not in k and not v < 1e-3}
+    assert not bad, bad
