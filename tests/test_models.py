@@ -162,3 +162,101 @@ def test_startup_matches_solve_ivp(label, model, params):
                                 **params)
     bad = {k: v for k, v in e.items() if "curves" not in k and not v < 1e-3}
     assert not bad, bad
+
+
+# --- log-conformation (numerics.stress_formulation) -----------------------------------------
+
+def test_symmetric_eigen_matches_numpy_also_for_repeated_eigenvalues():
+    rng = np.random.default_rng(5)
+    mats = [np.eye(3), np.diag([2.0, 2.0, 5.0]), np.zeros((3, 3))]
+    for _ in range(50):
+        A = rng.standard_normal((3, 3))
+        mats.append(A + A.T)
+    Q, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    mats.append(Q @ np.diag([1.0, 1.0 + 1e-9, 3.0]) @ Q.T)
+    for A in mats:
+        e = physics.symmetric_eigen(A[0, 0], A[1, 1], A[2, 2], A[0, 1], A[0, 2], A[1, 2])
+        w = np.array(e[:3])
+        V = np.array(e[3:]).reshape(3, 3)
+        assert np.allclose(np.sort(w), np.linalg.eigvalsh(A), rtol=0, atol=1e-13 * max(1, np.abs(A).max()))
+        assert np.allclose(V @ np.diag(w) @ V.T, A, atol=1e-13 * max(1, np.abs(A).max()))
+        assert np.allclose(V.T @ V, np.eye(3), atol=1e-13)
+
+
+def _logm(C):
+    w, V = np.linalg.eigh(C)
+    return V @ np.diag(np.log(w)) @ V.T
+
+
+@pytest.mark.parametrize("model, params", [("oldroyd-b", {}), ("ptt", {"epsilon": 0.25}),
+                                           ("ptt-exponential", {"epsilon": 0.25}),
+                                           ("giesekus", {"alpha": 0.3}), ("fene-p", {"L2": 20.0}),
+                                           ("fene-cr", {"L2": 20.0})])
+def test_log_conformation_rate_is_the_derivative_of_log_c(model, params):
+    """d psi/dt of rows.log_conformation_stress_rate against d/dt log c(t) of the model's
+    conformation equation (the matrix form), by a centred difference of the matrix logarithm."""
+    from vesph import rows
+    from vesph.params import tuples_of
+
+    rng = np.random.default_rng(11)
+    _, _, mat, *_ = tuples_of(dict(x=np.zeros((1, 3)), h=1.0, mass=1.0, start=None, nbr=None,
+                                   model=model, eta_p=3.6, lambda1=0.02,
+                                   epsilon=params.get("epsilon", 0.0),
+                                   alpha=params.get("alpha", 0.0), l2=params.get("L2", 0.0)))
+    for k in range(5):
+        A = rng.standard_normal((3, 3)) * 0.6
+        C = np.eye(3) + A @ A.T
+        if k == 0:
+            C = np.eye(3)                                  # the state at rest: degenerate
+        L = rng.standard_normal((3, 3)) * 30.0
+        if model in ("fene-p", "fene-cr"):
+            T = cm.reference_stress(model, C, 3.6, 0.02, **params)
+            dC = cm.reference_rhs(model, C, L, 3.6, 0.02, **params)
+        else:
+            T = 3.6 / 0.02 * (C - np.eye(3))
+            dT = cm.reference_rhs(model, T, L, 3.6, 0.02, **params)
+            dC = 0.02 / 3.6 * dT
+        e = 1e-6
+        want = (_logm(C + e * dC) - _logm(C - e * dC)) / (2 * e)
+        tau = [T[i, j] for i, j in cm._PAIRS]
+        ours = np.array(rows.log_conformation_stress_rate(*tau, *L.ravel(), mat))
+        want6 = np.array([want[i, j] for i, j in cm._PAIRS])
+        assert np.abs(ours - want6).max() <= 1e-6 * np.abs(want6).max()
+
+
+@pytest.mark.parametrize("label, model, params", [f for f in cm.FLUIDS if "xi" not in f[2]],
+                         ids=[f[0] for f in cm.FLUIDS if "xi" not in f[2]])
+def test_log_conformation_startup_matches_solve_ivp_and_direct(label, model, params):
+    wi_ext = 0.3 if model == "oldroyd-b" else 1.0
+    log = cm.model_startup_errors(model, wi_ext=wi_ext, formulation="log-conformation", **params)
+    bad = {k: v for k, v in log.items() if "curves" not in k and not v < 1e-3}
+    assert not bad, bad     # measured 0.7-4.6e-4
+    direct = cm.model_startup_errors(model, wi_ext=wi_ext, **params)
+    for flow in ("shear", "extension"):
+        a, b, ref = log[f"{flow} curves"][1], direct[f"{flow} curves"][1], log[f"{flow} curves"][2]
+        assert np.abs(a - b).max() < 1e-3 * np.abs(ref).max()
+
+
+def test_log_conformation_refuses_the_ptt_slip():
+    with pytest.raises(CaseError, match="stress_formulation.*xi"):
+        vesph.load_case("drop-ptt", ["fluid.xi=0.1", "numerics.stress_formulation=log-conformation"])
+
+
+# --- the conformation's smallest eigenvalue: history column and health check ----------------
+
+def test_history_eigenvalue_and_the_positive_definiteness_check():
+    from vesph.simulation import BlowUpError, Simulation
+
+    sim = Simulation(vesph.load_case("drop-fene-p", ["numerics.dx=4e-3"]))
+    d = sim.diagnostics()
+    assert d["min_conformation_eigenvalue"] == pytest.approx(1.0, abs=1e-14)   # at rest, c = I
+    sim.check_health(d)
+    sim.tau[3] = [-900.0, 0.0, 0.0, 0.0, 0.0, 0.0]       # c_xx = (a - 5)/f < 0
+    d = sim.diagnostics()
+    assert d["min_conformation_eigenvalue"] < 0
+    with pytest.raises(BlowUpError) as e:
+        sim.check_health(d)
+    msg = str(e.value)
+    assert "positive definite" in msg and "log-conformation" in msg and "\n" not in msg
+    newt = Simulation(vesph.load_case("drop-newtonian", ["numerics.dx=4e-3"]))
+    assert math.isnan(newt.diagnostics()["min_conformation_eigenvalue"])

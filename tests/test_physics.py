@@ -147,7 +147,7 @@ def _rate_formula(tau6, L, eta_p, lambda1, epsilon):
 
 
 def _rate_vesph(tau6, L, eta_p, lambda1, epsilon):
-    return np.array(ph.ptt_stress_rate(*tau6, *L.ravel(), eta_p, lambda1, epsilon))
+    return np.array(ph.ptt_stress_rate(*tau6, *L.ravel(), eta_p, lambda1, epsilon, 0.0))
 
 
 def _random_state(seed):
@@ -264,7 +264,10 @@ def test_artificial_stress_only_positive_components():
 PURE = ["kernel_w", "kernel_dwdr", "kernel_gradient", "eos_pressure", "total_stress",
         "artificial_stress", "ptt_stress_rate", "continuity_pair", "density_diffusion_pair",
         "velocity_gradient_pair", "artificial_viscosity_pair", "artificial_stress_factor",
-        "momentum_pair", "pair_stress", "shepard_weight", "corrected_gradient"]
+        "momentum_pair", "pair_stress", "shepard_weight", "corrected_gradient",
+        # the other models of fluid.model and the eigen-decomposition of log-conformation
+        "ptt_exponential_stress_rate", "giesekus_stress_rate", "fene_p_stress_rate",
+        "fene_cr_stress_rate", "symmetric_eigen"]
 
 
 @pytest.mark.parametrize("name", PURE)

@@ -121,8 +121,17 @@ def _models_section(img):
                         color=col, label=label)
         ax2[1].semilogy(t[::8] / cm.LAMBDA1, (tau[::8, 0] - tau[::8, 1]) / (3 * cm.ETA_P * rate),
                         "o", ms=3, color=col)
+        logc = None
+        if "xi" not in prm:       # log-conformation: every model but the PTT slip
+            g = cm.model_startup_errors(model, wi_shear=2.0, wi_ext=wi_ext,
+                                        formulation="log-conformation", **prm)
+            vs_direct = max(np.abs(g[f"{f} curves"][1] - e[f"{f} curves"][1]).max()
+                            / np.abs(e[f"{f} curves"][2]).max() for f in ("shear", "extension"))
+            steady = cm.model_steady_shear(model, 2.0, formulation="log-conformation", **prm)
+            logc = (max(v for k, v in g.items() if "curves" not in k), vs_direct,
+                    max(abs(a - b) / abs(b) for a, b in zip(steady["vesph"], steady["solve"])))
         table.append((label, model, ref_kind, err_shear, err_ext, e["shear tau_xy"], e["shear N1"],
-                      e["extension tau_xx - tau_yy"], wi_ext))
+                      e["extension tau_xx - tau_yy"], wi_ext, logc))
     ax[0].set(xlabel="Wi = lambda1 gamma_dot", ylabel="eta_polymer / eta_p",
               title="Steady shear viscosity (o: vesph)")
     ax[0].legend(fontsize=7)
@@ -158,13 +167,24 @@ def _models_section(img):
              "![model start-up](validation/constitutive_models_startup.png)", "",
              "| fluid | shear reference | steady shear eta, Psi1 | steady extension eta_E | start-up tau_xy | start-up N1 | start-up tau_xx - tau_yy |",
              "|---|---|---|---|---|---|---|"]
-    for label, model, kind, es, ee, exy, en1, eext, wi_ext in table:
+    for label, model, kind, es, ee, exy, en1, eext, wi_ext, _ in table:
         lines.append(f"| {label} (`{model}`) | {kind} | {es:.1e} | {ee:.1e} | {exy:.1e} | {en1:.1e} | "
                      f"{eext:.1e} |")
+    lines += ["", "With `numerics.stress_formulation = \"log-conformation\"` (the kicks integrate psi = log c,",
+              "Fattal & Kupferman 2004; not with the PTT slip xi), the same start-ups and steady shear at Wi = 2:", "",
+              "| fluid | start-up vs solve_ivp (largest of tau_xy, N1, tau_xx - tau_yy) | start-up, log-conformation vs direct | steady shear eta, Psi1 vs fsolve |",
+              "|---|---|---|---|"]
+    for label, model, *_, logc in table:
+        if logc is not None:
+            lines.append(f"| {label} (`{model}`) | {logc[0]:.1e} | {logc[1]:.1e} | {logc[2]:.1e} |")
     worst = max(max(r[5:8]) for r in table)
+    worst_log = max(r[9][0] for r in table if r[9] is not None)
     lines += ["",
               "- Steady states agree to round-off (the KDK has no truncation error left at a steady state);",
-              f"  the start-ups within {worst:.1e}, the first-order error of the KDK (below 1e-3 for every model).",
+              f"  the start-ups within {worst:.1e} (direct) and {worst_log:.1e} (log-conformation), the",
+              "  first-order error of the KDK (below 1e-3 for every model in both formulations); the two",
+              "  formulations differ by the same order, and log-conformation's steady states carry the",
+              "  round-off of the eigen-decompositions (a few 1e-12).",
               "- Shear thinning: PTT, exponential PTT and Giesekus thin strongly, FENE-P mildly (at",
               "  L^2 = 100 from Wi ~ 2), FENE-CR not at all (its shear viscosity is eta_p at every rate).",
               "- Extension: every model but Oldroyd-B has a bounded steady extensional viscosity; at high",
