@@ -23,7 +23,7 @@ from vesph.case import (
     preset_text,
 )
 
-PRESETS = ["drop-newtonian", "drop-oldroyd-b", "drop-ptt"]
+PRESETS = ["drop-fene-p", "drop-giesekus", "drop-newtonian", "drop-oldroyd-b", "drop-ptt"]
 SECTIONS = {"fluid": Fluid, "drop": Drop, "wall": Wall, "numerics": Numerics, "run": Run}
 
 
@@ -94,7 +94,7 @@ def test_preset_text_is_commented_toml(name):
 
 
 def test_unknown_preset_text():
-    with pytest.raises(CaseError, match="drop-newtonian, drop-oldroyd-b, drop-ptt"):
+    with pytest.raises(CaseError, match="drop-fene-p, drop-giesekus, drop-newtonian, drop-oldroyd-b, drop-ptt"):
         preset_text("drop")
 
 
@@ -262,8 +262,8 @@ def test_not_utf8(tmp_path):
 def test_unknown_case_name():
     message = error_of("drop-ptx")
     assert message == (
-        "unknown case 'drop-ptx': not a preset (drop-newtonian, drop-oldroyd-b, drop-ptt)"
-        " nor a file; did you mean 'drop-ptt'?"
+        "unknown case 'drop-ptx': not a preset (drop-fene-p, drop-giesekus, drop-newtonian, "
+        "drop-oldroyd-b, drop-ptt) nor a file; did you mean 'drop-ptt'?"
     )
 
 

@@ -7,7 +7,7 @@ from typer.testing import CliRunner
 
 from vesph.cli import app
 
-PRESETS = ["drop-newtonian", "drop-oldroyd-b", "drop-ptt"]
+PRESETS = ["drop-fene-p", "drop-giesekus", "drop-newtonian", "drop-oldroyd-b", "drop-ptt"]
 # a run that, if it ever started by mistake, would be over in a fraction of a second
 TINY = ["--set", "numerics.dx=2e-3", "--set", "drop.center=[0,0,0.0125]",
         "--set", "run.t_end=0.0001", "--set", "run.output_every=0.0001"]
@@ -38,13 +38,16 @@ def _error_line(result) -> str:
     return lines[0]
 
 
-def test_presets_lists_the_three(cli):
+def test_presets_lists_them(cli):
     r = cli("presets")
     assert r.exit_code == 0
     names = [ln.split()[0] for ln in r.stdout.splitlines() if ln.strip()]
     assert names == PRESETS
     # and each line says its model
-    assert "ptt" in r.stdout.splitlines()[2] and "epsilon 0.25" in r.stdout.splitlines()[2]
+    lines = {ln.split()[0]: ln for ln in r.stdout.splitlines() if ln.strip()}
+    assert "ptt" in lines["drop-ptt"] and "epsilon 0.25" in lines["drop-ptt"]
+    assert "giesekus" in lines["drop-giesekus"] and "alpha 0.1" in lines["drop-giesekus"]
+    assert "fene-p" in lines["drop-fene-p"] and "L2 100" in lines["drop-fene-p"]
 
 
 def test_show_prints_loadable_toml(cli):

@@ -163,7 +163,9 @@ class Fluid(_Model):
         uses = _MODEL_KEYS[self.model]
         for key, models in _KEY_MODELS.items():
             value = getattr(self, key)
-            if value != 0 and key not in uses:
+            # a Newtonian fluid ignores every polymer key (as it ignored epsilon before), so that
+            # one case file can switch fluid.model to "newtonian" for a comparison
+            if value != 0 and key not in uses and self.model != "newtonian":
                 if key == "epsilon" and self.model == "oldroyd-b":
                     hint = "model 'oldroyd-b' requires epsilon = 0; use model = 'ptt' for epsilon > 0"
                 else:

@@ -127,7 +127,10 @@ def presets():
     """List the built-in cases."""
     for name in preset_names():
         c = load_case(name)
-        typer.echo(f"{name:<16} model {c.fluid.model:<10} epsilon {c.fluid.epsilon:<5g} dx {c.numerics.dx:g} m"
+        # the model's own parameter (fluid.alpha, L2 or epsilon)
+        key = {"giesekus": "alpha", "fene-p": "L2", "fene-cr": "L2"}.get(c.fluid.model, "epsilon")
+        param = f"{key} {getattr(c.fluid, key):g}"
+        typer.echo(f"{name:<16} model {c.fluid.model:<15} {param:<13} dx {c.numerics.dx:g} m"
                    f"  t_end {c.run.t_end:g} s")
 
 
