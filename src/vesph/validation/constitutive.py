@@ -384,7 +384,7 @@ def model_steady_extension(model, wi_ext, formulation="direct", **params):
     rate: (vesph, fsolve); the Oldroyd-B reference is the closed form 3 eta_p /((1 - 2 Wi)(1 + Wi))
     (Wi_ext < 1/2)."""
     rate = wi_ext / LAMBDA1
-    ours = vesph_steady(model, extension_gradient, wi_ext, t_end=80 * LAMBDA1,
+    ours = vesph_steady(model, extension_gradient, wi_ext, t_end=400 * LAMBDA1,
                         formulation=formulation, **params)
     if model == "oldroyd-b":
         ref = 3.0 * ETA_P / ((1.0 - 2.0 * wi_ext) * (1.0 + wi_ext))

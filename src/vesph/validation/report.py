@@ -158,7 +158,7 @@ def _models_section(img):
              "Giesekus (Bird, Armstrong & Hassager 1987), FENE-P (a cubic in f) and FENE-CR (a quadratic);",
              "scipy's fsolve for the PTT forms in shear and for every model in extension (started from",
              "the solve_ivp state at 60 lambda1); scipy's solve_ivp (DOP853, rtol 1e-11) for the start-ups.",
-             f"Steady values: vesph after 40 lambda1 (shear) and 80 lambda1 (extension), at Wi = "
+             f"Steady values: vesph after 40 lambda1 (shear) and 400 lambda1 (extension: slow near Wi_ext = 1/2), at Wi = "
              f"{', '.join(f'{w:g}' for w in WI_SHEAR)} (shear) and Wi_ext = "
              f"{', '.join(f'{w:g}' for w in WI_EXT)} (extension; Oldroyd-B below 1/2). Start-up over 8",
              "lambda1, shear at Wi = 2, extension at Wi_ext = 1 (Oldroyd-B 0.3); errors are the largest",
