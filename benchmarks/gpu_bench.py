@@ -8,7 +8,8 @@ It installs what it lacks (``pip install -e ".[gpu]"``: numba-cuda with the CUDA
 libraries NVVM and NVRTC as wheels) when numba.cuda cannot be imported or its libraries are not
 found, then:
 
-1. Throughput: the paper's case (preset drop-oldroyd-b or drop-ptt, ``--model``) at ``--dx``
+1. Throughput: the paper's case (preset drop-oldroyd-b or drop-ptt, or drop-giesekus or
+   drop-fene-p, ``--model``; ``--formulation`` log-conformation for that option) at ``--dx``
    (2.5e-4 m: 500,085 particles) in ``--precision`` (float32), ``--warmup`` steps (the first
    includes the JIT compilation), then ``--steps`` timed steps; prints fluid-particle-steps per
    second, the time per phase (``--profile-steps`` more steps, synchronised after each phase)
@@ -23,7 +24,7 @@ found, then:
 ``--tiny`` (with ``--simulator``: numba's CUDA simulator, no GPU needed) runs both parts on a
 drop of 123 particles for a few steps: it checks that the script works, not the GPU's speed.
 
-Options: --model, --precision, --dx, --steps, --warmup, --profile-steps, --compare-dx,
+Options: --model, --formulation, --precision, --dx, --steps, --warmup, --profile-steps, --compare-dx,
 --compare-steps, --skip-compare, --tiny, --simulator, --no-install.
 """
 
@@ -158,7 +159,10 @@ def compare(model, dx, precision, steps, extra=()):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--model", choices=("oldroyd-b", "ptt"), default="oldroyd-b")
+    ap.add_argument("--model", choices=("oldroyd-b", "ptt", "giesekus", "fene-p"),
+                    default="oldroyd-b", help="the preset drop-MODEL")
+    ap.add_argument("--formulation", choices=("direct", "log-conformation"), default="direct",
+                    help="numerics.stress_formulation")
     ap.add_argument("--precision", choices=("float32", "float64"), default="float32")
     ap.add_argument("--dx", type=float, default=2.5e-4, help="particle spacing of part 1, m")
     ap.add_argument("--steps", type=int, default=200)
@@ -175,9 +179,9 @@ def main():
     args = ap.parse_args()
     if args.simulator:
         os.environ["NUMBA_ENABLE_CUDASIM"] = "1"    # before numba.cuda is first imported
-    extra = ()
+    extra = (f"numerics.stress_formulation={args.formulation}",)
     if args.tiny:
-        extra = tuple(TINY)
+        extra += tuple(TINY)
         args.dx = args.compare_dx = 2.5e-3
         args.steps, args.warmup, args.profile_steps = 2, 1, 2
         args.compare_steps = min(args.compare_steps, 4)
