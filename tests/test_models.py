@@ -260,3 +260,16 @@ def test_history_eigenvalue_and_the_positive_definiteness_check():
     assert "positive definite" in msg and "log-conformation" in msg and "\n" not in msg
     newt = Simulation(vesph.load_case("drop-newtonian", ["numerics.dx=4e-3"]))
     assert math.isnan(newt.diagnostics()["min_conformation_eigenvalue"])
+
+
+def test_resume_upgrades_a_history_without_the_eigenvalue_column(tmp_path):
+    """A run folder from before issue 15 (16 columns): resume adds the column, NaN in old rows."""
+    from vesph.output import HISTORY_COLUMNS, RunFolder, read_history
+
+    cols = HISTORY_COLUMNS[:16]
+    (tmp_path / "history.csv").write_text(",".join(cols) + "\n" + ",".join(["0"] * 16) + "\n")
+    with RunFolder(tmp_path, resume=True) as rf:
+        rf.append_history({c: 1 for c in HISTORY_COLUMNS})
+    h = read_history(tmp_path)
+    assert list(h) == list(HISTORY_COLUMNS) and HISTORY_COLUMNS[16] == "min_conformation_eigenvalue"
+    assert math.isnan(h["min_conformation_eigenvalue"][0]) and h["min_conformation_eigenvalue"][1] == 1
