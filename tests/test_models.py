@@ -273,3 +273,16 @@ def test_resume_upgrades_a_history_without_the_eigenvalue_column(tmp_path):
     h = read_history(tmp_path)
     assert list(h) == list(HISTORY_COLUMNS) and HISTORY_COLUMNS[16] == "min_conformation_eigenvalue"
     assert math.isnan(h["min_conformation_eigenvalue"][0]) and h["min_conformation_eigenvalue"][1] == 1
+
+
+def test_the_model_study_loads():
+    from pathlib import Path
+
+    from vesph.study import load_study
+
+    s = load_study(Path(__file__).parent.parent / "studies" / "models.toml")
+    models = [c.fluid.model for c in s.cases]
+    assert sorted(models) == sorted(["newtonian", "oldroyd-b", "ptt", "ptt-exponential",
+                                     "giesekus", "fene-p", "fene-cr"])
+    # fixed zero-shear viscosity and relaxation time
+    assert {(c.fluid.eta_s, c.fluid.eta_p, c.fluid.lambda1) for c in s.cases} == {(0.4, 3.6, 0.02)}
