@@ -286,3 +286,22 @@ def test_the_model_study_loads():
                                      "giesekus", "fene-p", "fene-cr"])
     # fixed zero-shear viscosity and relaxation time
     assert {(c.fluid.eta_s, c.fluid.eta_p, c.fluid.lambda1) for c in s.cases} == {(0.4, 3.6, 0.02)}
+
+
+@pytest.mark.parametrize("preset, formulation", [("drop-giesekus", "direct"),
+                                                 ("drop-fene-p", "log-conformation")])
+def test_new_presets_step_on_the_wall(preset, formulation):
+    """A few steps of each new preset, the drop one dx above the wall-on layer (fluid-wall pairs
+    at once): the polymer stress grows, c stays positive definite, nothing blows up."""
+    from vesph.simulation import Simulation
+
+    sim = Simulation(vesph.load_case(preset, [
+        "numerics.dx=2.5e-3", "drop.diameter=0.0125", "drop.center=[0,0,0.00875]",
+        "wall.half_width=0.00625", "wall.layers=2",
+        f"numerics.stress_formulation={formulation}"]))
+    for _ in range(20):
+        sim.step()
+    d = sim.diagnostics()
+    sim.check_health(d)
+    assert np.abs(sim.tau[: sim.n_fluid]).max() > 0
+    assert 0 < d["min_conformation_eigenvalue"] < 1

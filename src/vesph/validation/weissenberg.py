@@ -1,13 +1,15 @@
 """Validation case 7: the drop at high Weissenberg number, direct against log-conformation.
 
     python -m vesph.validation.weissenberg RUN_DIR ... [--plot docs/validation/weissenberg.png]
+        [--markdown docs/validation.md]
 
 Each RUN_DIR is a run folder of the drop (a preset at some fluid.lambda1 and
 numerics.stress_formulation, docs/validation.md case 7 has the commands). Prints one markdown
 table row per run (model, Wi = lambda1 V / D, formulation, how it ended, max and min width,
 the smallest conformation eigenvalue) and, for each Wi run in both formulations, the relative
 difference of their widths over the time both ran; plots width_x / D and the smallest
-eigenvalue of c against T.
+eigenvalue of c against T. With ``--markdown`` the table replaces the part between
+``<!-- BEGIN generated: case 7 -->`` and its END marker in that file.
 """
 
 import argparse
@@ -104,9 +106,16 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=Path)
     ap.add_argument("--plot", type=Path, default=None)
+    ap.add_argument("--markdown", type=Path, default=None)
     a = ap.parse_args()
     runs = [summary(d) for d in a.runs]
-    print("\n".join(table(runs)))
+    lines = table(runs)
+    print("\n".join(lines))
+    if a.markdown:
+        from .report import replace_generated
+
+        a.markdown.write_text(replace_generated(a.markdown.read_text(), "case 7",
+                                                "\n".join(lines), a.markdown))
     if a.plot:
         plot(runs, a.plot)
         print(a.plot)
