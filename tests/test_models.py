@@ -145,7 +145,8 @@ def test_steady_shear_matches_reference(label, model, params):
 @pytest.mark.parametrize("label, model, params",
                          [f for f in cm.FLUIDS if f[1] != "oldroyd-b"], ids=[f[0] for f in cm.FLUIDS[1:]])
 def test_steady_extension_matches_reference_and_is_bounded(label, model, params):
-    ours, ref = cm.model_steady_extension(model, 10.0, **params)
+    # at Wi_ext = 10 the stress is steady to round-off after 40 lambda1
+    ours, ref = cm.model_steady_extension(model, 10.0, t_end=40 * 0.02, **params)
     assert abs(ours - ref) <= 1e-9 * abs(ref)
     # bounded (Oldroyd-B has no steady state past Wi_ext = 1/2), below the high-rate limits
     # 2 eta_p / alpha (Giesekus), 2 eta_p / epsilon (PTT) and 2 eta_p L^2 (FENE)

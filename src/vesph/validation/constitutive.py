@@ -379,12 +379,13 @@ def model_steady_shear(model, wi, formulation="direct", **params):
             "closed": steady_shear_closed_form(model, wi, **params)}
 
 
-def model_steady_extension(model, wi_ext, formulation="direct", **params):
+def model_steady_extension(model, wi_ext, formulation="direct", t_end=400 * LAMBDA1, **params):
     """Steady uniaxial extensional viscosity (tau_xx - tau_yy)/rate (Pa s) at Wi_ext = lambda1
-    rate: (vesph, fsolve); the Oldroyd-B reference is the closed form 3 eta_p /((1 - 2 Wi)(1 + Wi))
-    (Wi_ext < 1/2)."""
+    rate: (vesph after t_end, fsolve); the Oldroyd-B reference is the closed form
+    3 eta_p /((1 - 2 Wi)(1 + Wi)) (Wi_ext < 1/2). t_end = 400 lambda1 reaches the steady state
+    to round-off also near Wi_ext = 1/2, where it is approached slowly."""
     rate = wi_ext / LAMBDA1
-    ours = vesph_steady(model, extension_gradient, wi_ext, t_end=400 * LAMBDA1,
+    ours = vesph_steady(model, extension_gradient, wi_ext, t_end=t_end,
                         formulation=formulation, **params)
     if model == "oldroyd-b":
         ref = 3.0 * ETA_P / ((1.0 - 2.0 * wi_ext) * (1.0 + wi_ext))
