@@ -37,6 +37,17 @@ def _like_typed(x, value):
         return lambda x, value: np.float32(value)
     return lambda x, value: np.float64(value)
 
+def float_eps(x):
+    """The machine epsilon of ``x``'s float type: 2^-23 for a float32, 2^-52 else."""
+    return np.float32(np.finfo(np.float32).eps) if isinstance(x, np.float32) else float(np.finfo(np.float64).eps)
+
+
+@overload(float_eps)
+def _float_eps_typed(x):
+    if isinstance(x, types.Float) and x.bitwidth == 32:
+        return lambda x: np.float32(1.1920929e-07)
+    return lambda x: np.float64(2.220446049250313e-16)
+
 # --------------------------------------------------------------------------------------------
 # Kernel: 3D cubic spline (Monaghan & Lattanzio 1985), support radius 2h.
 #   W(q) = 1/(pi h^3) * { 1 - 1.5 q^2 + 0.75 q^3   (0 <= q < 1)
@@ -134,35 +145,388 @@ def artificial_stress(sxx, syy, szz, sxy, sxz, syz, rho, b, b_shear):
             _tensile_part(sxz, b_shear, inv_rho2), _tensile_part(syz, b_shear, inv_rho2))
 
 
-@register_jitable
-def ptt_stress_rate(txx, tyy, tzz, txy, txz, tyz,
-                    lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
-                    eta_p, lambda1, epsilon):
-    """Linear PTT stress rate (eqs. 7, 12), Pa/s; epsilon = 0 is Oldroyd-B.
+# --------------------------------------------------------------------------------------------
+# Constitutive models: d tau/dt of the polymer stress tau (Pa/s) for a velocity gradient L, one
+# pure function per model (docs/numerics.md, "Constitutive models"), chosen by fluid.model.
+# tau is the state vesph integrates for every model; the FENE models' conformation tensor c is
+# computed from tau where it is needed. Upper-convected derivative:
+#   tau_nabla = d tau/dt - L tau - tau L^T   (d/dt the material derivative of a moving particle)
+# --------------------------------------------------------------------------------------------
 
-    d tau/dt = L tau + tau L^T - f(tr tau)/lambda1 tau + (eta_p/lambda1)(L + L^T),
-    f = 1 + (lambda1 epsilon / eta_p) tr tau.
-    """
-    f = like(txx, 1.0) + (lambda1 * epsilon / eta_p) * (txx + tyy + tzz)
-    k = f / lambda1
-    g = eta_p / lambda1
-    # (L tau)_ab = L_ac tau_cb ; the rate is (L tau) + (L tau)^T
+
+@register_jitable
+def convected_part(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz):
+    """L A + A L^T of a symmetric A (six components, xx, yy, zz, xy, xz, yz) and a 3x3 L (nine,
+    row by row): the upper-convected part of d A/dt. With L = D (symmetric), D A + A D, the
+    Gordon-Schowalter slip term."""
+    # (L A)_ab = L_ac A_cb ; the result is (L A) + (L A)^T
     a_xx = lxx * txx + lxy * txy + lxz * txz
     a_yy = lyx * txy + lyy * tyy + lyz * tyz
     a_zz = lzx * txz + lzy * tyz + lzz * tzz
-    a_xy = lxx * txy + lxy * tyy + lxz * tyz   # (L tau)_xy
-    a_yx = lyx * txx + lyy * txy + lyz * txz   # (L tau)_yx
+    a_xy = lxx * txy + lxy * tyy + lxz * tyz   # (L A)_xy
+    a_yx = lyx * txx + lyy * txy + lyz * txz   # (L A)_yx
     a_xz = lxx * txz + lxy * tyz + lxz * tzz
     a_zx = lzx * txx + lzy * txy + lzz * txz
     a_yz = lyx * txz + lyy * tyz + lyz * tzz
     a_zy = lzx * txy + lzy * tyy + lzz * tyz
     two = like(txx, 2.0)
-    return (two * a_xx - k * txx + two * g * lxx,
-            two * a_yy - k * tyy + two * g * lyy,
-            two * a_zz - k * tzz + two * g * lzz,
-            a_xy + a_yx - k * txy + g * (lxy + lyx),
-            a_xz + a_zx - k * txz + g * (lxz + lzx),
-            a_yz + a_zy - k * tyz + g * (lyz + lzy))
+    return (two * a_xx, two * a_yy, two * a_zz, a_xy + a_yx, a_xz + a_zx, a_yz + a_zy)
+
+
+@register_jitable
+def _slip_part(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz):
+    """D tau + tau D, D = (L + L^T) / 2: the Gordon-Schowalter term (six components)."""
+    half = like(txx, 0.5)
+    dxy = half * (lxy + lyx)
+    dxz = half * (lxz + lzx)
+    dyz = half * (lyz + lzy)
+    return convected_part(txx, tyy, tzz, txy, txz, tyz, lxx, dxy, dxz, dxy, lyy, dyz, dxz, dyz, lzz)
+
+
+@register_jitable
+def _ptt_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+              eta_p, lambda1, f, xi):
+    """The PTT family for a given f: L tau + tau L^T - xi (D tau + tau D) - f/lambda1 tau
+    + (eta_p/lambda1)(L + L^T), Pa/s."""
+    k = f / lambda1
+    g = eta_p / lambda1
+    a = convected_part(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz)
+    two = like(txx, 2.0)
+    r = (a[0] - k * txx + two * g * lxx,
+         a[1] - k * tyy + two * g * lyy,
+         a[2] - k * tzz + two * g * lzz,
+         a[3] - k * txy + g * (lxy + lyx),
+         a[4] - k * txz + g * (lxz + lzx),
+         a[5] - k * tyz + g * (lyz + lzy))
+    if xi != like(xi, 0.0):
+        s = _slip_part(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz)
+        r = (r[0] - xi * s[0], r[1] - xi * s[1], r[2] - xi * s[2], r[3] - xi * s[3],
+             r[4] - xi * s[4], r[5] - xi * s[5])
+    return r
+
+
+@register_jitable
+def ptt_stress_rate(txx, tyy, tzz, txy, txz, tyz,
+                    lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                    eta_p, lambda1, epsilon, xi):
+    """Linear PTT stress rate (eqs. 7, 12), Pa/s; epsilon = 0 is Oldroyd-B, xi = 0 the
+    upper-convected form of the paper (fluid.model = "oldroyd-b", "ptt").
+
+    f tau + lambda1 tau_box = 2 eta_p D, tau_box = tau_nabla + xi (D tau + tau D):
+    d tau/dt = L tau + tau L^T - xi (D tau + tau D) - f/lambda1 tau + (eta_p/lambda1)(L + L^T),
+    f = 1 + (lambda1 epsilon / eta_p) tr tau (Phan-Thien & Tanner 1977; rheoTool guide).
+    """
+    f = like(txx, 1.0) + (lambda1 * epsilon / eta_p) * (txx + tyy + tzz)
+    return _ptt_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                     eta_p, lambda1, f, xi)
+
+
+@register_jitable
+def ptt_exponential_stress_rate(txx, tyy, tzz, txy, txz, tyz,
+                                lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                                eta_p, lambda1, epsilon, xi):
+    """Exponential PTT stress rate, Pa/s (fluid.model = "ptt-exponential"; Phan-Thien 1978).
+
+    As :func:`ptt_stress_rate` with f = exp((lambda1 epsilon / eta_p) tr tau).
+    """
+    f = math.exp((lambda1 * epsilon / eta_p) * (txx + tyy + tzz))
+    return _ptt_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                     eta_p, lambda1, f, xi)
+
+
+@register_jitable
+def giesekus_stress_rate(txx, tyy, tzz, txy, txz, tyz,
+                         lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                         eta_p, lambda1, alpha):
+    """Giesekus stress rate, Pa/s (fluid.model = "giesekus"; Giesekus 1982, Bird et al. 1987).
+
+    tau + lambda1 tau_nabla + (alpha lambda1 / eta_p) tau . tau = 2 eta_p D:
+    d tau/dt = L tau + tau L^T - tau/lambda1 - (alpha/eta_p) tau . tau + (eta_p/lambda1)(L + L^T).
+    """
+    a = convected_part(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz)
+    k = like(txx, 1.0) / lambda1
+    g = eta_p / lambda1
+    m = alpha / eta_p
+    two = like(txx, 2.0)
+    # (tau . tau)_ab = tau_ac tau_cb
+    q_xx = txx * txx + txy * txy + txz * txz
+    q_yy = txy * txy + tyy * tyy + tyz * tyz
+    q_zz = txz * txz + tyz * tyz + tzz * tzz
+    q_xy = txx * txy + txy * tyy + txz * tyz
+    q_xz = txx * txz + txy * tyz + txz * tzz
+    q_yz = txy * txz + tyy * tyz + tyz * tzz
+    return (a[0] - k * txx - m * q_xx + two * g * lxx,
+            a[1] - k * tyy - m * q_yy + two * g * lyy,
+            a[2] - k * tzz - m * q_zz + two * g * lzz,
+            a[3] - k * txy - m * q_xy + g * (lxy + lyx),
+            a[4] - k * txz - m * q_xz + g * (lxz + lzx),
+            a[5] - k * tyz - m * q_yz + g * (lyz + lzy))
+
+
+@register_jitable
+def fene_p_conformation(txx, tyy, tzz, txy, txz, tyz, eta_p, lambda1, l2):
+    """FENE-P conformation c (six components, dimensionless) and f of a polymer stress tau, Pa.
+
+    tau = (eta_p/lambda1)(f c - a I), f = L^2/(L^2 - tr c), a = L^2/(L^2 - 3) (l2 = L^2), so
+    f c = a I + (lambda1/eta_p) tau; with S = tr(f c) = 3 a + (lambda1/eta_p) tr tau,
+    f tr c = S gives f = (L^2 + S)/L^2. Returns (c_xx, ..., c_yz, f).
+    """
+    one = like(txx, 1.0)
+    a = l2 / (l2 - like(txx, 3.0))
+    b = lambda1 / eta_p
+    s = like(txx, 3.0) * a + b * (txx + tyy + tzz)
+    f = (l2 + s) / l2
+    inv = one / f
+    return ((a + b * txx) * inv, (a + b * tyy) * inv, (a + b * tzz) * inv,
+            b * txy * inv, b * txz * inv, b * tyz * inv, f)
+
+
+@register_jitable
+def fene_p_stress_rate(txx, tyy, tzz, txy, txz, tyz,
+                       lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                       eta_p, lambda1, l2):
+    """FENE-P stress rate, Pa/s (fluid.model = "fene-p"; Bird, Dotson & Johnson 1980, in the
+    normalised form of the rheoTool guide), l2 = L^2 > 3.
+
+    lambda1 c_nabla = -(f c - a I), tau = (eta_p/lambda1)(f c - a I), f = L^2/(L^2 - tr c),
+    a = L^2/(L^2 - 3): c_nabla = -tau/eta_p, and
+    d tau/dt = (eta_p/lambda1)(f dc/dt + c df/dt), df/dt = (f^2/L^2) tr(dc/dt).
+    c (from tau, :func:`fene_p_conformation`) is I at rest; eta_p is the zero-shear viscosity.
+    """
+    c = fene_p_conformation(txx, tyy, tzz, txy, txz, tyz, eta_p, lambda1, l2)
+    f = c[6]
+    u = convected_part(c[0], c[1], c[2], c[3], c[4], c[5],
+                       lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz)
+    k = like(txx, 1.0) / eta_p
+    dc = (u[0] - k * txx, u[1] - k * tyy, u[2] - k * tzz, u[3] - k * txy, u[4] - k * txz,
+          u[5] - k * tyz)
+    df = f * f / l2 * (dc[0] + dc[1] + dc[2])
+    g = eta_p / lambda1
+    return (g * (f * dc[0] + c[0] * df), g * (f * dc[1] + c[1] * df), g * (f * dc[2] + c[2] * df),
+            g * (f * dc[3] + c[3] * df), g * (f * dc[4] + c[4] * df), g * (f * dc[5] + c[5] * df))
+
+
+@register_jitable
+def fene_cr_conformation(txx, tyy, tzz, txy, txz, tyz, eta_p, lambda1, l2):
+    """FENE-CR conformation c (six components) and f of a polymer stress tau, Pa.
+
+    tau = (eta_p/lambda1) f (c - I), f = L^2/(L^2 - tr c): with T = (lambda1/eta_p) tr tau,
+    f = (L^2 + T)/(L^2 - 3) and c = I + (lambda1/(eta_p f)) tau. Returns (c_xx, ..., c_yz, f).
+    """
+    one = like(txx, 1.0)
+    b = lambda1 / eta_p
+    f = (l2 + b * (txx + tyy + tzz)) / (l2 - like(txx, 3.0))
+    bf = b / f
+    return (one + bf * txx, one + bf * tyy, one + bf * tzz, bf * txy, bf * txz, bf * tyz, f)
+
+
+@register_jitable
+def fene_cr_stress_rate(txx, tyy, tzz, txy, txz, tyz,
+                        lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz,
+                        eta_p, lambda1, l2):
+    """FENE-CR stress rate, Pa/s (fluid.model = "fene-cr"; Chilcott & Rallison 1988, the form
+    of the rheoTool guide), l2 = L^2 > 3.
+
+    lambda1 c_nabla = -f (c - I), tau = (eta_p/lambda1) f (c - I), f = L^2/(L^2 - tr c):
+    d tau/dt = (eta_p/lambda1) f dc/dt + tau (df/dt)/f, df/dt = (f^2/L^2) tr(dc/dt).
+    """
+    c = fene_cr_conformation(txx, tyy, tzz, txy, txz, tyz, eta_p, lambda1, l2)
+    f = c[6]
+    one = like(txx, 1.0)
+    u = convected_part(c[0], c[1], c[2], c[3], c[4], c[5],
+                       lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz)
+    k = f / lambda1
+    dc = (u[0] - k * (c[0] - one), u[1] - k * (c[1] - one), u[2] - k * (c[2] - one),
+          u[3] - k * c[3], u[4] - k * c[4], u[5] - k * c[5])
+    h = f / l2 * (dc[0] + dc[1] + dc[2])          # (df/dt) / f
+    g = eta_p / lambda1 * f
+    return (g * dc[0] + h * txx, g * dc[1] + h * tyy, g * dc[2] + h * tzz,
+            g * dc[3] + h * txy, g * dc[4] + h * txz, g * dc[5] + h * tyz)
+
+
+# --------------------------------------------------------------------------------------------
+# Log-conformation (numerics.stress_formulation = "log-conformation"; Fattal & Kupferman 2004):
+# the state integrated is psi = log c, c = R diag(w) R^T; tau follows from c = exp(psi)
+# --------------------------------------------------------------------------------------------
+
+
+@register_jitable
+def _jacobi_rotation(app, aqq, apq):
+    """(c, s, t) of the Jacobi rotation in the (p, q) plane that zeros a_pq (Numerical Recipes,
+    section 11.1): theta = (a_qq - a_pp)/(2 a_pq), t = sgn(theta)/(|theta| + sqrt(theta^2 + 1))."""
+    one = like(app, 1.0)
+    theta = (aqq - app) / (like(app, 2.0) * apq)
+    t = one / (abs(theta) + math.sqrt(theta * theta + one))
+    if theta < like(app, 0.0):
+        t = -t
+    c = one / math.sqrt(t * t + one)
+    return c, t * c, t
+
+
+@register_jitable
+def symmetric_eigen(a00, a11, a22, a01, a02, a12):
+    """Eigenvalues and eigenvectors of the symmetric 3x3 A (six components), by cyclic Jacobi
+    sweeps: (w0, w1, w2, v00, v01, v02, v10, v11, v12, v20, v21, v22) with A = V diag(w) V^T,
+    column k of V (v0k, v1k, v2k) the unit eigenvector of w_k. Scalars only (a GPU thread's
+    registers); converges quadratically, to round-off in 4-6 sweeps (at most 12)."""
+    one = like(a00, 1.0)
+    zero = like(a00, 0.0)
+    v00, v01, v02 = one, zero, zero
+    v10, v11, v12 = zero, one, zero
+    v20, v21, v22 = zero, zero, one
+    eps = float_eps(a00)
+    for _ in range(12):
+        off = abs(a01) + abs(a02) + abs(a12)
+        if off <= eps * eps * (abs(a00) + abs(a11) + abs(a22)) or off == zero:
+            break
+        if a01 != zero:                       # plane (0, 1); the third row/column is 2
+            c, s, t = _jacobi_rotation(a00, a11, a01)
+            a00 -= t * a01
+            a11 += t * a01
+            g = a02
+            a02 = c * g - s * a12
+            a12 = s * g + c * a12
+            a01 = zero
+            v00, v01 = c * v00 - s * v01, s * v00 + c * v01
+            v10, v11 = c * v10 - s * v11, s * v10 + c * v11
+            v20, v21 = c * v20 - s * v21, s * v20 + c * v21
+        if a02 != zero:                       # plane (0, 2); the third is 1
+            c, s, t = _jacobi_rotation(a00, a22, a02)
+            a00 -= t * a02
+            a22 += t * a02
+            g = a01
+            a01 = c * g - s * a12
+            a12 = s * g + c * a12
+            a02 = zero
+            v00, v02 = c * v00 - s * v02, s * v00 + c * v02
+            v10, v12 = c * v10 - s * v12, s * v10 + c * v12
+            v20, v22 = c * v20 - s * v22, s * v20 + c * v22
+        if a12 != zero:                       # plane (1, 2); the third is 0
+            c, s, t = _jacobi_rotation(a11, a22, a12)
+            a11 -= t * a12
+            a22 += t * a12
+            g = a01
+            a01 = c * g - s * a02
+            a02 = s * g + c * a02
+            a12 = zero
+            v01, v02 = c * v01 - s * v02, s * v01 + c * v02
+            v11, v12 = c * v11 - s * v12, s * v11 + c * v12
+            v21, v22 = c * v21 - s * v22, s * v21 + c * v22
+    return a00, a11, a22, v00, v01, v02, v10, v11, v12, v20, v21, v22
+
+
+@register_jitable
+def spectral_compose(e, g0, g1, g2):
+    """V diag(g) V^T (six components) for the eigenvectors of e = symmetric_eigen(...)."""
+    v00, v01, v02, v10, v11, v12, v20, v21, v22 = e[3], e[4], e[5], e[6], e[7], e[8], e[9], e[10], e[11]
+    return (g0 * v00 * v00 + g1 * v01 * v01 + g2 * v02 * v02,
+            g0 * v10 * v10 + g1 * v11 * v11 + g2 * v12 * v12,
+            g0 * v20 * v20 + g1 * v21 * v21 + g2 * v22 * v22,
+            g0 * v00 * v10 + g1 * v01 * v11 + g2 * v02 * v12,
+            g0 * v00 * v20 + g1 * v01 * v21 + g2 * v02 * v22,
+            g0 * v10 * v20 + g1 * v11 * v21 + g2 * v12 * v22)
+
+
+@register_jitable
+def _log_divided_difference(wi, wj):
+    """(log w_j - log w_i)/(w_j - w_i) for w > 0, by its series where w_i, w_j are close:
+    with d = (w_j - w_i)/(w_j + w_i), 2/(w_i + w_j) (1 + d^2/3 + d^4/5 + d^6/7) for |d| < 1e-2."""
+    one = like(wi, 1.0)
+    ssum = wi + wj
+    d = (wj - wi) / ssum
+    if abs(d) < like(wi, 1e-2):
+        d2 = d * d
+        return like(wi, 2.0) / ssum * (one + d2 * (one / like(wi, 3.0)
+                                                  + d2 * (one / like(wi, 5.0) + d2 / like(wi, 7.0))))
+    return (math.log(wj) - math.log(wi)) / (wj - wi)
+
+
+@register_jitable
+def log_conformation_rate(e, s0, s1, s2, lxx, lxy, lxz, lyx, lyy, lyz, lzx, lzy, lzz):
+    """d psi/dt (1/s, six components) of psi = log c (Fattal & Kupferman 2004, eqs. 3.5-3.7 and
+    Proposition 4.1) for the eigen-decomposition e = symmetric_eigen(c) and the source of the
+    model in the eigenbasis, s_k = g(w_k)/w_k for a model c_nabla = g(c) (g co-axial with c).
+
+    With m = V^T L V: d psi/dt = V P V^T, P_kk = 2 m_kk + s_k and, for k != l,
+    P_kl = (w_l m_kl + w_k m_lk) (log w_l - log w_k)/(w_l - w_k) (the rotation Omega psi -
+    psi Omega and the extension 2B of the decomposition L = Omega + B + N c^-1).
+    """
+    w0, w1, w2 = e[0], e[1], e[2]
+    v00, v01, v02, v10, v11, v12, v20, v21, v22 = e[3], e[4], e[5], e[6], e[7], e[8], e[9], e[10], e[11]
+    # L V, then m = V^T (L V)
+    a00 = lxx * v00 + lxy * v10 + lxz * v20
+    a01 = lxx * v01 + lxy * v11 + lxz * v21
+    a02 = lxx * v02 + lxy * v12 + lxz * v22
+    a10 = lyx * v00 + lyy * v10 + lyz * v20
+    a11 = lyx * v01 + lyy * v11 + lyz * v21
+    a12 = lyx * v02 + lyy * v12 + lyz * v22
+    a20 = lzx * v00 + lzy * v10 + lzz * v20
+    a21 = lzx * v01 + lzy * v11 + lzz * v21
+    a22 = lzx * v02 + lzy * v12 + lzz * v22
+    m00 = v00 * a00 + v10 * a10 + v20 * a20
+    m01 = v00 * a01 + v10 * a11 + v20 * a21
+    m02 = v00 * a02 + v10 * a12 + v20 * a22
+    m10 = v01 * a00 + v11 * a10 + v21 * a20
+    m11 = v01 * a01 + v11 * a11 + v21 * a21
+    m12 = v01 * a02 + v11 * a12 + v21 * a22
+    m20 = v02 * a00 + v12 * a10 + v22 * a20
+    m21 = v02 * a01 + v12 * a11 + v22 * a21
+    m22 = v02 * a02 + v12 * a12 + v22 * a22
+    two = like(w0, 2.0)
+    p00 = two * m00 + s0
+    p11 = two * m11 + s1
+    p22 = two * m22 + s2
+    p01 = (w1 * m01 + w0 * m10) * _log_divided_difference(w0, w1)
+    p02 = (w2 * m02 + w0 * m20) * _log_divided_difference(w0, w2)
+    p12 = (w2 * m12 + w1 * m21) * _log_divided_difference(w1, w2)
+    # V P V^T
+    b00 = p00 * v00 + p01 * v01 + p02 * v02          # (V P) row 0
+    b01 = p01 * v00 + p11 * v01 + p12 * v02
+    b02 = p02 * v00 + p12 * v01 + p22 * v02
+    b10 = p00 * v10 + p01 * v11 + p02 * v12
+    b11 = p01 * v10 + p11 * v11 + p12 * v12
+    b12 = p02 * v10 + p12 * v11 + p22 * v12
+    b20 = p00 * v20 + p01 * v21 + p02 * v22
+    b21 = p01 * v20 + p11 * v21 + p12 * v22
+    b22 = p02 * v20 + p12 * v21 + p22 * v22
+    return (b00 * v00 + b01 * v01 + b02 * v02,
+            b10 * v10 + b11 * v11 + b12 * v12,
+            b20 * v20 + b21 * v21 + b22 * v22,
+            b00 * v10 + b01 * v11 + b02 * v12,
+            b00 * v20 + b01 * v21 + b02 * v22,
+            b10 * v20 + b11 * v21 + b12 * v22)
+
+
+@register_jitable
+def ptt_log_source(w, trc, lambda1, epsilon, exponential):
+    """g(w)/w of the PTT forms in the conformation c = I + (lambda1/eta_p) tau (xi = 0):
+    c_nabla = -(f/lambda1)(c - I), f = 1 + epsilon (tr c - 3) or exp(epsilon (tr c - 3)), 1/s."""
+    one = like(w, 1.0)
+    z = epsilon * (trc - like(w, 3.0))
+    f = math.exp(z) if exponential else one + z
+    return f / lambda1 * (one / w - one)
+
+
+@register_jitable
+def giesekus_log_source(w, lambda1, alpha):
+    """g(w)/w of Giesekus in c = I + (lambda1/eta_p) tau: c_nabla = -((c - I) + alpha (c - I)^2)/lambda1, 1/s."""
+    u = w - like(w, 1.0)
+    return -(u + alpha * u * u) / (lambda1 * w)
+
+
+@register_jitable
+def fene_p_log_source(w, trc, lambda1, l2):
+    """g(w)/w of FENE-P: c_nabla = -(f c - a I)/lambda1, f = L^2/(L^2 - tr c), a = L^2/(L^2 - 3), 1/s."""
+    a = l2 / (l2 - like(w, 3.0))
+    f = l2 / (l2 - trc)
+    return (a / w - f) / lambda1
+
+
+@register_jitable
+def fene_cr_log_source(w, trc, lambda1, l2):
+    """g(w)/w of FENE-CR: c_nabla = -f (c - I)/lambda1, f = L^2/(L^2 - tr c), 1/s."""
+    one = like(w, 1.0)
+    return l2 / (l2 - trc) / lambda1 * (one / w - one)
 
 
 # --------------------------------------------------------------------------------------------

@@ -24,10 +24,10 @@ import numpy as np
 from . import scheme
 from .backends import make_backend
 from .case import SEARCH_SKIN
-from .diagnostics import fluid_diagnostics
+from .diagnostics import fluid_diagnostics, min_conformation_eigenvalue
 from .geometry import build_layout, domain_bounds, particle_mass
-from .params import (Geometry, Kernel, Material, Options, Rates, Shift, State, Walls, options_of,
-                     shift_of, typed_tuple)
+from .params import (Geometry, Kernel, Options, Rates, Shift, State, Walls, material_of,
+                     options_of, shift_of, typed_tuple)
 from .physics import eos_density, kernel_w
 from .stability import choose_dt, likely_cause
 from .wall_setup import fang_static, out_mirror_points, wall_on_normals, wall_on_static
@@ -154,8 +154,9 @@ class Simulation:
         self.st = State(self.x, self.v, self.rho, self.p, self.tau, self.L, self.s, self.R,
                         self.has_tension)
         self.rt = Rates(self.dv, self.drho, self.dtau, self.dtau_wall)
-        self.mat = Material(t(f.rho0), t(n.sound_speed), t(self.eta_solvent), t(f.eta_p),
-                            t(f.lambda1), t(f.epsilon))
+        self.mat = material_of(f, n.sound_speed, self.eta_solvent, self.dtype)
+        # the host's float64 copy, for the history's conformation eigenvalue
+        self.mat64 = material_of(f, n.sound_speed, self.eta_solvent, np.float64)
         self.ker = Kernel(t(self.h), t(self.mass), t(self.w_dx), t(self.n_exp),
                           t(self.summation_scale))
         self.opt = typed_tuple(Options, ft, **options_of(case))
@@ -269,7 +270,8 @@ class Simulation:
     # ----------------------------------------------------------------------------------------
     def diagnostics(self) -> dict:
         """The history quantities (README, history.csv) at the current state (m, J, kg; wall_s excluded)."""
-        self.sync_host(("x", "v", "rho"))   # check_health reads x too
+        # check_health reads x too; tau for the conformation's smallest eigenvalue
+        self.sync_host(("x", "v", "rho", "tau") if self.polymer else ("x", "v", "rho"))
         c = self.case
         drop = c.geometry.kind == "drop"
         axis = c.drop.center[:2] if drop else self.box_origin[:2] + 0.5 * self.period[:2]
@@ -282,7 +284,16 @@ class Simulation:
                 "width_x": xmax - xmin, "width_y": ymax - ymin, "width_r": 2.0 * rmax,
                 "height": zmax, "n_below_wall": int(n_below), "max_speed": vmax,
                 "kinetic_energy": ke, "mass": self.n_fluid * self.mass,
-                "max_density_error": derr, "n_nonfinite": int(n_bad)}
+                "max_density_error": derr, "n_nonfinite": int(n_bad),
+                "min_conformation_eigenvalue": self._min_conformation_eigenvalue()}
+
+    def _min_conformation_eigenvalue(self) -> float:
+        """The smallest eigenvalue of the conformation tensor over the fluid (NaN: Newtonian)."""
+        if not self.polymer:
+            return math.nan
+        tau = self.tau[: self.n_fluid]
+        return float(min_conformation_eigenvalue(self.n_fluid, tau.astype(np.float64, copy=False),
+                                                 self.mat64))
 
     def snapshot_fields(self) -> dict:
         """Per-particle arrays for a snapshot: position, velocity, density, pressure, tau, kind."""
@@ -303,6 +314,23 @@ class Simulation:
                               f"{diag['max_density_error']:.3g} exceeds {MAX_DENSITY_ERROR}. "
                               f"Likely cause: {cause}")
         self._check_inside(where, cause)
+        w = diag.get("min_conformation_eigenvalue", math.nan)
+        if w <= 0.0:
+            log = c.numerics.stress_formulation == "log-conformation"
+            raise BlowUpError(
+                f"numerical blow-up {where}: the conformation tensor of the polymer stress is no "
+                f"longer positive definite (smallest eigenvalue over the fluid {w:.3g}; "
+                f"fluid.model = '{c.fluid.model}', Wi = lambda1 V / D = "
+                f"{self._weissenberg():.3g}): the high-Weissenberg-number failure of direct "
+                "stress integration. "
+                + ("Likely cause: " + cause if log else
+                   "Set numerics.stress_formulation = 'log-conformation' (it keeps c positive "
+                   "definite), or lower the time step"))
+
+    def _weissenberg(self) -> float:
+        c = self.case
+        speed = math.sqrt(sum(vi * vi for vi in c.drop.velocity))
+        return c.fluid.lambda1 * speed / c.drop.diameter
 
     def _check_inside(self, where, cause):
         """Raise BlowUpError if a fluid particle is outside the domain (or not finite)."""

@@ -11,7 +11,10 @@ from . import cpu
 # does not import numba.cuda; backends/cuda.py takes it from here
 CUDA_SUPPORTS = {"periodic": True, "fang2006": True, "wall_velocity=mirror": True,
                  "wall_polymer_stress=constitutive": True, "half_pairs": False,
-                 "shifting": True, "artificial_stress_frame=principal": True}
+                 "shifting": True, "artificial_stress_frame=principal": True,
+                 # the models after the paper's two (fluid.model): the same rows.polymer_stress_rate
+                 **{f"model={m}": True for m in ("ptt-exponential", "giesekus", "fene-p",
+                                                 "fene-cr")}}
 SUPPORTS = {"cpu": cpu.SUPPORTS, "cuda": CUDA_SUPPORTS}
 
 
