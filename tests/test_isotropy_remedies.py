@@ -245,13 +245,16 @@ def test_a_resolved_case_of_before_the_remedies_resumes_as_it_ran(tmp_path):
     from vesph.case import case_to_toml
 
     text = case_to_toml(load_case("drop-oldroyd-b", DROP))
-    new = ("packing", "artificial_stress_frame", "shifting", "shifting_speed", "shifting_correct")
+    new = ("packing", "artificial_stress_frame", "shifting", "shifting_speed", "shifting_correct",
+           "density_diffusion_hydrostatic", "wall_hydrostatic", "wall_no_slip_gradient",
+           "stress_formulation")
     old = "\n".join(line for line in text.splitlines()
                     if not line.split("=")[0].strip() in new) + "\n"
     path = tmp_path / "case.toml"
     path.write_text(old)
     n = load_case(path).numerics
     assert (n.packing, n.artificial_stress_frame, n.shifting) == ("lattice", "components", 0.0)
+    assert not (n.wall_hydrostatic or n.density_diffusion_hydrostatic or n.wall_no_slip_gradient)
     path.write_text(text)                               # a resolved case of now: as it says
     n = load_case(path).numerics
     assert (n.packing, n.artificial_stress_frame, n.shifting) == ("shells", "principal", 2.0)
