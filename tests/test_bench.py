@@ -3,12 +3,19 @@
 import csv
 import json
 
+import pytest
 from typer.testing import CliRunner
 
 from vesph.cli import app
 from vesph.geometry import count_particles
 
 DX = 2.5e-3      # about 270 fluid particles: a second or two
+
+
+@pytest.fixture(autouse=True)
+def _own_cache(tmp_path, monkeypatch):
+    """Bench rows go to a cache of the test's own, not the user's (vesph.bench.record_rate)."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
 
 
 def test_bench_cli_table_and_json(tmp_path):
@@ -56,3 +63,34 @@ def test_bench_bad_case_is_one_line():
     res = CliRunner().invoke(app, ["bench", "no-such-case", "--dx", str(DX), "--steps", "1"])
     assert res.exit_code == 2
     assert "vesph: error:" in res.output and "Traceback" not in res.output
+
+
+def test_bench_rate_is_kept_for_info(tmp_path, monkeypatch):
+    """`vesph bench` keeps its row in the cache, and `vesph info` estimates the cost from it."""
+    from vesph.bench import measured_rates
+    from vesph.case import load_case
+    from vesph.info import NOMINAL_RATE, estimate_rate
+
+    case = load_case("drop-newtonian", ["numerics.threads=1"])
+    assert estimate_rate(case)[0] == NOMINAL_RATE           # the empty cache of the fixture
+    res = CliRunner().invoke(app, ["bench", "drop-newtonian", "--dx", str(DX), "--steps", "2",
+                                   "--repeat", "1", "--warmup", "1", "--set", "numerics.threads=1"])
+    assert res.exit_code == 0, res.output
+    (row,) = measured_rates()
+    assert row["dx"] == DX and row["threads"] == 1 and row["case"] == "drop-newtonian"
+    rate, source = estimate_rate(case)
+    assert rate == row["fluid_particle_steps_per_s"] and "measured" in source
+    out = CliRunner().invoke(app, ["info", "drop-newtonian", "--set", "numerics.threads=1"]).output
+    assert f"at {rate:.3g} per second" in out and f"--dx {DX:g}" in out
+    # a second row of the same key replaces the first; another thread count is kept beside it
+    CliRunner().invoke(app, ["bench", "drop-newtonian", "--dx", str(DX), "--steps", "2",
+                             "--repeat", "1", "--warmup", "1", "--set", "numerics.threads=1"])
+    assert len(measured_rates()) == 1
+    # another machine's rows are not this machine's rate
+    import json
+    from vesph.bench import RATE_FILE, rate_cache_dir
+    path = rate_cache_dir() / RATE_FILE
+    rows = json.loads(path.read_text())
+    rows[0]["host"] = "elsewhere"
+    path.write_text(json.dumps(rows))
+    assert estimate_rate(case)[0] == NOMINAL_RATE

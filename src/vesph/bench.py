@@ -9,11 +9,17 @@ median block's fluid-particle-steps/s. The time per phase comes from timing each
 themselves (:attr:`vesph.simulation.Simulation.profile`: the passes of :mod:`vesph.scheme` and
 the kicks and drift), so the phases add up to the step and "other" is what is left (the
 diagnostics, Python overhead).
+
+Every row `vesph bench` measures is also kept in the user's cache (:func:`record_rate`,
+:func:`measured_rates`), so that `vesph info` can estimate a run's cost from a rate measured on
+this machine rather than a nominal one.
 """
 
 import csv
 import json
+import os
 import resource
+import socket
 import statistics
 import time
 from dataclasses import asdict, dataclass, field
@@ -112,6 +118,54 @@ def run_bench(name="drop-ptt", dx=1e-3, steps=100, repeat=3, warmup=10, override
         neighbours_per_fluid=float(sim.backend.nl.start[nf] - sim.backend.nl.start[0]) / nf,
         state_bytes_per_particle=state_bytes(sim) / sim.x.shape[0],
         peak_rss_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+
+
+RATE_FILE = "measured_rates.json"     # in rate_cache_dir(): the last bench row per (machine, case, dx, threads)
+
+
+def rate_cache_dir() -> Path:
+    """The user's cache folder of vesph ($XDG_CACHE_HOME/vesph, else ~/.cache/vesph)."""
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "vesph"
+
+
+def _rate_entry(r: BenchResult) -> dict:
+    return {"host": socket.gethostname(), "cpu_count": os.cpu_count(), "case": r.case, "dx": r.dx,
+            "threads": r.threads, "n_fluid": r.n_fluid, "steps": r.steps * r.repeat,
+            "fluid_particle_steps_per_s": r.fluid_particle_steps_per_s,
+            "fluid_particle_steps_per_cpu_s": r.fluid_particle_steps_per_cpu_s,
+            "when": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+
+
+def record_rate(result: BenchResult, folder=None) -> Path:
+    """Keep ``result``'s rate in the cache (folder: default :func:`rate_cache_dir`), replacing an
+    earlier row of the same machine, case, dx and thread count. Returns the file."""
+    path = Path(folder or rate_cache_dir()) / RATE_FILE
+    entry = _rate_entry(result)
+    key = ("host", "case", "dx", "threads")
+    rows = [e for e in measured_rates(path.parent, this_machine=False)
+            if tuple(e.get(k) for k in key) != tuple(entry[k] for k in key)]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(rows + [entry], indent=1) + "\n")
+    tmp.replace(path)            # atomic: a reader never sees half a file
+    return path
+
+
+def measured_rates(folder=None, this_machine=True) -> list:
+    """The cached bench rows (dicts of :func:`record_rate`), only this machine's by default;
+    [] without a cache or with an unreadable one."""
+    path = Path(folder or rate_cache_dir()) / RATE_FILE
+    try:
+        rows = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return []
+    if not isinstance(rows, list):
+        return []
+    rows = [e for e in rows if isinstance(e, dict) and e.get("fluid_particle_steps_per_s", 0) > 0]
+    if this_machine:
+        host = socket.gethostname()
+        rows = [e for e in rows if e.get("host") == host]
+    return rows
 
 
 TABLE_PHASES = ("neighbours", "gradient", "stress", "momentum", "other")

@@ -115,11 +115,22 @@ def _execute(start, resumed=False) -> None:
 
 @app.command()
 def info(case: str = typer.Argument(..., help="A preset name or a case TOML file."),
-         set_: Optional[List[str]] = typer.Option(None, "--set", help=SET_HELP)):
-    """Print particle counts, h, mass, stability bounds, memory and cost, without running."""
-    from .info import format_summary
+         set_: Optional[List[str]] = typer.Option(None, "--set", help=SET_HELP),
+         probe: bool = typer.Option(False, "--probe", help="Measure the rate first: a few seconds of steps of this case at dx = max(dx, 1e-3), kept like a `vesph bench` figure.")):
+    """Print particle counts, h, mass, stability bounds, memory and cost, without running.
 
-    typer.echo(format_summary(_load(case, set_)))
+    The cost is estimated from the rate `vesph bench` (or --probe) last measured on this machine."""
+    from .info import format_summary, probe_rate
+
+    c = _load(case, set_)
+    rate = source = None
+    if probe:
+        try:
+            rate = probe_rate(case, list(set_ or ()))
+        except CaseError as err:
+            _fail(str(err))
+        source = "measured now by --probe"
+    typer.echo(format_summary(c, rate, source))
 
 
 @app.command()
@@ -200,8 +211,10 @@ def bench(cases: Optional[List[str]] = typer.Argument(None, help="Preset names o
           warmup: int = typer.Option(10, "--warmup", min=1, help="Untimed steps first (JIT compilation, first neighbour list)."),
           set_: Optional[List[str]] = typer.Option(None, "--set", help=SET_HELP),
           out: Optional[Path] = typer.Option(None, "--out", help="Also write the rows to this .json or .csv file.")):
-    """Time full CPU steps of a drop just above the wall: fluid-particle-steps/s, ms per phase, memory."""
-    from .bench import format_table, run_bench, write_results
+    """Time full CPU steps of a drop just above the wall: fluid-particle-steps/s, ms per phase, memory.
+
+    Each row is kept in the user's cache for `vesph info`'s cost estimate."""
+    from .bench import format_table, record_rate, run_bench, write_results
 
     results = []
     for name in cases or ["drop-ptt"]:
@@ -211,6 +224,10 @@ def bench(cases: Optional[List[str]] = typer.Argument(None, help="Preset names o
                                          overrides=list(set_ or ())))
             except CaseError as err:
                 _fail(str(err))
+            try:            # for `vesph info`'s cost estimate; a read-only cache is no error
+                record_rate(results[-1])
+            except OSError:
+                pass
     typer.echo(format_table(results))
     if out is not None:
         typer.echo(f"vesph: wrote {write_results(results, out)}")

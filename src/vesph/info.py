@@ -1,6 +1,13 @@
-"""What a case will cost, without running it: counts, h, mass, stability bounds, memory, time."""
+"""What a case will cost, without running it: counts, h, mass, stability bounds, memory, time.
+
+The time is the run's fluid-particle-steps over a rate measured on this machine: the `vesph
+bench` row (kept in the user's cache, :func:`vesph.bench.record_rate`) of the same thread count
+nearest in dx, or a probe (`vesph info --probe`, :func:`probe_rate`); without either, the
+nominal :data:`NOMINAL_RATE`.
+"""
 
 import math
+import os
 
 import numpy as np
 
@@ -17,10 +24,57 @@ BYTES_PER_PAIR = 4
 # (drop-oldroyd-b, dx = 1e-3, to T = 4) measured 2.88e5 in run.json on an idle machine; a little
 # below that, to leave room for a loaded machine (docs/performance.md).
 NOMINAL_RATE = 2.5e5
+PROBE_DX = 1e-3      # the coarsest spacing a probe runs at (about 4,000 fluid particles: seconds)
 
 
-def case_summary(case) -> dict:
-    """Counts, h (m), particle mass (kg), dt (s), bounds, steps, memory (bytes) and cost (s)."""
+def run_threads(case) -> int:
+    """The threads a run of ``case`` gets: numerics.threads, 0 = every usable core."""
+    if case.numerics.threads > 0:
+        return case.numerics.threads
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def estimate_rate(case, folder=None):
+    """(fluid-particle-steps/s, where it comes from) for ``case``: the cached bench row of this
+    machine (folder: the cache, default vesph.bench.rate_cache_dir()) with the run's thread count
+    (any count if none has it) nearest to its dx (then the newest), or NOMINAL_RATE."""
+    from .bench import measured_rates
+
+    rows = measured_rates(folder)
+    threads = run_threads(case)
+    same = [e for e in rows if e.get("threads") == threads]
+    rows = same or rows
+    if not rows:
+        return NOMINAL_RATE, "nominal (no `vesph bench` figure of this machine cached)"
+    dx = case.numerics.dx
+    # the file lists rows oldest first: among equally near rows the newest
+    _, best = min(enumerate(rows), key=lambda ke: (abs(math.log(float(ke[1]["dx"]) / dx)), -ke[0]))
+    return float(best["fluid_particle_steps_per_s"]), (
+        f"measured: `vesph bench {best['case']} --dx {best['dx']:g}` on this machine, "
+        f"{best['threads']} threads, {best.get('when', '?')}")
+
+
+def probe_rate(case_source, overrides=(), folder=None) -> float:
+    """Measure the rate now: a short `vesph bench` of ``case_source`` (a preset or a TOML file)
+    at dx = max(its dx, PROBE_DX), kept in the cache like any bench row. Returns fp-steps/s."""
+    from .bench import record_rate, run_bench
+    from .case import load_case
+
+    over = [o for o in overrides if not o.replace(" ", "").startswith("numerics.dx=")]
+    dx = max(load_case(case_source, list(overrides)).numerics.dx, PROBE_DX)
+    result = run_bench(case_source, dx, steps=20, repeat=1, warmup=3, overrides=over)
+    record_rate(result, folder)
+    return result.fluid_particle_steps_per_s
+
+
+def case_summary(case, rate=None, rate_source=None) -> dict:
+    """Counts, h (m), particle mass (kg), dt (s), bounds, steps, memory (bytes) and cost (s) at
+    ``rate`` fluid-particle-steps/s (default: :func:`estimate_rate`)."""
+    if rate is None:
+        rate, rate_source = estimate_rate(case)
     counts = count_particles(case)
     n = case.numerics
     dt = choose_dt(case)
@@ -32,12 +86,13 @@ def case_summary(case) -> dict:
     return {"counts": counts, "h": n.h, "mass": case.fluid.rho0 * n.dx ** 3, "dt": dt,
             "bounds": stability_bounds(case), "steps": steps, "memory_bytes": memory,
             "fluid_particle_steps": counts["fluid"] * steps,
-            "estimated_s": counts["fluid"] * steps / NOMINAL_RATE}
+            "estimated_s": counts["fluid"] * steps / rate, "rate": rate,
+            "rate_source": rate_source or "given"}
 
 
-def format_summary(case) -> str:
+def format_summary(case, rate=None, rate_source=None) -> str:
     """The text `vesph info` prints."""
-    s = case_summary(case)
+    s = case_summary(case, rate, rate_source)
     c = s["counts"]
     lines = [f"case {case.name}: model {case.fluid.model}, wall {case.wall.boundary}, "
              f"scheme {case.numerics.scheme}",
@@ -52,7 +107,8 @@ def format_summary(case) -> str:
     lines += [f"  steps {s['steps']} to t_end = {case.run.t_end:g} s",
               f"  memory about {s['memory_bytes'] / 2**20:.0f} MiB",
               f"  cost {s['fluid_particle_steps']:.3g} fluid-particle-steps: about "
-              f"{_duration(s['estimated_s'])} on 2 CPU cores at {NOMINAL_RATE:.2g} per second"]
+              f"{_duration(s['estimated_s'])} on {run_threads(case)} CPU threads at {s['rate']:.3g} per second",
+              f"    (rate {s['rate_source']})"]
     return "\n".join(lines)
 
 
