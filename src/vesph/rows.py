@@ -203,7 +203,18 @@ def wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt):
         row = i - n_fluid
         wstart = wl.start
         wnbr = wl.nbr
-        for k in range(wstart[row], wstart[row + 1]):
+        # a row with no fluid neighbour and no moving wall neighbour has L = 0 M^-1 = 0 whatever
+        # M: skip its sums (most wall-on rows are far from the drop: at dx = 5e-4, 157 of 14,641
+        # rows have fluid neighbours, and their wall sums were 17% of the gradient pass)
+        still = start[i] == start[i + 1]
+        if still:
+            for k in range(wstart[row], wstart[row + 1]):
+                j = wnbr[k]
+                if v[j, 0] != z or v[j, 1] != z or v[j, 2] != z:
+                    still = False
+                    break
+        w_end = wstart[row] if still else wstart[row + 1]
+        for k in range(wstart[row], w_end):
             j = wnbr[k]
             dx, dy, dz, r = separation(x, i, j, period)
             if r >= support:
