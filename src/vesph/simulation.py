@@ -127,7 +127,7 @@ class Simulation:
         self.list_rows = nf if self.fang else nr
         half = n.half_pairs
         if half == "auto":
-            half = "momentum" if n.device == "cpu" else "none"
+            half = "all" if n.device == "cpu" else "none"
         self.half_momentum = half in ("momentum", "all")
         self.half_gradient = half == "all"
 
