@@ -35,12 +35,15 @@ def H(**opt):
 gbuf = np.empty((b.hl[3][-1], cpu.GRADIENT_COLUMNS))
 def GH():
     return lambda: cpu.gradient_pass_half(s.n_fluid, s.list_rows, b.nl, b.hl, gbuf, st, rt, s.geo, s.wl,
-                                          s.ker, s.mat, s.opt)
+                                          s.ker, s.mat, s.opt, *b._pair_cache())
+def MC():
+    return lambda: cpu.momentum_pass_cached(s.n_fluid, b.hl, s.st, rt, s.geo, s.ker, s.mat, s.opt,
+                                            *b._pair_cache())
 zero = s.typed(0.0)
 V = {"gradient": G(), "gradient half-pair": GH(), "gradient no correction": G(correct=False),
      "gradient no diffusion": G(delta=zero),
      "momentum": M(), "momentum no art. stress": M(use_art=False), "momentum no art. visc.": M(alpha=zero),
-     "momentum half-pair": H(), "half-pair no art. stress": H(use_art=False),
+     "momentum half-pair": H(), "momentum cached (after gradient half-pair)": MC(), "half-pair no art. stress": H(use_art=False),
      "half list (from full)": lambda: half_pair_list(s.n_fluid, b.nl.start, b.nl.nbr, cpu.MOMENTUM_CHUNKS),
      "nbr list": lambda: build_neighbour_list(s.x, s.kind, s.n_fluid, s.n_rows, 2*s.h+s.skin, 2*s.h+s.skin,
                                               s.box_origin, s.period),

@@ -180,3 +180,44 @@ def test_half_gradient_pass_matches_full_pass():
     for name in ("p", "tau"):
         assert np.array_equal(getattr(full, name)[nf:], getattr(half, name)[nf:]), name
     assert np.array_equal(full.L[nf:full.n_rows], half.L[nf:half.n_rows])
+
+
+def test_cached_kernel_momentum_matches_the_uncached_pass():
+    # numerics.half_pairs = "all": the momentum pass takes grad W and f^n of each pair from the
+    # gradient pass's cache (cpu.momentum_pass_cached); "momentum" computes them again per pair
+    plain = _drop_gradient(False)
+    cached = _drop_gradient(True)
+    nf = plain.n_fluid
+    assert cached.has_tension[:nf].mean() > 0.2 and cached.opt.use_art
+    g = plain.gravity
+    scale = np.abs(plain.dv - g).max()
+    assert scale > 0.0
+    assert np.abs(plain.dv - cached.dv).max() < 1e-12 * scale
+    assert np.abs(plain.dtau - cached.dtau).max() < 1e-12 * np.abs(plain.dtau).max()
+    # the cache holds the kernel values the uncached pass computes, pair by pair
+    b = cached.backend
+    hstart, hnbr = b.hl[0], b.hl[1]
+    kgf, kfn = b._pair_cache()
+    rows_of = np.repeat(np.arange(nf), np.diff(hstart))
+    d = cached.x[rows_of] - cached.x[hnbr]
+    r = np.sqrt((d * d).sum(axis=1))
+    inside = r < 2.0 * cached.h
+    assert 0.3 < inside.mean() < 1.0
+    dwdr = np.array([ph.kernel_dwdr(q, cached.h) for q in r[inside]])
+    assert np.array_equal(kgf[: r.size][inside], dwdr / r[inside])
+    assert (kgf[: r.size][~inside] == 0.0).all()
+    fn = np.array([ph.artificial_stress_factor(ph.kernel_w(q, cached.h), cached.w_dx, cached.n_exp)
+                   for q in r[inside]])
+    assert np.abs(kfn[: r.size][inside] / fn - 1.0).max() < 1e-14
+
+
+def test_fast_pow_is_pow_to_round_off():
+    # vesph.fastpow.pow_pos, the CPU's f^n of eq. 13 (vectorised): x ** n to 1e-14 relative
+    from vesph.backends.cpu import stress_factor_row
+
+    rng = np.random.default_rng(1)
+    x = np.concatenate([np.exp(rng.uniform(-40.0, 0.7, 20000)), [1.0, 0.5, 2.0, 1e-17]])
+    for n in (1.7999999999999998, 1.0, 4.0, 2.5):
+        out = x * 0.75
+        stress_factor_row(out, 0, x.size, 0.75, n)
+        assert np.abs(out / x ** n - 1.0).max() < 1e-14 * max(1.0, n)

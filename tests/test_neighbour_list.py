@@ -1,12 +1,14 @@
 """build_neighbour_list with a hint (one scan of the cells) gives the list of the two-scan build,
-element for element, whatever the hint: the passes' sums, hence the results, do not change."""
+element for element, whatever the hint: the passes' sums, hence the results, do not change;
+and so does the GPU's row scan."""
 
+import numba as nb
 import numpy as np
 import pytest
 
 from vesph.bench import bench_case
 from vesph.geometry import FLUID
-from vesph.neighbours import build_neighbour_list
+from vesph.neighbours import _scan_row, active_particles, build_cells, build_neighbour_list
 from vesph.simulation import Simulation
 
 
@@ -40,3 +42,38 @@ def test_one_scan_list_is_the_two_scan_list(layout, hint):
     h = {"exact": counts, "zero": 0 * counts, "half": counts // 2, "double": 2 * counts}[hint]
     start1, nbr1 = build_neighbour_list(*args, h.astype(np.int64))
     assert np.array_equal(start1, start) and np.array_equal(nbr1, nbr)
+
+
+@nb.njit
+def _reference_list(x, kind, n_fluid, n_rows, radius, origin, period):
+    """The list of rows 0..n_rows-1 from _scan_row (the GPU's scan, gathering x[order[k]] cell by
+    cell), with the CPU build's cells."""
+    cand = active_particles(x, kind, n_fluid, radius)
+    dims, cell_start, order, cell_of = build_cells(x, cand, radius, origin, period)
+    r2 = radius * radius
+    empty = np.empty(0, np.int32)
+    start = np.zeros(n_rows + 1, np.int64)
+    for i in range(n_rows):
+        start[i + 1] = start[i] + _scan_row(i, x, period, kind, i >= n_fluid, r2, dims, cell_start,
+                                            order, cell_of, empty, 0, 0)
+    nbr = np.empty(start[n_rows], np.int32)
+    for i in range(n_rows):
+        _scan_row(i, x, period, kind, i >= n_fluid, r2, dims, cell_start, order, cell_of, nbr,
+                  start[i], start[i + 1] - start[i])
+    return start, nbr
+
+
+def _periodic_z():
+    x, kind, n, _, r, _, origin, _ = _periodic()
+    return (x, kind, n, n, r, r, origin, np.array([0.0, 9e-3, 9e-3]))
+
+
+@pytest.mark.parametrize("layout", [_drop, _periodic, _periodic_z])
+def test_cell_ordered_scan_is_the_row_scan(layout):
+    # the CPU's scan (positions in cell order, a column's cells as one run) lists the neighbours
+    # of _scan_row, which the GPU runs, element for element; wall rows list fluid only
+    x, kind, nf, nr, r, _, origin, period = layout()
+    start, nbr = build_neighbour_list(x, kind, nf, nr, r, r, origin, period)
+    s0, n0 = _reference_list(x, kind, nf, nr, r, origin, period)
+    assert np.array_equal(start, s0) and np.array_equal(nbr, n0)
+    assert (kind[nbr[start[nf]:]] == FLUID).all() and start[nr] > start[nf] or nr == nf

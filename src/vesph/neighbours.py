@@ -19,7 +19,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from .geometry import FLUID
-from .physics import separation, separation_to
+from .physics import minimum_image, separation, separation_to
 
 
 @nb.njit(cache=True)
@@ -129,6 +129,80 @@ def _scan_row(i, x, period, kind, fluid_only, radius2, dims, cell_start, order, 
     return count
 
 
+@register_jitable
+def _scan_run(i, xi, yi, zi, period, fluid_only, radius2, lo, hi, order, xs, ks, out, offset,
+              limit, count):
+    """The candidates lo..hi-1 of the cell order (positions xs, kinds ks: x[order], kind[order])
+    for row i at (xi, yi, zi): :func:`_scan_row`'s test and writes; returns the new count."""
+    for k in range(lo, hi):
+        if fluid_only and ks[k] != FLUID:
+            continue
+        dx = minimum_image(xi - xs[k, 0], period[0])
+        dy = minimum_image(yi - xs[k, 1], period[1])
+        dz = minimum_image(zi - xs[k, 2], period[2])
+        if dx * dx + dy * dy + dz * dz < radius2:
+            j = order[k]
+            if j == i:
+                continue
+            if count < limit:
+                out[offset + count] = j
+            count += 1
+    return count
+
+
+@register_jitable
+def _scan_row_sorted(i, x, period, fluid_only, radius2, dims, cell_start, order, cell_of, xs, ks,
+                     out, offset, limit):
+    """:func:`_scan_row` (the same neighbours in the same order, element for element) reading the
+    candidates from their positions in cell order, xs = x[order] (contiguous, not gathered), and
+    along a non-periodic z axis the adjacent cells of a column as one run (consecutive cells
+    are consecutive in the order): the CPU's scan; the GPU's is _scan_row."""
+    c = cell_of[i]
+    if c < 0:
+        return 0
+    cz = c % dims[2]
+    cy = (c // dims[2]) % dims[1]
+    cx = c // (dims[1] * dims[2])
+    x0, nx = _adjacent(cx, dims[0], period[0] > 0.0)
+    y0, ny = _adjacent(cy, dims[1], period[1] > 0.0)
+    z_periodic = period[2] > 0.0
+    z0, nz = _adjacent(cz, dims[2], z_periodic)
+    xi = x[i, 0]
+    yi = x[i, 1]
+    zi = x[i, 2]
+    count = 0
+    for oa in range(nx):
+        ax = (x0 + oa) % dims[0]
+        for ob in range(ny):
+            ay = (y0 + ob) % dims[1]
+            base = (ax * dims[1] + ay) * dims[2]
+            if not z_periodic:
+                count = _scan_run(i, xi, yi, zi, period, fluid_only, radius2,
+                                  cell_start[base + z0], cell_start[base + z0 + nz], order, xs, ks,
+                                  out, offset, limit, count)
+                continue
+            for oc in range(nz):
+                cc = base + (z0 + oc) % dims[2]
+                count = _scan_run(i, xi, yi, zi, period, fluid_only, radius2, cell_start[cc],
+                                  cell_start[cc + 1], order, xs, ks, out, offset, limit, count)
+    return count
+
+
+@nb.njit(parallel=True, cache=True)
+def _cell_ordered(x, kind, order):
+    """x[order] (n, 3) and kind[order] (n,): the candidates' positions and kinds in cell order."""
+    n = order.shape[0]
+    xs = np.empty((n, 3), x.dtype)
+    ks = np.empty(n, kind.dtype)
+    for k in nb.prange(n):
+        j = order[k]
+        xs[k, 0] = x[j, 0]
+        xs[k, 1] = x[j, 1]
+        xs[k, 2] = x[j, 2]
+        ks[k] = kind[j]
+    return xs, ks
+
+
 @nb.njit(cache=True)
 def active_particles(x, kind, n_fluid, margin):
     """Indices of the fluid and of the wall particles within ``margin`` (m) of the fluid's bounding box.
@@ -182,6 +256,7 @@ def build_neighbour_list(x, kind, n_fluid, n_rows, radius, cell_size, origin, pe
     """
     cand = active_particles(x, kind, n_fluid, radius)
     dims, cell_start, order, cell_of = build_cells(x, cand, cell_size, origin, period)
+    xs, ks = _cell_ordered(x, kind, order)
     radius2 = radius * radius
     empty = np.empty(0, np.int32)
     counts = np.empty(n_rows, np.int64)
@@ -190,20 +265,20 @@ def build_neighbour_list(x, kind, n_fluid, n_rows, radius, cell_size, origin, pe
     if hint is None:
         # fluid rows and wall rows in separate loops, so that each is split evenly between threads
         for i in nb.prange(n_fluid):
-            counts[i] = _scan_row(i, x, period, kind, False, radius2, dims, cell_start, order, cell_of,
-                                  empty, 0, 0)
+            counts[i] = _scan_row_sorted(i, x, period, False, radius2, dims, cell_start, order,
+                                         cell_of, xs, ks, empty, 0, 0)
         for i in nb.prange(n_fluid, n_rows):
-            counts[i] = _scan_row(i, x, period, kind, True, radius2, dims, cell_start, order, cell_of,
-                                  empty, 0, 0)
+            counts[i] = _scan_row_sorted(i, x, period, True, radius2, dims, cell_start, order,
+                                         cell_of, xs, ks, empty, 0, 0)
         for i in range(n_rows):
             start[i + 1] = start[i] + counts[i]
         nbr = np.empty(start[n_rows], np.int32)
         for i in nb.prange(n_fluid):
-            _scan_row(i, x, period, kind, False, radius2, dims, cell_start, order, cell_of, nbr, start[i],
-                      counts[i])
+            _scan_row_sorted(i, x, period, False, radius2, dims, cell_start, order, cell_of, xs, ks,
+                             nbr, start[i], counts[i])
         for i in nb.prange(n_fluid, n_rows):
-            _scan_row(i, x, period, kind, True, radius2, dims, cell_start, order, cell_of, nbr, start[i],
-                      counts[i])
+            _scan_row_sorted(i, x, period, True, radius2, dims, cell_start, order, cell_of, xs, ks,
+                             nbr, start[i], counts[i])
         return start, nbr
     # one scan: chunks 0 .. LIST_CHUNKS-1 of the fluid rows, then as many of the wall rows
     nc = 2 * LIST_CHUNKS
@@ -227,39 +302,39 @@ def build_neighbour_list(x, kind, n_fluid, n_rows, radius, cell_size, origin, pe
     used = np.empty(nc, np.int64)
     # the fluid chunks and the wall chunks in separate loops, so that each is split evenly
     for ch in nb.prange(LIST_CHUNKS):
-        used[ch] = _scan_chunk(lo[ch], hi[ch], False, x, period, kind, radius2, dims, cell_start,
+        used[ch] = _scan_chunk(lo[ch], hi[ch], False, x, period, xs, ks, radius2, dims, cell_start,
                                order, cell_of, scratch, off[ch], cap[ch], counts)
     for ch in nb.prange(LIST_CHUNKS, nc):
-        used[ch] = _scan_chunk(lo[ch], hi[ch], True, x, period, kind, radius2, dims, cell_start,
+        used[ch] = _scan_chunk(lo[ch], hi[ch], True, x, period, xs, ks, radius2, dims, cell_start,
                                order, cell_of, scratch, off[ch], cap[ch], counts)
     for i in range(n_rows):
         start[i + 1] = start[i] + counts[i]
     nbr = np.empty(start[n_rows], np.int32)
     for ch in nb.prange(LIST_CHUNKS):
-        _place_chunk(lo[ch], hi[ch], False, x, period, kind, radius2, dims, cell_start, order,
+        _place_chunk(lo[ch], hi[ch], False, x, period, xs, ks, radius2, dims, cell_start, order,
                      cell_of, scratch, off[ch], cap[ch], used[ch], counts, start, nbr)
     for ch in nb.prange(LIST_CHUNKS, nc):
-        _place_chunk(lo[ch], hi[ch], True, x, period, kind, radius2, dims, cell_start, order,
+        _place_chunk(lo[ch], hi[ch], True, x, period, xs, ks, radius2, dims, cell_start, order,
                      cell_of, scratch, off[ch], cap[ch], used[ch], counts, start, nbr)
     return start, nbr
 
 
 @nb.njit(cache=True)
-def _scan_chunk(lo, hi, fluid_only, x, period, kind, radius2, dims, cell_start, order, cell_of,
+def _scan_chunk(lo, hi, fluid_only, x, period, xs, ks, radius2, dims, cell_start, order, cell_of,
                 scratch, off, cap, counts):
     """Rows lo..hi-1 of the one-scan build: counts[i], and their neighbours written one after the
     other to scratch[off:off + cap] as far as they fit; returns how many there are."""
     pos = 0
     for i in range(lo, hi):
-        m = _scan_row(i, x, period, kind, fluid_only, radius2, dims, cell_start, order, cell_of,
-                      scratch, off + pos, max(cap - pos, 0))
+        m = _scan_row_sorted(i, x, period, fluid_only, radius2, dims, cell_start, order, cell_of,
+                             xs, ks, scratch, off + pos, max(cap - pos, 0))
         counts[i] = m
         pos += m
     return pos
 
 
 @nb.njit(cache=True)
-def _place_chunk(lo, hi, fluid_only, x, period, kind, radius2, dims, cell_start, order, cell_of,
+def _place_chunk(lo, hi, fluid_only, x, period, xs, ks, radius2, dims, cell_start, order, cell_of,
                  scratch, off, cap, used, counts, start, nbr):
     """Copy the rows lo..hi-1 of :func:`_scan_chunk` to their place in nbr (consecutive rows, so
     one block), or scan them again, writing, where they did not fit."""
@@ -269,8 +344,8 @@ def _place_chunk(lo, hi, fluid_only, x, period, kind, radius2, dims, cell_start,
             nbr[base + q] = scratch[off + q]
     else:
         for i in range(lo, hi):
-            _scan_row(i, x, period, kind, fluid_only, radius2, dims, cell_start, order, cell_of, nbr,
-                      start[i], counts[i])
+            _scan_row_sorted(i, x, period, fluid_only, radius2, dims, cell_start, order, cell_of,
+                             xs, ks, nbr, start[i], counts[i])
 
 
 @nb.njit(cache=True)

@@ -100,10 +100,16 @@ def gradient_pair(i, j, dx, dy, dz, r, v, rho, ker, opt):
     of d rho_i/dt (eq. 9), the eq. 11 term of L_i (9), the correction matrix term (9, zeros
     without opt.correct), then grad_i W_ij (3) and v_ij (3). The j-side terms of a fluid pair follow from these
     (see :func:`vesph.backends.cpu.gradient_pass_half`)."""
+    gx, gy, gz = kernel_gradient(dx, dy, dz, r, ker.h)
+    return gradient_pair_g(i, j, dx, dy, dz, gx, gy, gz, v, rho, ker, opt)
+
+
+@register_jitable
+def gradient_pair_g(i, j, dx, dy, dz, gx, gy, gz, v, rho, ker, opt):
+    """:func:`gradient_pair` with grad_i W_ij = (gx, gy, gz) given."""
     h = ker.h
     mass = ker.mass
     z = like(h, 0.0)
-    gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
     vx = v[i, 0] - v[j, 0]
     vy = v[i, 1] - v[j, 1]
     vz = v[i, 2] - v[j, 2]
@@ -390,6 +396,17 @@ def pair_acceleration(i, j, dx, dy, dz, r, n_fluid, v, rho, p, s, R, has_tension
     fn = z
     if opt.use_art and (has_tension[i] or has_tension[j]):
         fn = artificial_stress_factor(kernel_w(r, h), ker.w_dx, ker.n_exp)
+    return pair_acceleration_g(i, j, dx, dy, dz, gx, gy, gz, fn, n_fluid, v, rho, p, s, R, ker,
+                               mat, opt)
+
+
+@pair_body
+def pair_acceleration_g(i, j, dx, dy, dz, gx, gy, gz, fn, n_fluid, v, rho, p, s, R, ker, mat,
+                        opt):
+    """:func:`pair_acceleration` with grad_i W_ij = (gx, gy, gz) and the artificial stress factor
+    fn (f_ij^n of eq. 13, or 0 where neither particle has tension) given."""
+    h = ker.h
+    z = like(h, 0.0)
     # s holds -p/rho^2 on its diagonal; replacing p by max(p, 0) adds min(p, 0)/rho^2
     dp = z
     if not opt.wall_tension and j >= n_fluid:

@@ -14,7 +14,8 @@ import numpy as np
 from .. import rows
 from ..neighbours import build_neighbour_list, build_point_list, half_pair_list
 from ..params import Neighbours
-from ..physics import (add9, density_diffusion_pair, kernel_dwdr, like, separation,
+from ..fastpow import pow_pos
+from ..physics import (add9, density_diffusion_pair, kernel_dwdr, kernel_w, like, separation,
                        velocity_gradient_pair)
 
 # The options this backend runs (see vesph.backends.SUPPORTED): all of them.
@@ -193,14 +194,92 @@ def momentum_pass_half(n_fluid, hl, st, rt, geo, ker, mat, opt):
             rows.stress_rate_row(i, st, rt, mat)
 
 
+@nb.njit(error_model="numpy", cache=True)
+def stress_factor_row(kfn, lo, hi, w_dx, n_exp):
+    """kfn[lo:hi] = (kfn / w_dx)^n_exp in place (W_ij in, f_ij^n of eq. 13 out): one loop that
+    LLVM vectorises (vesph.fastpow; error_model "numpy": no division check in the loop)."""
+    seg = kfn[lo:hi]     # indices from 0 (a range(lo, hi) index may be negative: not vectorised)
+    for k in range(seg.shape[0]):
+        seg[k] = pow_pos(seg[k] / w_dx, n_exp)
+
+
 @nb.njit(parallel=True, cache=True)
-def gradient_pass_half(n_fluid, n_rows, nl, hl, gbuf, st, rt, geo, wl, ker, mat, opt):
+def momentum_pass_cached(n_fluid, hl, st, rt, geo, ker, mat, opt, kgf, kfn):
+    """:func:`momentum_pass_half` with the kernel of each pair taken from the cache that
+    :func:`gradient_pass_half` filled for these positions in this rate evaluation (grad W =
+    kgf x_ij, the same bits; f_ij^n = kfn, vesph.fastpow's): no sqrt, kernel or pow per pair.
+    The same dv and dtau up to round-off (f^n's)."""
+    hstart, hnbr, bounds, band_off, band_end, buf = hl
+    x, v, rho, p, _, _, s, R, has_tension = st    # out of their tuples once (momentum_pass_half)
+    period = geo.period
+    dv = rt.dv
+    h = ker.h
+    z = like(h, 0.0)
+    use_art = opt.use_art
+    n_chunks = bounds.shape[0] - 1
+    for ch in nb.prange(n_chunks):
+        off = band_off[ch] - bounds[ch]
+        for q in range(band_off[ch], band_off[ch + 1]):
+            buf[q, 0] = z
+            buf[q, 1] = z
+            buf[q, 2] = z
+        for i in range(bounds[ch], bounds[ch + 1]):
+            ax = z
+            ay = z
+            az = z
+            tension_i = has_tension[i]
+            for k in range(hstart[i], hstart[i + 1]):
+                f = kgf[k]
+                if f == z:      # beyond 2h (within it dW/dr < 0)
+                    continue
+                j = hnbr[k]
+                dx, dy, dz, _ = separation(x, i, j, period)
+                fn = z
+                if use_art and (tension_i or has_tension[j]):
+                    fn = kfn[k]
+                a = rows.pair_acceleration_g(i, j, dx, dy, dz, f * dx, f * dy, f * dz, fn, n_fluid,
+                                             v, rho, p, s, R, ker, mat, opt)
+                ax += a[0]
+                ay += a[1]
+                az += a[2]
+                if j < n_fluid:
+                    buf[off + j, 0] -= a[0]
+                    buf[off + j, 1] -= a[1]
+                    buf[off + j, 2] -= a[2]
+            buf[off + i, 0] += ax
+            buf[off + i, 1] += ay
+            buf[off + i, 2] += az
+    for i in nb.prange(n_fluid):
+        ax = geo.gravity[0]
+        ay = geo.gravity[1]
+        az = geo.gravity[2]
+        for ch in range(n_chunks):
+            if bounds[ch] > i:
+                break
+            if i < band_end[ch]:
+                q = band_off[ch] - bounds[ch] + i
+                ax += buf[q, 0]
+                ay += buf[q, 1]
+                az += buf[q, 2]
+        dv[i, 0] = ax
+        dv[i, 1] = ay
+        dv[i, 2] = az
+        if opt.polymer:
+            rows.stress_rate_row(i, st, rt, mat)
+
+
+@nb.njit(parallel=True, cache=True)
+def gradient_pass_half(n_fluid, n_rows, nl, hl, gbuf, st, rt, geo, wl, ker, mat, opt, kgf, kfn):
     """:func:`gradient_pass` with each fluid-fluid pair evaluated once: the same L, drho (and
     wall-on rows) up to round-off. hl as in :func:`momentum_pass_half`; gbuf (n,
     GRADIENT_COLUMNS) scratch. For the pair (i, j), j > i, both fluid, with g = grad_i W_ij:
     continuity m v_ij . g for both; diffusion with (rho_i, rho_j, V_j) for i and (rho_j, rho_i,
     V_i) for j; L and M: velocity_gradient_pair with V_i for j. Wall neighbours add to the fluid
     row only; the correction is applied to each row's total after the reduction.
+
+    The pair cache for :func:`momentum_pass_cached` (the kernel once per pair and step), entry k
+    of the half list hl: kgf[k] = dW/dr / r (1/m^5; 0 beyond 2h) and, with opt.use_art,
+    kfn[k] = f_ij^n (eq. 13); both of at least hl's length.
     """
     hstart, hnbr, bounds, band_off, band_end, _ = hl
     buf = gbuf
@@ -212,6 +291,8 @@ def gradient_pass_half(n_fluid, n_rows, nl, hl, gbuf, st, rt, geo, wl, ker, mat,
     h = ker.h
     mass = ker.mass
     rho = st.rho
+    w_dx = ker.w_dx
+    n_exp = ker.n_exp
     z = like(h, 0.0)
     support = like(h, 2.0) * h
     n_chunks = bounds.shape[0] - 1
@@ -229,15 +310,22 @@ def gradient_pass_half(n_fluid, n_rows, nl, hl, gbuf, st, rt, geo, wl, ker, mat,
                 j = hnbr[k]
                 dx, dy, dz, r = separation(x, i, j, period)
                 if r >= support:
+                    kgf[k] = z
+                    if opt.use_art:
+                        kfn[k] = w_dx   # f = 1: a placeholder, never used
                     continue
-                dc, lt, mt, gx, gy, gz, vx, vy, vz = rows.gradient_pair(i, j, dx, dy, dz, r, v, rho,
-                                                                        ker, opt)
+                dwdr = kernel_dwdr(r, h)
+                f = dwdr / r            # as physics.kernel_gradient
+                kgf[k] = f
+                if opt.use_art:
+                    kfn[k] = kernel_w(r, h)
+                dc, lt, mt, gx, gy, gz, vx, vy, vz = rows.gradient_pair_g(i, j, dx, dy, dz, f * dx,
+                                                                          f * dy, f * dz, v, rho,
+                                                                          ker, opt)
                 d += dc
                 vol = mass / rho[j]
                 fluid_j = j < n_fluid
-                dwdr = z
                 if opt.delta > z and fluid_j:
-                    dwdr = kernel_dwdr(r, h)
                     d += density_diffusion_pair(opt.delta, h, mat.c, rho[i], rho[j], vol, r, dwdr)
                 lsum = add9(lsum, lt)
                 if opt.correct:
@@ -261,6 +349,8 @@ def gradient_pass_half(n_fluid, n_rows, nl, hl, gbuf, st, rt, geo, wl, ker, mat,
                 buf[q, a] += lsum[a]
                 buf[q, 9 + a] += msum[a]
             buf[q, 18] += d
+            if opt.use_art:
+                stress_factor_row(kfn, hstart[i], hstart[i + 1], w_dx, n_exp)
     for i in nb.prange(n_fluid, n_rows):
         rows.wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt)
     for i in nb.prange(n_fluid):
@@ -305,6 +395,7 @@ class CpuBackend:
         self.hl = None
         self.pl_fang = self.pl_out = None
         self._gbuf = None
+        self._kgf = self._kfn = None
         nf = sim.n_fluid
         self._mass_sum = np.zeros(nf, sim.dtype)
         self._volume_sum = np.zeros(nf, sim.dtype)
@@ -378,7 +469,7 @@ class CpuBackend:
         s = self.sim
         if s.half_gradient:
             gradient_pass_half(s.n_fluid, s.list_rows, self.nl, self.hl, self._gradient_scratch(),
-                               s.st, s.rt, s.geo, s.wl, s.ker, s.mat, s.opt)
+                               s.st, s.rt, s.geo, s.wl, s.ker, s.mat, s.opt, *self._pair_cache())
         else:
             gradient_pass(s.n_fluid, s.list_rows, self.nl, s.st, s.rt, s.geo, s.wl, s.ker, s.mat,
                           s.opt)
@@ -393,7 +484,10 @@ class CpuBackend:
 
     def momentum(self):
         s = self.sim
-        if s.half_momentum:
+        if s.half_gradient:         # the kernel of each pair from the gradient pass
+            momentum_pass_cached(s.n_fluid, self.hl, s.st, s.rt, s.geo, s.ker, s.mat, s.opt,
+                                 *self._pair_cache())
+        elif s.half_momentum:
             momentum_pass_half(s.n_fluid, self.hl, s.st, s.rt, s.geo, s.ker, s.mat, s.opt)
         else:
             momentum_pass(s.n_fluid, self.nl, s.st, s.rt, s.geo, s.ker, s.mat, s.opt)
@@ -416,6 +510,15 @@ class CpuBackend:
         s = self.sim
         num, den = self.kernel_sums()
         s.rho[: s.n_fluid] = num / den
+
+    def _pair_cache(self):
+        """(kgf, kfn): the pair cache of gradient_pass_half, one entry per pair of the half list."""
+        need = self.hl[1].shape[0]
+        if self._kgf is None or self._kgf.shape[0] < need:
+            n = int(need * 1.1) + 64                                      # grows rarely
+            self._kgf = np.empty(n, self.sim.dtype)
+            self._kfn = np.empty(n if self.sim.opt.use_art else 0, self.sim.dtype)
+        return self._kgf, self._kfn
 
     def _gradient_scratch(self):
         need = int(self.hl[3][-1])
