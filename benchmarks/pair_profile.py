@@ -33,14 +33,17 @@ def H(**opt):
     o = s.opt._replace(**opt)
     return lambda: cpu.momentum_pass_half(s.n_fluid, b.hl, s.st, rt, s.geo, s.ker, s.mat, o)
 gbuf = np.empty((b.hl[3][-1], cpu.GRADIENT_COLUMNS))
-def GH():
+zero = s.typed(0.0)
+def GH(**opt):
+    o = s.opt._replace(**opt)
     return lambda: cpu.gradient_pass_half(s.n_fluid, s.list_rows, b.nl, b.hl, gbuf, st, rt, s.geo, s.wl,
-                                          s.ker, s.mat, s.opt, *b._pair_cache())
+                                          s.ker, s.mat, o, *b._pair_cache())
 def MC():
     return lambda: cpu.momentum_pass_cached(s.n_fluid, b.hl, s.st, rt, s.geo, s.ker, s.mat, s.opt,
                                             *b._pair_cache())
 zero = s.typed(0.0)
-V = {"gradient": G(), "gradient half-pair": GH(), "gradient no correction": G(correct=False),
+V = {"gradient": G(), "gradient half-pair": GH(), "gradient half, no f^n cache": GH(use_art=False),
+     "gradient half, no correction": GH(correct=False), "gradient half, no diffusion": GH(delta=zero), "gradient no correction": G(correct=False),
      "gradient no diffusion": G(delta=zero),
      "momentum": M(), "momentum no art. stress": M(use_art=False), "momentum no art. visc.": M(alpha=zero),
      "momentum half-pair": H(), "momentum cached (after gradient half-pair)": MC(), "half-pair no art. stress": H(use_art=False),

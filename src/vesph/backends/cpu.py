@@ -379,6 +379,32 @@ MOMENTUM_CHUNKS = 16      # row chunks of the half-pair passes: fixed, so that r
                           # depend on the number of threads; more than the threads, for balance
 
 
+_M_TRIM_THRESHOLD = -1      # glibc's mallopt parameters (malloc.h)
+_M_MMAP_THRESHOLD = -3
+_malloc_tuned = False
+
+
+def keep_freed_memory():
+    """Ask glibc's malloc to keep freed blocks up to 32 MiB in the heap instead of giving them back
+    to the system (mallopt M_MMAP_THRESHOLD, M_TRIM_THRESHOLD), once per process: the neighbour
+    lists (about 17 MiB at dx = 5e-4) are allocated afresh at every rebuild, and fresh pages from the
+    system are zeroed by the kernel at their first touch. Measured at dx = 5e-4, 2 threads: a
+    rebuild of the lists 103 -> 73 ms (median of 5). Nothing happens where glibc is not the C
+    library. Larger arrays are always mapped afresh (glibc's limit)."""
+    global _malloc_tuned
+    if _malloc_tuned:
+        return
+    _malloc_tuned = True
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(_M_MMAP_THRESHOLD, 32 * 2**20)
+        libc.mallopt(_M_TRIM_THRESHOLD, 2**30)
+    except (OSError, AttributeError):
+        pass
+
+
 class CpuBackend:
     """Runs the passes of :func:`vesph.scheme.rate_passes` on the CPU.
 
@@ -390,6 +416,7 @@ class CpuBackend:
     name = "cpu"
 
     def __init__(self, sim):
+        keep_freed_memory()
         self.sim = sim
         self.nl = None
         self.hl = None
