@@ -43,9 +43,10 @@ def test_bench_cli_table_and_json(tmp_path):
     assert ph["gradient"] > 0 and ph["momentum"] > 0 and ph["stress"] > 0 and ph["kick"] > 0
     # at least x, v, tau, L, s, R (3+3+6+9+6+6 doubles) for every particle
     assert row["state_bytes_per_particle"] >= 33 * 8
-    # and bounded: the state, rates and layout (~300 B) plus 4 B per listed pair; about 450-600 B
-    # per particle from dx = 1e-3 to 4e-4 (docs/performance.md)
-    assert row["state_bytes_per_particle"] < 1000
+    # and bounded: the state, rates and layout (~300 B), 4 B per listed pair, the half list and
+    # the pair cache of the half-pair passes; about 1000-1400 B per particle from dx = 1e-3 to
+    # 5e-4, less here (docs/performance.md)
+    assert row["state_bytes_per_particle"] < 1600
     assert row["peak_rss_mib"] > 0 and row["neighbours_per_fluid"] > 10
 
 

@@ -18,8 +18,16 @@ from .stability import choose_dt, stability_bounds
 # in the float type of numerics.precision.
 FLOATS_PER_PARTICLE = 3 + 3 + 1 + 1 + 6 + 9 + 6 + 6
 FLAG_BYTES_PER_PARTICLE = 2
-# Bytes per neighbour-list entry (int32), and entries per fluid row: a sphere of radius 2h + skin.
-BYTES_PER_PAIR = 4
+# Per fluid particle: the rates and x_ref (3 + 1 + 6 + 3 floats) and the CPU's half-pair scratch
+# (19 + 3 columns, each row in about 2.5 chunk bands with room to grow: measured 460-740 B).
+FLOATS_PER_FLUID = 13 + 2.5 * 22
+# Bytes per neighbour-list entry of a fluid row (a sphere of radius 2h + skin): the full list
+# (int32), the half list (int32 for half of them) and the pair cache of the half-pair passes
+# (grad W and f^n, two floats for half of them, 10% room).
+BYTES_PER_PAIR = 4 + 2
+CACHE_FLOATS_PER_PAIR = 1.1
+# Wall particles each wall-on row sums over (numerics.wall_velocity = "mirror"), int32 each.
+WALL_PAIRS_PER_WALL_ON = 63
 # Fluid-particle-steps per second of the CPU engine on a 2-core machine: the README's main job
 # (drop-oldroyd-b, dx = 1e-3, to T = 4) measured 2.88e5 in run.json on an idle machine; a little
 # below that, to leave room for a loaded machine (docs/performance.md).
@@ -80,9 +88,12 @@ def case_summary(case, rate=None, rate_source=None) -> dict:
     dt = choose_dt(case)
     steps = int(math.ceil(case.run.t_end / dt - 1e-9))
     pairs_per_row = 4.0 / 3.0 * math.pi * (2.0 * n.h_factor * 1.1) ** 3   # (2h + skin)^3 / dx^3
-    per_particle = FLOATS_PER_PARTICLE * np.dtype(n.dtype).itemsize + FLAG_BYTES_PER_PARTICLE
-    memory = (counts["total"] * per_particle
-              + (counts["fluid"] + counts["wall-on"]) * pairs_per_row * BYTES_PER_PAIR)
+    fb = np.dtype(n.dtype).itemsize
+    per_particle = FLOATS_PER_PARTICLE * fb + FLAG_BYTES_PER_PARTICLE
+    per_fluid = (FLOATS_PER_FLUID * fb
+                 + pairs_per_row * (BYTES_PER_PAIR + CACHE_FLOATS_PER_PAIR * fb))
+    memory = (counts["total"] * per_particle + counts["fluid"] * per_fluid
+              + counts["wall-on"] * WALL_PAIRS_PER_WALL_ON * 4)
     return {"counts": counts, "h": n.h, "mass": case.fluid.rho0 * n.dx ** 3, "dt": dt,
             "bounds": stability_bounds(case), "steps": steps, "memory_bytes": memory,
             "fluid_particle_steps": counts["fluid"] * steps,
@@ -105,7 +116,8 @@ def format_summary(case, rate=None, rate_source=None) -> str:
         lines.append(f"  bound {b.name:<11} dt <= {b.dt_max:.4g} s  ({b.formula})  {ok}"
                      f" (dt / bound = {s['dt'] / b.dt_max:.2f})")
     lines += [f"  steps {s['steps']} to t_end = {case.run.t_end:g} s",
-              f"  memory about {s['memory_bytes'] / 2**20:.0f} MiB",
+              f"  memory about {s['memory_bytes'] / 2**20:.0f} MiB of arrays (and about 170 MiB "
+              f"for Python and numba)",
               f"  cost {s['fluid_particle_steps']:.3g} fluid-particle-steps: about "
               f"{_duration(s['estimated_s'])} on {run_threads(case)} CPU threads at {s['rate']:.3g} per second",
               f"    (rate {s['rate_source']})"]
