@@ -69,11 +69,21 @@ def _periodic_z():
 
 
 @pytest.mark.parametrize("layout", [_drop, _periodic, _periodic_z])
-def test_cell_ordered_scan_is_the_row_scan(layout):
-    # the CPU's scan (positions in cell order, a column's cells as one run) lists the neighbours
-    # of _scan_row, which the GPU runs, element for element; wall rows list fluid only
+@pytest.mark.parametrize("divisions", [1, 2, 3])
+def test_cell_ordered_scan_is_the_row_scan(layout, divisions):
+    # the CPU's scan (positions in cell order, a column's cells as one run, cells of radius /
+    # divisions) lists the neighbours of _scan_row, which the GPU runs on cells of the radius:
+    # element for element with those cells, the same set in another order with finer ones;
+    # wall rows list fluid only
     x, kind, nf, nr, r, _, origin, period = layout()
-    start, nbr = build_neighbour_list(x, kind, nf, nr, r, r, origin, period)
+    start, nbr = build_neighbour_list(x, kind, nf, nr, r, r / divisions, origin, period)
     s0, n0 = _reference_list(x, kind, nf, nr, r, origin, period)
-    assert np.array_equal(start, s0) and np.array_equal(nbr, n0)
+    assert np.array_equal(start, s0)
+    if divisions == 1:
+        assert np.array_equal(nbr, n0)
+    for i in range(nr):
+        assert np.array_equal(np.sort(nbr[start[i]:start[i + 1]]), np.sort(n0[s0[i]:s0[i + 1]]))
+    h = np.diff(start)
+    one = build_neighbour_list(x, kind, nf, nr, r, r / divisions, origin, period, h // 2)
+    assert np.array_equal(one[0], start) and np.array_equal(one[1], nbr)
     assert (kind[nbr[start[nf]:]] == FLUID).all() and start[nr] > start[nf] or nr == nf

@@ -1,7 +1,8 @@
 """O(N) neighbour search: a cell list (counting sort) and a compressed neighbour list.
 
-The cell size is the kernel support 2h, so the neighbours of a particle lie in its own and the 26
-adjacent cells. Along a periodic axis (``period[a] > 0``, m; 0 = not periodic) the cells tile the
+With cells of the search radius, the neighbours of a particle lie in its own and the 26 adjacent
+cells (the GPU's scan, :func:`_scan_row`); the CPU's list uses cells of a third of it and scans
+the 7 x 7 x 7 cells around (:func:`_scan_row_sorted`: fewer candidates, read in cell order). Along a periodic axis (``period[a] > 0``, m; 0 = not periodic) the cells tile the
 box ``[origin_a, origin_a + period_a)`` exactly, the adjacent cells wrap around, and distances are
 those of the nearest image (:func:`vesph.physics.separation`, the one place of the pair vector);
 the box must be at least twice the search radius long, so that one image at most is in range. The neighbour list holds, for each *row* particle (fluid and wall-on particles,
@@ -130,6 +131,17 @@ def _scan_row(i, x, period, kind, fluid_only, radius2, dims, cell_start, order, 
 
 
 @register_jitable
+def _adjacent_reach(c, dims, periodic, reach):
+    """:func:`_adjacent` for the cells c-reach..c+reach (cells of side radius / reach or more)."""
+    if not periodic:
+        first = max(c - reach, 0)
+        return first, min(c + reach + 1, dims) - first
+    if dims < 2 * reach + 1:
+        return 0, dims
+    return c - reach, 2 * reach + 1
+
+
+@register_jitable
 def _scan_run(i, xi, yi, zi, period, fluid_only, radius2, lo, hi, order, xs, ks, out, offset,
               limit, count):
     """The candidates lo..hi-1 of the cell order (positions xs, kinds ks: x[order], kind[order])
@@ -152,21 +164,22 @@ def _scan_run(i, xi, yi, zi, period, fluid_only, radius2, lo, hi, order, xs, ks,
 
 @register_jitable
 def _scan_row_sorted(i, x, period, fluid_only, radius2, dims, cell_start, order, cell_of, xs, ks,
-                     out, offset, limit):
-    """:func:`_scan_row` (the same neighbours in the same order, element for element) reading the
-    candidates from their positions in cell order, xs = x[order] (contiguous, not gathered), and
-    along a non-periodic z axis the adjacent cells of a column as one run (consecutive cells
-    are consecutive in the order): the CPU's scan; the GPU's is _scan_row."""
+                     out, offset, limit, reach):
+    """:func:`_scan_row` over the cells within ``reach`` cells (cells of side radius / reach or
+    more; reach 1: the same neighbours in the same order as _scan_row, element for element),
+    reading the candidates from their positions in cell order, xs = x[order] (contiguous, not
+    gathered), and along a non-periodic z axis the cells of a column as one run (consecutive
+    cells are consecutive in the order): the CPU's scan; the GPU's is _scan_row."""
     c = cell_of[i]
     if c < 0:
         return 0
     cz = c % dims[2]
     cy = (c // dims[2]) % dims[1]
     cx = c // (dims[1] * dims[2])
-    x0, nx = _adjacent(cx, dims[0], period[0] > 0.0)
-    y0, ny = _adjacent(cy, dims[1], period[1] > 0.0)
+    x0, nx = _adjacent_reach(cx, dims[0], period[0] > 0.0, reach)
+    y0, ny = _adjacent_reach(cy, dims[1], period[1] > 0.0, reach)
     z_periodic = period[2] > 0.0
-    z0, nz = _adjacent(cz, dims[2], z_periodic)
+    z0, nz = _adjacent_reach(cz, dims[2], z_periodic, reach)
     xi = x[i, 0]
     yi = x[i, 1]
     zi = x[i, 2]
@@ -249,6 +262,10 @@ def build_neighbour_list(x, kind, n_fluid, n_rows, radius, cell_size, origin, pe
     ``nbr[start[i]:start[i+1]]``. Rows whose kind is not FLUID list FLUID neighbours only; rows of
     idle wall particles (farther than ``radius`` from the fluid's bounding box) are empty.
 
+    cell_size (m): the side of the cells, radius or radius / k for a whole k (the rows then scan
+    k cells each way: cells of radius / 2 hold (2.5 / 3)^3 = 58% of the candidates of cells of
+    radius). The list is in the order cell by cell, then by index.
+
     hint (n_rows,) int64, optional: the expected count of each row (e.g. the previous build's).
     Without it the cells are scanned twice (count, then write); with it once, into scratch regions
     of LIST_CHUNKS row chunks sized from the hint, then copied (a chunk whose region was too small
@@ -257,6 +274,7 @@ def build_neighbour_list(x, kind, n_fluid, n_rows, radius, cell_size, origin, pe
     cand = active_particles(x, kind, n_fluid, radius)
     dims, cell_start, order, cell_of = build_cells(x, cand, cell_size, origin, period)
     xs, ks = _cell_ordered(x, kind, order)
+    reach = max(1, int(math.ceil(radius / cell_size * (1.0 - 1e-12))))   # cells a radius spans
     radius2 = radius * radius
     empty = np.empty(0, np.int32)
     counts = np.empty(n_rows, np.int64)
@@ -266,19 +284,19 @@ def build_neighbour_list(x, kind, n_fluid, n_rows, radius, cell_size, origin, pe
         # fluid rows and wall rows in separate loops, so that each is split evenly between threads
         for i in nb.prange(n_fluid):
             counts[i] = _scan_row_sorted(i, x, period, False, radius2, dims, cell_start, order,
-                                         cell_of, xs, ks, empty, 0, 0)
+                                         cell_of, xs, ks, empty, 0, 0, reach)
         for i in nb.prange(n_fluid, n_rows):
             counts[i] = _scan_row_sorted(i, x, period, True, radius2, dims, cell_start, order,
-                                         cell_of, xs, ks, empty, 0, 0)
+                                         cell_of, xs, ks, empty, 0, 0, reach)
         for i in range(n_rows):
             start[i + 1] = start[i] + counts[i]
         nbr = np.empty(start[n_rows], np.int32)
         for i in nb.prange(n_fluid):
             _scan_row_sorted(i, x, period, False, radius2, dims, cell_start, order, cell_of, xs, ks,
-                             nbr, start[i], counts[i])
+                             nbr, start[i], counts[i], reach)
         for i in nb.prange(n_fluid, n_rows):
             _scan_row_sorted(i, x, period, True, radius2, dims, cell_start, order, cell_of, xs, ks,
-                             nbr, start[i], counts[i])
+                             nbr, start[i], counts[i], reach)
         return start, nbr
     # one scan: chunks 0 .. LIST_CHUNKS-1 of the fluid rows, then as many of the wall rows
     nc = 2 * LIST_CHUNKS
@@ -303,31 +321,31 @@ def build_neighbour_list(x, kind, n_fluid, n_rows, radius, cell_size, origin, pe
     # the fluid chunks and the wall chunks in separate loops, so that each is split evenly
     for ch in nb.prange(LIST_CHUNKS):
         used[ch] = _scan_chunk(lo[ch], hi[ch], False, x, period, xs, ks, radius2, dims, cell_start,
-                               order, cell_of, scratch, off[ch], cap[ch], counts)
+                               order, cell_of, scratch, off[ch], cap[ch], counts, reach)
     for ch in nb.prange(LIST_CHUNKS, nc):
         used[ch] = _scan_chunk(lo[ch], hi[ch], True, x, period, xs, ks, radius2, dims, cell_start,
-                               order, cell_of, scratch, off[ch], cap[ch], counts)
+                               order, cell_of, scratch, off[ch], cap[ch], counts, reach)
     for i in range(n_rows):
         start[i + 1] = start[i] + counts[i]
     nbr = np.empty(start[n_rows], np.int32)
     for ch in nb.prange(LIST_CHUNKS):
         _place_chunk(lo[ch], hi[ch], False, x, period, xs, ks, radius2, dims, cell_start, order,
-                     cell_of, scratch, off[ch], cap[ch], used[ch], counts, start, nbr)
+                     cell_of, scratch, off[ch], cap[ch], used[ch], counts, start, nbr, reach)
     for ch in nb.prange(LIST_CHUNKS, nc):
         _place_chunk(lo[ch], hi[ch], True, x, period, xs, ks, radius2, dims, cell_start, order,
-                     cell_of, scratch, off[ch], cap[ch], used[ch], counts, start, nbr)
+                     cell_of, scratch, off[ch], cap[ch], used[ch], counts, start, nbr, reach)
     return start, nbr
 
 
 @nb.njit(cache=True)
 def _scan_chunk(lo, hi, fluid_only, x, period, xs, ks, radius2, dims, cell_start, order, cell_of,
-                scratch, off, cap, counts):
+                scratch, off, cap, counts, reach):
     """Rows lo..hi-1 of the one-scan build: counts[i], and their neighbours written one after the
     other to scratch[off:off + cap] as far as they fit; returns how many there are."""
     pos = 0
     for i in range(lo, hi):
         m = _scan_row_sorted(i, x, period, fluid_only, radius2, dims, cell_start, order, cell_of,
-                             xs, ks, scratch, off + pos, max(cap - pos, 0))
+                             xs, ks, scratch, off + pos, max(cap - pos, 0), reach)
         counts[i] = m
         pos += m
     return pos
@@ -335,7 +353,7 @@ def _scan_chunk(lo, hi, fluid_only, x, period, xs, ks, radius2, dims, cell_start
 
 @nb.njit(cache=True)
 def _place_chunk(lo, hi, fluid_only, x, period, xs, ks, radius2, dims, cell_start, order, cell_of,
-                 scratch, off, cap, used, counts, start, nbr):
+                 scratch, off, cap, used, counts, start, nbr, reach):
     """Copy the rows lo..hi-1 of :func:`_scan_chunk` to their place in nbr (consecutive rows, so
     one block), or scan them again, writing, where they did not fit."""
     if used <= cap:
@@ -345,7 +363,7 @@ def _place_chunk(lo, hi, fluid_only, x, period, xs, ks, radius2, dims, cell_star
     else:
         for i in range(lo, hi):
             _scan_row_sorted(i, x, period, fluid_only, radius2, dims, cell_start, order, cell_of,
-                             xs, ks, nbr, start[i], counts[i])
+                             xs, ks, nbr, start[i], counts[i], reach)
 
 
 @nb.njit(cache=True)

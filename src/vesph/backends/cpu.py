@@ -375,6 +375,8 @@ def gradient_pass_half(n_fluid, n_rows, nl, hl, gbuf, st, rt, geo, wl, ker, mat,
 # The backend object: the passes of vesph.scheme on the host arrays of a Simulation
 # --------------------------------------------------------------------------------------------
 
+LIST_CELL_DIVISIONS = 3   # the neighbour search's cells: radius / 3 (vesph.neighbours.build_neighbour_list;
+                          # one scan at dx = 5e-4, one thread: 108 ms with cells of the radius, 81 with / 2, 69 with / 3)
 MOMENTUM_CHUNKS = 16      # row chunks of the half-pair passes: fixed, so that results do not
                           # depend on the number of threads; more than the threads, for balance
 
@@ -449,8 +451,9 @@ class CpuBackend:
         s.x_ref[:] = s.x[:nf]
         radius = 2.0 * s.h + s.skin
         hint = None if self.nl is None else np.diff(self.nl.start)
-        start, nbr = build_neighbour_list(s.x, s.kind, nf, s.list_rows, radius, radius,
-                                          s.box_origin, s.period, hint)
+        start, nbr = build_neighbour_list(s.x, s.kind, nf, s.list_rows, radius,
+                                          radius / LIST_CELL_DIVISIONS, s.box_origin, s.period,
+                                          hint)
         self.nl = Neighbours(start, nbr)
         if s.half_momentum:     # each fluid-fluid pair once
             hstart, hnbr, bounds, band_off, band_end = half_pair_list(nf, start, nbr,
