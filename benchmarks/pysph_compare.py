@@ -92,7 +92,11 @@ APP = textwrap.dedent('''
 
 def run_pysph(python, dx, steps, warmup, threads, work):
     """Run the generated PySPH app; returns its result dict (n_fluid, n_wall, steps, seconds, ...)."""
-    work = Path(work)
+    # absolute paths: PySPH runs in the work folder (a relative --work or --pysph-python given
+    # from the checkout would be looked up again from there); abspath keeps the venv's symlink
+    work = Path(os.path.abspath(work))
+    if os.sep in python:
+        python = os.path.abspath(python)
     work.mkdir(parents=True, exist_ok=True)
     case = bench_case("drop-newtonian", dx)
     lay = build_layout(case)
