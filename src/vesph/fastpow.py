@@ -6,7 +6,7 @@ artificial stress factor f_ij^n of eq. 13 was about 17 ns of a momentum pair's 3
 m in [sqrt(1/2), sqrt(2)), log m = 2 atanh((m - 1)/(m + 1)) to s^21) and exp (2^k e^r, |r| <= ln2 / 2,
 Taylor to r^14), all selects and bit operations, which LLVM vectorises in a loop of a function compiled with
 ``error_model="numpy"`` (no division check: :func:`vesph.backends.cpu.stress_factor_row`). Relative error against ``x ** n``: below 1e-14 for
-x in [e^-40, 2] and n = 1.8 (tests/test_fastpow.py): round-off, like a reordered sum. A float32
+x in [e^-40, 2] and n = 1.8 (tests/test_half_pairs.py): round-off, like a reordered sum. A float32
 x takes the plain ``x ** n``.
 """
 
