@@ -87,6 +87,10 @@ def test_bench_rate_is_kept_for_info(tmp_path, monkeypatch):
     CliRunner().invoke(app, ["bench", "drop-newtonian", "--dx", str(DX), "--steps", "2",
                              "--repeat", "1", "--warmup", "1", "--set", "numerics.threads=1"])
     assert len(measured_rates()) == 1
+    # a run on 2 threads with only a 1-thread row: that rate, scaled by the thread counts
+    two = load_case("drop-newtonian", ["numerics.threads=2"])
+    rate2, source2 = estimate_rate(two)
+    assert rate2 == 2 * measured_rates()[0]["fluid_particle_steps_per_s"] and "scaled" in source2
     # another machine's rows are not this machine's rate
     import json
     from vesph.bench import RATE_FILE, rate_cache_dir

@@ -36,19 +36,20 @@ PROBE_DX = 1e-3      # the coarsest spacing a probe runs at (about 4,000 fluid p
 
 
 def run_threads(case) -> int:
-    """The threads a run of ``case`` gets: numerics.threads, 0 = every usable core."""
-    if case.numerics.threads > 0:
-        return case.numerics.threads
+    """The threads a run of ``case`` gets: numerics.threads, 0 = every usable core (no more than
+    the usable cores: numba's limit)."""
     try:
-        return len(os.sched_getaffinity(0))
+        cores = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
-        return os.cpu_count() or 1
+        cores = os.cpu_count() or 1
+    return min(case.numerics.threads, cores) if case.numerics.threads > 0 else cores
 
 
 def estimate_rate(case, folder=None):
     """(fluid-particle-steps/s, where it comes from) for ``case``: the cached bench row of this
     machine (folder: the cache, default vesph.bench.rate_cache_dir()) with the run's thread count
-    (any count if none has it) nearest to its dx (then the newest), or NOMINAL_RATE."""
+    nearest to its dx (then the newest); if none has that count, the nearest row of another,
+    scaled by the ratio of the thread counts; or NOMINAL_RATE."""
     from .bench import measured_rates
 
     rows = measured_rates(folder)
@@ -60,9 +61,13 @@ def estimate_rate(case, folder=None):
     dx = case.numerics.dx
     # the file lists rows oldest first: among equally near rows the newest
     _, best = min(enumerate(rows), key=lambda ke: (abs(math.log(float(ke[1]["dx"]) / dx)), -ke[0]))
-    return float(best["fluid_particle_steps_per_s"]), (
-        f"measured: `vesph bench {best['case']} --dx {best['dx']:g}` on this machine, "
-        f"{best['threads']} threads, {best.get('when', '?')}")
+    rate = float(best["fluid_particle_steps_per_s"])
+    source = (f"measured: `vesph bench {best['case']} --dx {best['dx']:g}` on this machine, "
+              f"{best['threads']} threads, {best.get('when', '?')}")
+    if not same:
+        rate *= threads / max(int(best.get("threads", 1)), 1)
+        source += f"; scaled to {_threads_text(threads)}"
+    return rate, source
 
 
 def probe_rate(case_source, overrides=(), folder=None) -> float:
@@ -119,9 +124,13 @@ def format_summary(case, rate=None, rate_source=None) -> str:
               f"  memory about {s['memory_bytes'] / 2**20:.0f} MiB of arrays (and about 170 MiB "
               f"for Python and numba)",
               f"  cost {s['fluid_particle_steps']:.3g} fluid-particle-steps: about "
-              f"{_duration(s['estimated_s'])} on {run_threads(case)} CPU threads at {s['rate']:.3g} per second",
+              f"{_duration(s['estimated_s'])} on {_threads_text(run_threads(case))} at {s['rate']:.3g} per second",
               f"    (rate {s['rate_source']})"]
     return "\n".join(lines)
+
+
+def _threads_text(n: int) -> str:
+    return "1 CPU thread" if n == 1 else f"{n} CPU threads"
 
 
 def _duration(seconds: float) -> str:
