@@ -3,12 +3,19 @@
 import csv
 import json
 
+import pytest
 from typer.testing import CliRunner
 
 from vesph.cli import app
 from vesph.geometry import count_particles
 
 DX = 2.5e-3      # about 270 fluid particles: a second or two
+
+
+@pytest.fixture(autouse=True)
+def _own_cache(tmp_path, monkeypatch):
+    """Bench rows go to a cache of the test's own, not the user's (vesph.bench.record_rate)."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
 
 
 def test_bench_cli_table_and_json(tmp_path):
@@ -36,9 +43,10 @@ def test_bench_cli_table_and_json(tmp_path):
     assert ph["gradient"] > 0 and ph["momentum"] > 0 and ph["stress"] > 0 and ph["kick"] > 0
     # at least x, v, tau, L, s, R (3+3+6+9+6+6 doubles) for every particle
     assert row["state_bytes_per_particle"] >= 33 * 8
-    # and bounded: the state, rates and layout (~300 B) plus 4 B per listed pair; about 450-600 B
-    # per particle from dx = 1e-3 to 4e-4 (docs/performance.md)
-    assert row["state_bytes_per_particle"] < 1000
+    # and bounded: the state, rates and layout (~300 B), 4 B per listed pair, the half list and
+    # the pair cache of the half-pair passes; about 1000-1400 B per particle from dx = 1e-3 to
+    # 5e-4, less here (docs/performance.md)
+    assert row["state_bytes_per_particle"] < 1600
     assert row["peak_rss_mib"] > 0 and row["neighbours_per_fluid"] > 10
 
 
@@ -56,3 +64,38 @@ def test_bench_bad_case_is_one_line():
     res = CliRunner().invoke(app, ["bench", "no-such-case", "--dx", str(DX), "--steps", "1"])
     assert res.exit_code == 2
     assert "vesph: error:" in res.output and "Traceback" not in res.output
+
+
+def test_bench_rate_is_kept_for_info(tmp_path, monkeypatch):
+    """`vesph bench` keeps its row in the cache, and `vesph info` estimates the cost from it."""
+    from vesph.bench import measured_rates
+    from vesph.case import load_case
+    from vesph.info import NOMINAL_RATE, estimate_rate
+
+    case = load_case("drop-newtonian", ["numerics.threads=1"])
+    assert estimate_rate(case)[0] == NOMINAL_RATE           # the empty cache of the fixture
+    res = CliRunner().invoke(app, ["bench", "drop-newtonian", "--dx", str(DX), "--steps", "2",
+                                   "--repeat", "1", "--warmup", "1", "--set", "numerics.threads=1"])
+    assert res.exit_code == 0, res.output
+    (row,) = measured_rates()
+    assert row["dx"] == DX and row["threads"] == 1 and row["case"] == "drop-newtonian"
+    rate, source = estimate_rate(case)
+    assert rate == row["fluid_particle_steps_per_s"] and "measured" in source
+    out = CliRunner().invoke(app, ["info", "drop-newtonian", "--set", "numerics.threads=1"]).output
+    assert f"at {rate:.3g} per second" in out and f"--dx {DX:g}" in out
+    # a second row of the same key replaces the first; another thread count is kept beside it
+    CliRunner().invoke(app, ["bench", "drop-newtonian", "--dx", str(DX), "--steps", "2",
+                             "--repeat", "1", "--warmup", "1", "--set", "numerics.threads=1"])
+    assert len(measured_rates()) == 1
+    # a run on 2 threads with only a 1-thread row: that rate, scaled by the thread counts
+    two = load_case("drop-newtonian", ["numerics.threads=2"])
+    rate2, source2 = estimate_rate(two)
+    assert rate2 == 2 * measured_rates()[0]["fluid_particle_steps_per_s"] and "scaled" in source2
+    # another machine's rows are not this machine's rate
+    import json
+    from vesph.bench import RATE_FILE, rate_cache_dir
+    path = rate_cache_dir() / RATE_FILE
+    rows = json.loads(path.read_text())
+    rows[0]["host"] = "elsewhere"
+    path.write_text(json.dumps(rows))
+    assert estimate_rate(case)[0] == NOMINAL_RATE
