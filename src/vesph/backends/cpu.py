@@ -281,7 +281,7 @@ def momentum_pass_cached(n_fluid, hl, st, rt, geo, ker, mat, opt, kgf, kfn):
         dv[i, 1] = ay
         dv[i, 2] = az
         if opt.polymer:
-            rows.stress_rate_row(i, st, rt, mat)
+            rows.stress_rate_row(i, st, rt, mat, opt)
 
 
 @nb.njit(parallel=True, cache=True)
