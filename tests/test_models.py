@@ -259,6 +259,12 @@ def test_history_eigenvalue_and_the_positive_definiteness_check():
         sim.check_health(d)
     msg = str(e.value)
     assert "positive definite" in msg and "log-conformation" in msg and "\n" not in msg
+    off = Simulation(vesph.load_case("drop-fene-p", ["numerics.dx=4e-3",
+                                                     "numerics.conformation_check=off"]))
+    off.tau[3] = [-900.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    d = off.diagnostics()
+    assert d["min_conformation_eigenvalue"] < 0
+    off.check_health(d)                                   # goes on
     newt = Simulation(vesph.load_case("drop-newtonian", ["numerics.dx=4e-3"]))
     assert math.isnan(newt.diagnostics()["min_conformation_eigenvalue"])
 

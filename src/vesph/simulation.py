@@ -304,7 +304,7 @@ class Simulation:
                               f"Likely cause: {cause}")
         self._check_inside(where, cause)
         w = diag.get("min_conformation_eigenvalue", math.nan)
-        if w <= 0.0:
+        if w <= 0.0 and c.numerics.conformation_check == "stop":
             log = c.numerics.stress_formulation == "log-conformation"
             raise BlowUpError(
                 f"numerical blow-up {where}: the conformation tensor of the polymer stress is no "
@@ -314,7 +314,8 @@ class Simulation:
                 "stress integration. "
                 + ("Likely cause: " + cause if log else
                    "Set numerics.stress_formulation = 'log-conformation' (it keeps c positive "
-                   "definite), or lower the time step"))
+                   "definite), or lower the time step; numerics.conformation_check = 'off' lets "
+                   "the run go on"))
 
     def _weissenberg(self) -> float:
         c = self.case
