@@ -163,11 +163,18 @@ def test_density_diffusion_is_antisymmetric_in_volume(xi, xj, rho_i, rho_j, m_i,
     assume(_inside(r))
     dwdr = ph.kernel_dwdr(r, H)
     V_i, V_j = m_i / rho_i, m_j / rho_j
-    D_ij = ph.density_diffusion_pair(0.1, H, 12.5, rho_i, rho_j, V_j, r, dwdr)
-    D_ji = ph.density_diffusion_pair(0.1, H, 12.5, rho_j, rho_i, V_i, r, dwdr)
+    D_ij = ph.density_diffusion_pair(0.1, H, 12.5, rho_i, rho_j, 0.0, V_j, r, dwdr)
+    D_ji = ph.density_diffusion_pair(0.1, H, 12.5, rho_j, rho_i, 0.0, V_i, r, dwdr)
     assert math.isclose(V_i * D_ij, -V_j * D_ji, rel_tol=1e-13, abs_tol=1e-300)
     # it drives density from the denser particle to the lighter one
     assert (D_ij >= 0.0) == (rho_j >= rho_i) or D_ij == 0.0
+    # with the hydrostatic difference out (Fourtakas et al. 2019): still antisymmetric, the
+    # difference of j to i being minus that of i to j
+    g = np.array([0.0, 0.0, -9.81])
+    dh = ph.hydrostatic_density_step(1000.0, 12.5, g, d[0], d[1], d[2])
+    D_ij = ph.density_diffusion_pair(0.1, H, 12.5, rho_i, rho_j, dh, V_j, r, dwdr)
+    D_ji = ph.density_diffusion_pair(0.1, H, 12.5, rho_j, rho_i, -dh, V_i, r, dwdr)
+    assert math.isclose(V_i * D_ij, -V_j * D_ji, rel_tol=1e-12, abs_tol=1e-300)
 
 
 @SETTINGS
