@@ -13,7 +13,10 @@ when it took the drop's isotropy remedies: shells, principal axes, shifting). An
 compiler (numba/LLVM version) may contract or reorder floating-point operations differently, so
 the test allows 1e-11 of each field's largest magnitude in float64 (round-off of 150 steps of
 sums of ~100 terms amplified by the pressure's c^2: measured growth of a 1e-16 perturbation over
-150 steps ~1e-13) and 1e-4 in float32 (the same in float32 ulps). A wrong term or option changes
+150 steps ~1e-13) and 1e-4 in float32 (the same in float32 ulps); p is judged on the larger of its
+own largest magnitude and c^2 max rho, since eq. 8 passes rho's round-off on to it (the channel's
+p is 1.2e-5 Pa beside rho ~ 1000 kg/m^3: on its own scale 1e-11 asks rho to 2e-16 of itself, its
+round-off). A wrong term or option changes
 the fields by 1e-3 or more.
 """
 
@@ -34,5 +37,11 @@ def test_state_after_150_steps_matches_the_stored_state(name):
         got = state[field]
         assert got.shape == ref.shape and got.dtype == ref.dtype, field
         scale = max(float(np.abs(ref).max()), 1e-300)
+        if field == "p":
+            # p = c^2 (rho - rho0) (eq. 8) carries rho's round-off times c^2: where the flow
+            # pressure is small (the channel's 1.2e-5 Pa against rho ~ 1000 kg/m^3), judge it on
+            # the pressure of rho's scale, not on its own
+            c = R.case_of(name).numerics.sound_speed
+            scale = max(scale, c * c * float(np.abs(REF[f"{name}/rho"]).max()))
         err = float(np.abs(got.astype(np.float64) - ref).max()) / scale
         assert err <= rtol, f"{name} {field}: {err:.3g} of max |ref| (bitwise: {np.array_equal(got, ref)})"
