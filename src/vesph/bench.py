@@ -168,7 +168,7 @@ def measured_rates(folder=None, this_machine=True) -> list:
     return rows
 
 
-TABLE_PHASES = ("neighbours", "gradient", "stress", "momentum", "other")
+TABLE_PHASES = ("neighbours", "gradient", "stress", "momentum", "shift", "other")
 
 
 def format_table(results) -> str:
