@@ -41,13 +41,16 @@ pytest.importorskip("numba.cuda")
 
 HERE = Path(__file__).parent
 RTOL = {"float64": 1e-10, "float32": 1e-3}
-RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64",
-        "ptt-vesph-filter@float32", "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32",
-        "ptt-consistent@float64", "channel-consistent@float64", "oldroyd-b-remedies@float64",
-        "oldroyd-b-remedies@float32", "fene-p-log@float64")
-# the other models in the direct formulation with the consistent wall (about a minute more of the
-# simulator): pytest -m slow
-SLOW_RUNS = ("fene-p-consistent@float64", "giesekus-consistent@float64")
+# the default suite: every pass and stage at least once in float64 (the remedies' shift stage and
+# principal axes, the consistent wall, the fang2006 wall, periodic walls, log-conformation) and
+# float32 once (about 12 s of the simulator each)
+RUNS = ("ptt-vesph-filter@float64", "ptt-vesph-filter@float32", "oldroyd-b-fang-vesph@float64",
+        "channel-consistent@float64", "oldroyd-b-remedies@float64", "fene-p-log@float64")
+# the rest (pytest -m slow, about a minute and a half more): the other models in the direct
+# formulation with the consistent wall, the paper scheme's summation density, more float32
+SLOW_RUNS = ("fene-p-consistent@float64", "giesekus-consistent@float64",
+             "newtonian-paper-summation@float64", "oldroyd-b-fang-vesph@float32",
+             "ptt-consistent@float64", "oldroyd-b-remedies@float32")
 
 
 def _simulate(runs):
@@ -69,7 +72,7 @@ def test_cuda_rates_and_three_steps_match_cpu(sim_results, run):
 
 
 @pytest.mark.slow
-def test_cuda_matches_cpu_for_the_other_models():
+def test_cuda_matches_cpu_for_the_slow_runs():
     res = _simulate(SLOW_RUNS)
     for run in SLOW_RUNS:
         _check(res[run], run)
