@@ -248,7 +248,8 @@ def test_log_conformation_refuses_the_ptt_slip():
 def test_history_eigenvalue_and_the_positive_definiteness_check():
     from vesph.simulation import BlowUpError, Simulation
 
-    sim = Simulation(vesph.load_case("drop-fene-p", ["numerics.dx=4e-3"]))
+    sim = Simulation(vesph.load_case("drop-fene-p", ["numerics.dx=4e-3",
+                                                     "numerics.conformation_check=stop"]))
     d = sim.diagnostics()
     assert d["min_conformation_eigenvalue"] == pytest.approx(1.0, abs=1e-14)   # at rest, c = I
     sim.check_health(d)
@@ -265,6 +266,17 @@ def test_history_eigenvalue_and_the_positive_definiteness_check():
     d = off.diagnostics()
     assert d["min_conformation_eigenvalue"] < 0
     off.check_health(d)                                   # goes on
+    # the default, "warn": one warning naming it, the run goes on; a later blow-up names it
+    from vesph.runner import StabilityWarning
+
+    warn = Simulation(vesph.load_case("drop-fene-p", ["numerics.dx=4e-3"]))
+    warn.tau[3] = [-900.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    d = warn.diagnostics()
+    with pytest.warns(StabilityWarning, match="no longer positive definite"):
+        warn.check_health(d)
+    warn.x[5] = [1.0e3, 0.0, 0.0]                          # then a particle escapes
+    with pytest.raises(BlowUpError, match="lost positive definiteness.*log-conformation"):
+        warn.check_health(warn.diagnostics())
     newt = Simulation(vesph.load_case("drop-newtonian", ["numerics.dx=4e-3"]))
     assert math.isnan(newt.diagnostics()["min_conformation_eigenvalue"])
 

@@ -20,18 +20,12 @@ from importlib.metadata import PackageNotFoundError, version
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
-def _source_keyed_cache_dir() -> None:
-    """numba's cache of a compiled pass is checked against its own file only, not against the files
-    of the row bodies it inlines (rows.py, physics.py): an edit of those alone would keep running
-    the old machine code. So the cache lives in a folder named after a hash of every source file
-    of the package that compiles with numba (unless NUMBA_CACHE_DIR is set): any change there compiles
-    afresh, a change elsewhere (the command line, the output) does not."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return
+def _compiled_source_digest() -> str:
+    """16 hex digits of a hash of every source file of the package that compiles with numba: the
+    identity of the machine code (the numba cache folder below, the rate cache of `vesph bench`)."""
     import hashlib
-    from pathlib import Path
-
     import re
+    from pathlib import Path
 
     compiled = re.compile(rb"@(?:nb\.|numba\.)?njit|register_jitable|cuda\.jit|@pair_body")
     here = Path(__file__).parent
@@ -41,10 +35,26 @@ def _source_keyed_cache_dir() -> None:
         if compiled.search(text):
             digest.update(path.relative_to(here).as_posix().encode())
             digest.update(text)
+    return digest.hexdigest()[:16]
+
+
+COMPILED_SOURCE_DIGEST = _compiled_source_digest()
+
+
+def _source_keyed_cache_dir() -> None:
+    """numba's cache of a compiled pass is checked against its own file only, not against the files
+    of the row bodies it inlines (rows.py, physics.py): an edit of those alone would keep running
+    the old machine code. So the cache lives in a folder named after a hash of every source file
+    of the package that compiles with numba (unless NUMBA_CACHE_DIR is set): any change there compiles
+    afresh, a change elsewhere (the command line, the output) does not."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    from pathlib import Path
+
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     import numba
 
-    numba.config.CACHE_DIR = str(base / "vesph" / f"numba-{digest.hexdigest()[:16]}")
+    numba.config.CACHE_DIR = str(base / "vesph" / f"numba-{COMPILED_SOURCE_DIGEST}")
 
 
 _source_keyed_cache_dir()

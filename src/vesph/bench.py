@@ -120,7 +120,7 @@ def run_bench(name="drop-ptt", dx=1e-3, steps=100, repeat=3, warmup=10, override
         peak_rss_mib=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
 
 
-RATE_FILE = "measured_rates.json"     # in rate_cache_dir(): the last bench row per (machine, case, dx, threads)
+RATE_FILE = "measured_rates.json"     # in rate_cache_dir(): the last bench row per (machine, code, case, dx, threads)
 
 
 def rate_cache_dir() -> Path:
@@ -129,7 +129,10 @@ def rate_cache_dir() -> Path:
 
 
 def _rate_entry(r: BenchResult) -> dict:
-    return {"host": socket.gethostname(), "cpu_count": os.cpu_count(), "case": r.case, "dx": r.dx,
+    from . import COMPILED_SOURCE_DIGEST
+
+    return {"host": socket.gethostname(), "cpu_count": os.cpu_count(), "code": COMPILED_SOURCE_DIGEST,
+            "case": r.case, "dx": r.dx,
             "threads": r.threads, "n_fluid": r.n_fluid, "steps": r.steps * r.repeat,
             "fluid_particle_steps_per_s": r.fluid_particle_steps_per_s,
             "fluid_particle_steps_per_cpu_s": r.fluid_particle_steps_per_cpu_s,
@@ -141,7 +144,7 @@ def record_rate(result: BenchResult, folder=None) -> Path:
     earlier row of the same machine, case, dx and thread count. Returns the file."""
     path = Path(folder or rate_cache_dir()) / RATE_FILE
     entry = _rate_entry(result)
-    key = ("host", "case", "dx", "threads")
+    key = ("host", "code", "case", "dx", "threads")
     rows = [e for e in measured_rates(path.parent, this_machine=False)
             if tuple(e.get(k) for k in key) != tuple(entry[k] for k in key)]
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -152,8 +155,9 @@ def record_rate(result: BenchResult, folder=None) -> Path:
 
 
 def measured_rates(folder=None, this_machine=True) -> list:
-    """The cached bench rows (dicts of :func:`record_rate`), only this machine's by default;
-    [] without a cache or with an unreadable one."""
+    """The cached bench rows (dicts of :func:`record_rate`), by default only those of this machine
+    and of this code (vesph.COMPILED_SOURCE_DIGEST: a rate measured before an upgrade or an edit
+    of the passes is not this code's); [] without a cache or with an unreadable one."""
     path = Path(folder or rate_cache_dir()) / RATE_FILE
     try:
         rows = json.loads(path.read_text())
@@ -163,8 +167,11 @@ def measured_rates(folder=None, this_machine=True) -> list:
         return []
     rows = [e for e in rows if isinstance(e, dict) and e.get("fluid_particle_steps_per_s", 0) > 0]
     if this_machine:
+        from . import COMPILED_SOURCE_DIGEST
+
         host = socket.gethostname()
-        rows = [e for e in rows if e.get("host") == host]
+        rows = [e for e in rows
+                if e.get("host") == host and e.get("code") == COMPILED_SOURCE_DIGEST]
     return rows
 
 

@@ -399,8 +399,8 @@ class Numerics(_Model):
     stress_formulation: Literal["direct", "log-conformation"] = Field(
         "direct", description="what the kicks integrate for a polymer: 'direct' (tau, paper) or 'log-conformation' (psi = log c, Fattal & Kupferman 2004: c stays positive definite at high Weissenberg numbers)"
     )
-    conformation_check: Literal["stop", "off"] = Field(
-        "stop", description="'stop': a run whose conformation tensor c is no longer positive definite (history.csv min_conformation_eigenvalue <= 0) stops with a message; 'off': it goes on (measured: the Oldroyd-B drop at Wi = 4, 16, dx = 1e-3, direct, goes on to T = 2.5 with eigenvalues down to -0.1 and widths within 0.2% of log-conformation's)"
+    conformation_check: Literal["warn", "stop", "off"] = Field(
+        "warn", description="'warn': the first time the conformation tensor c is no longer positive definite (history.csv min_conformation_eigenvalue <= 0) a warning names it and the run goes on, and a later blow-up's message names it with log-conformation as the remedy; 'stop': such a run stops there with that message; 'off': no warning (the default drop at dx = 1e-3 dips to -0.008 near the impact and runs on; the Oldroyd-B drop at Wi = 4, 16, direct, goes on to T = 2.5 with eigenvalues down to -0.1 and widths within 0.2% of log-conformation's) (measured: the Oldroyd-B drop at Wi = 4, 16, dx = 1e-3, direct, goes on to T = 2.5 with eigenvalues down to -0.1 and widths within 0.2% of log-conformation's)"
     )
     threads: int = Field(0, ge=0, description="numba threads, 0 = all cores")
     half_pairs: Literal["auto", "none", "momentum", "all"] = Field(

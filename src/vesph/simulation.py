@@ -17,6 +17,7 @@ fluid); the fang2006 wall gives each the no-slip velocity of its mirror point.
 
 import math
 import time
+import warnings
 
 import numba as nb
 import numpy as np
@@ -306,6 +307,25 @@ class Simulation:
         c = self.case
         where = f"at step {self.step_count}, t = {self.t:.6g} s (T = {diag['T']:.4g})"
         cause = likely_cause(c, self.dt)
+        w = diag.get("min_conformation_eigenvalue", math.nan)
+        direct = c.numerics.stress_formulation != "log-conformation"
+        if w <= 0.0 and getattr(self, "_lost_definiteness", None) is None:
+            self._lost_definiteness = (diag["T"], w)
+            if c.numerics.conformation_check == "warn":
+                from .runner import StabilityWarning
+
+                warnings.warn(
+                    f"{where}: the conformation tensor is no longer positive definite (smallest "
+                    f"eigenvalue over the fluid {w:.3g}, history.csv min_conformation_eigenvalue); "
+                    "the run goes on (numerics.conformation_check = 'warn'); if it blows up, set "
+                    "numerics.stress_formulation = 'log-conformation'", StabilityWarning,
+                    stacklevel=2)
+        lost = getattr(self, "_lost_definiteness", None)
+        if lost is not None and direct:
+            cause += (f"; the conformation tensor lost positive definiteness at T = {lost[0]:.4g} "
+                      f"(smallest eigenvalue {lost[1]:.3g}): the high-Weissenberg-number failure "
+                      "of direct stress integration: set numerics.stress_formulation = "
+                      "'log-conformation'")
         if diag["n_nonfinite"] > 0:
             raise BlowUpError(f"numerical blow-up {where}: {diag['n_nonfinite']} fluid particles "
                               f"have a non-finite position, velocity or density. Likely cause: {cause}")
@@ -314,7 +334,6 @@ class Simulation:
                               f"{diag['max_density_error']:.3g} exceeds {MAX_DENSITY_ERROR}. "
                               f"Likely cause: {cause}")
         self._check_inside(where, cause)
-        w = diag.get("min_conformation_eigenvalue", math.nan)
         if w <= 0.0 and c.numerics.conformation_check == "stop":
             log = c.numerics.stress_formulation == "log-conformation"
             raise BlowUpError(
