@@ -152,3 +152,27 @@ def test_no_slip_gradient_keeps_only_the_tangential_velocity_derivative_along_th
     want = np.zeros((3, 3))
     want[0, 2], want[1, 2] = L[0, 2], L[1, 2]
     assert np.array_equal(Lw, want)
+
+
+def test_wall_velocity_continuity_takes_the_walls_own_velocity():
+    """numerics.wall_velocity_continuity = "wall" (Adami, Hu & Adams 2012): a wall neighbour moving
+    with its mirror velocity enters continuity with v = 0, while the velocity gradient keeps it."""
+    from vesph import rows
+    from vesph.params import tuples_of
+    from vesph.physics import continuity_pair, kernel_gradient
+
+    x = np.array([[0.0, 0.0, 1.0e-3], [0.0, 0.0, 0.0]])
+    v = np.array([[0.1, 0.0, -1.0], [0.3, 0.0, 0.5]])          # j: a wall-out particle's image
+    common = dict(x=x, v=v, rho=np.full(2, 1000.0), h=1.5e-3, mass=1e-6,
+                  start=np.array([0, 1, 1]), nbr=np.array([1], np.int32), n_fluid=1, n_rows=2,
+                  correct=False)
+    out = {}
+    for own in (False, True):
+        values = dict(common, v=v.copy(), wall_own_velocity=own)
+        st, rt, mat, ker, opt, geo, wl, nl = tuples_of(values)
+        rows.fluid_gradient_row(0, 1, nl, st, rt, geo, ker, mat, opt)
+        out[own] = (rt.drho[0], st.L[0].copy())
+    g = kernel_gradient(0.0, 0.0, 1.0e-3, 1.0e-3, 1.5e-3)
+    assert out[True][0] == pytest.approx(continuity_pair(1e-6, 0.1, 0.0, -1.0, *g), rel=1e-14)
+    assert out[False][0] == pytest.approx(continuity_pair(1e-6, -0.2, 0.0, -1.5, *g), rel=1e-14)
+    np.testing.assert_array_equal(out[True][1], out[False][1])   # L: the mirror velocity

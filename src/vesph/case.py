@@ -393,6 +393,9 @@ class Numerics(_Model):
     wall_no_slip_gradient: bool = Field(
         True, description="the wall-on velocity gradient (of the solvent stress 2 eta_s d, and of the polymer rate of wall_polymer_stress = 'constitutive', which always uses it) is its no-slip part t n^T: no d(v.n)/dn, no derivative along the wall"
     )
+    wall_velocity_continuity: Literal["mirror", "wall"] = Field(
+        "mirror", description="the velocity a wall neighbour has in continuity (eq. 9) and the artificial viscosity: 'mirror' (the same as in the velocity gradient: the wall-out particles' no-slip image with wall_velocity = 'mirror') or 'wall' (the wall's own, 0: Adami, Hu & Adams 2012)"
+    )
     wall_hydrostatic: bool = Field(
         True, description="the wall-on pressure's hydrostatic term of Adami, Hu & Adams (2012): each fluid neighbour's p_j + rho_j g . (x_wall - x_j) in the Shepard average (eq. 16)"
     )

@@ -107,7 +107,9 @@ class Options(NamedTuple):
     numerics.density_diffusion_hydrostatic); wall_no_slip: the wall-on L is its no-slip part
     (numerics.wall_no_slip_gradient); polymer: a polymer stress (not Newtonian);
     clip_negative: negative_pressure = "clip"; kick_rho: continuity density; principal: eq. 14
-    in the principal axes of sigma (artificial_stress_frame = "principal");
+    in the principal axes of sigma (artificial_stress_frame = "principal"); wall_own_velocity: wall
+    neighbours enter continuity and the artificial viscosity with v = 0
+    (numerics.wall_velocity_continuity = "wall");
     log_conformation: stress_formulation = "log-conformation" (the kicks integrate log c).
     """
     delta: float
@@ -128,6 +130,7 @@ class Options(NamedTuple):
     clip_negative: bool
     kick_rho: bool
     principal: bool
+    wall_own_velocity: bool = False
     log_conformation: bool = False
 
 
@@ -193,6 +196,7 @@ def options_of(case) -> dict:
         polymer=polymer, clip_negative=n.negative_pressure == "clip",
         kick_rho=n.density == "continuity",
         principal=n.artificial_stress_frame == "principal",
+        wall_own_velocity=n.wall_velocity_continuity == "wall",
         log_conformation=polymer and n.stress_formulation == "log-conformation")
 
 
@@ -249,7 +253,8 @@ def tuples_of(values: dict):
                     use_art=None, wall_tension=True, correct=True, wall_gradient=False,
                     wall_compression=False, shepard_tau=True, wall_hydrostatic=False,
                     diffusion_hydrostatic=False, wall_no_slip=False, polymer=True, clip_negative=False,
-                    kick_rho=True, principal=False, log_conformation=False)
+                    kick_rho=True, principal=False, wall_own_velocity=False,
+                    log_conformation=False)
     o = {k: get(k, d) for k, d in defaults.items()}
     o["b_shear"] = o["b"] if o["b_shear"] is None else o["b_shear"]
     o["use_art"] = o["b"] > 0.0 if o["use_art"] is None else o["use_art"]

@@ -150,6 +150,8 @@ def fluid_gradient_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt):
         if r >= support:   # a pair of the Verlet skin, outside the support
             continue
         dc, lt, mt, gx, gy, gz, vx, vy, vz = gradient_pair(i, j, dx, dy, dz, r, v, rho, ker, opt)
+        if opt.wall_own_velocity and j >= n_fluid:
+            dc = continuity_pair(ker.mass, v[i, 0], v[i, 1], v[i, 2], gx, gy, gz)
         d += dc
         if opt.delta > z and j < n_fluid:
             dh = z
@@ -442,9 +444,17 @@ def pair_acceleration_g(i, j, dx, dy, dz, gx, gy, gz, fn, n_fluid, v, rho, p, s,
     if not opt.wall_tension and j >= n_fluid:
         dp = min(p[i], z) / (rho[i] * rho[i]) + min(p[j], z) / (rho[j] * rho[j])
     if opt.alpha > z:
-        # -m Pi grad W is the pressure-like term of an isotropic A = -Pi I
-        dp -= artificial_viscosity_pair(opt.alpha, h, mat.c, rho[i], rho[j], v[i, 0] - v[j, 0],
-                                        v[i, 1] - v[j, 1], v[i, 2] - v[j, 2], dx, dy, dz)
+        # -m Pi grad W is the pressure-like term of an isotropic A = -Pi I; a wall neighbour
+        # moves with its own velocity 0 there with numerics.wall_velocity_continuity = "wall"
+        ux = v[i, 0] - v[j, 0]
+        uy = v[i, 1] - v[j, 1]
+        uz = v[i, 2] - v[j, 2]
+        if opt.wall_own_velocity and j >= n_fluid:
+            ux = v[i, 0]
+            uy = v[i, 1]
+            uz = v[i, 2]
+        dp -= artificial_viscosity_pair(opt.alpha, h, mat.c, rho[i], rho[j], ux, uy, uz,
+                                        dx, dy, dz)
     return momentum_pair(ker.mass,
                          pair_stress(s[i, 0], s[j, 0], R[i, 0], R[j, 0], fn) + dp,
                          pair_stress(s[i, 1], s[j, 1], R[i, 1], R[j, 1], fn) + dp,

@@ -338,9 +338,12 @@ def gradient_pass_half(n_fluid, n_rows, nl, hl, gbuf, st, rt, geo, wl, ker, mat,
                 dc, lt, mt, gx, gy, gz, vx, vy, vz = rows.gradient_pair_g(i, j, dx, dy, dz, f * dx,
                                                                           f * dy, f * dz, v, rho,
                                                                           ker, opt)
+                fluid_j = j < n_fluid
+                if opt.wall_own_velocity and not fluid_j:
+                    dc = rows.continuity_pair(mass, v[i, 0], v[i, 1], v[i, 2], f * dx, f * dy,
+                                              f * dz)
                 d += dc
                 vol = mass / rho[j]
-                fluid_j = j < n_fluid
                 dh = z
                 if opt.delta > z and fluid_j:
                     if opt.diffusion_hydrostatic:
