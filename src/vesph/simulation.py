@@ -113,6 +113,8 @@ class Simulation:
                       else float(n.artificial_stress_n))
         self.gravity = np.asarray(n.gravity, dtype=ft)
         self.step_count = 0
+        # (T, eigenvalue) where the conformation tensor first lost positive definiteness, or None
+        self._lost_definiteness = None
         self.t = 0.0
         self.skin = SKIN_FRACTION * 2.0 * self.h
         self.x_ref = self.x[:nf].copy()
@@ -309,7 +311,7 @@ class Simulation:
         cause = likely_cause(c, self.dt)
         w = diag.get("min_conformation_eigenvalue", math.nan)
         direct = c.numerics.stress_formulation != "log-conformation"
-        if w <= 0.0 and getattr(self, "_lost_definiteness", None) is None:
+        if w <= 0.0 and self._lost_definiteness is None:
             self._lost_definiteness = (diag["T"], w)
             if c.numerics.conformation_check == "warn":
                 from .runner import StabilityWarning
@@ -320,7 +322,7 @@ class Simulation:
                     "the run goes on (numerics.conformation_check = 'warn'); if it blows up, set "
                     "numerics.stress_formulation = 'log-conformation'", StabilityWarning,
                     stacklevel=2)
-        lost = getattr(self, "_lost_definiteness", None)
+        lost = self._lost_definiteness
         if lost is not None and direct:
             cause += (f"; the conformation tensor lost positive definiteness at T = {lost[0]:.4g} "
                       f"(smallest eigenvalue {lost[1]:.3g}): the high-Weissenberg-number failure "

@@ -145,6 +145,30 @@ GRADIENT_COLUMNS = 19     # gradient_pass_half's scratch: L (9), M (9), d rho/dt
 
 
 @nb.njit(parallel=True, cache=True)
+def _reduce_bands(n_fluid, bounds, band_off, band_end, buf, dv, st, rt, geo, mat, opt):
+    """The second half of a half-pair momentum pass: dv_i = g + the entries of row i in the
+    chunks' bands of buf, in chunk order (:func:`momentum_pass_half`); then d tau_i/dt."""
+    n_chunks = bounds.shape[0] - 1
+    for i in nb.prange(n_fluid):
+        ax = geo.gravity[0]
+        ay = geo.gravity[1]
+        az = geo.gravity[2]
+        for ch in range(n_chunks):
+            if bounds[ch] > i:
+                break
+            if i < band_end[ch]:
+                q = band_off[ch] - bounds[ch] + i
+                ax += buf[q, 0]
+                ay += buf[q, 1]
+                az += buf[q, 2]
+        dv[i, 0] = ax
+        dv[i, 1] = ay
+        dv[i, 2] = az
+        if opt.polymer:
+            rows.stress_rate_row(i, st, rt, mat, opt)
+
+
+@nb.njit(parallel=True, cache=True)
 def momentum_pass_half(n_fluid, hl, st, rt, geo, ker, mat, opt):
     """:func:`momentum_pass` with each fluid-fluid pair evaluated once: the same dv and dtau up to
     round-off (the order of the sums).
@@ -191,23 +215,7 @@ def momentum_pass_half(n_fluid, hl, st, rt, geo, ker, mat, opt):
             buf[off + i, 0] += ax
             buf[off + i, 1] += ay
             buf[off + i, 2] += az
-    for i in nb.prange(n_fluid):
-        ax = geo.gravity[0]
-        ay = geo.gravity[1]
-        az = geo.gravity[2]
-        for ch in range(n_chunks):
-            if bounds[ch] > i:
-                break
-            if i < band_end[ch]:
-                q = band_off[ch] - bounds[ch] + i
-                ax += buf[q, 0]
-                ay += buf[q, 1]
-                az += buf[q, 2]
-        dv[i, 0] = ax
-        dv[i, 1] = ay
-        dv[i, 2] = az
-        if opt.polymer:
-            rows.stress_rate_row(i, st, rt, mat, opt)
+    _reduce_bands(n_fluid, bounds, band_off, band_end, buf, dv, st, rt, geo, mat, opt)
 
 
 @nb.njit(error_model="numpy", cache=True)
@@ -265,23 +273,7 @@ def momentum_pass_cached(n_fluid, hl, st, rt, geo, ker, mat, opt, kgf, kfn):
             buf[off + i, 0] += ax
             buf[off + i, 1] += ay
             buf[off + i, 2] += az
-    for i in nb.prange(n_fluid):
-        ax = geo.gravity[0]
-        ay = geo.gravity[1]
-        az = geo.gravity[2]
-        for ch in range(n_chunks):
-            if bounds[ch] > i:
-                break
-            if i < band_end[ch]:
-                q = band_off[ch] - bounds[ch] + i
-                ax += buf[q, 0]
-                ay += buf[q, 1]
-                az += buf[q, 2]
-        dv[i, 0] = ax
-        dv[i, 1] = ay
-        dv[i, 2] = az
-        if opt.polymer:
-            rows.stress_rate_row(i, st, rt, mat, opt)
+    _reduce_bands(n_fluid, bounds, band_off, band_end, buf, dv, st, rt, geo, mat, opt)
 
 
 @nb.njit(parallel=True, cache=True)
