@@ -211,6 +211,28 @@ def test_cached_kernel_momentum_matches_the_uncached_pass():
     assert np.abs(kfn[: r.size][inside] / fn - 1.0).max() < 1e-14
 
 
+def test_half_shift_pass_matches_full_pass():
+    # numerics.half_pairs = "all": particle shifting (cpu.shift_pass_half) with each fluid pair
+    # once gives the full pass's shift and its rho and tau corrections to round-off
+    out = {}
+    for half in (False, True):
+        sim = _drop_gradient(half)
+        rng = np.random.default_rng(3)          # a polymer stress and density that vary in space
+        nf = sim.n_fluid
+        sim.tau[:nf] += rng.normal(0.0, 10.0, (nf, 6))
+        sim.rho[:nf] += rng.uniform(-3.0, 3.0, nf)
+        assert sim.shift.correct and sim.opt.polymer
+        sim.backend.shift()
+        out[half] = (sim.x.copy(), sim.rho.copy(), sim.tau.copy(), sim.dr.copy(),
+                     sim.dphi.copy())
+    for name, a, b in zip(("x", "rho", "tau", "dr", "dphi"), out[False], out[True]):
+        assert np.abs(a).max() > 0.0, name
+        assert np.abs(a - b).max() < 1e-12 * np.abs(a).max(), name
+    dr, dphi = out[False][3], out[False][4]
+    assert np.count_nonzero(dr[:, 0]) > 0.5 * dr.shape[0]      # most particles move
+    assert np.count_nonzero(dphi[:, 1:]) > 0                   # tau is corrected
+
+
 def test_fast_pow_is_pow_to_round_off():
     # vesph.fastpow.pow_pos, the CPU's f^n of eq. 13 (vectorised): x ** n to 1e-14 relative
     from vesph.backends.cpu import stress_factor_row

@@ -9,7 +9,9 @@ consistent wall.
 Tolerance: on the machine that wrote them the states are reproduced bit for bit (the neighbour
 order, and so every sum, is fixed; the refactor of the passes into vesph.rows kept all six bit for
 bit; the states were rewritten twice since, when the default scheme took the consistent wall and
-when it took the drop's isotropy remedies: shells, principal axes, shifting). Another
+when it took the drop's isotropy remedies: shells, principal axes, shifting; and when the
+shell-packed drop's rows were put in cell order, a permutation: the old states, permuted, agree
+with the new to 1.2e-14 of each field in float64 and 4e-6 in float32). Another
 compiler (numba/LLVM version) may contract or reorder floating-point operations differently, so
 the test allows 1e-11 of each field's largest magnitude in float64 (round-off of 150 steps of
 sums of ~100 terms amplified by the pressure's c^2: measured growth of a 1e-16 perturbation over

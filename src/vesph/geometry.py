@@ -76,7 +76,8 @@ def drop_positions_shells(diameter: float, center, dx: float) -> np.ndarray:
     to its volume 4/3 pi ((k + 1)^3 - k^3) a^3 (largest-remainder rounding), spread by a
     Fibonacci spiral, each shell turned by a pseudo-random rotation (uniform on SO(3), fixed seed)
     so that the shells' spirals do not line up. The particle mass rho0 V_sphere / N
-    (vesph.simulation.particle_mass) makes the drop's mass exact.
+    (vesph.simulation.particle_mass) makes the drop's mass exact. The rows are in
+    :func:`cell_order` (shell by shell, a particle's neighbours would lie thousands of rows away).
     """
     R = 0.5 * diameter
     K = max(1, int(round(R / dx)))
@@ -102,7 +103,24 @@ def drop_positions_shells(diameter: float, center, dx: float) -> np.ndarray:
                         [2*(b*c + w*d), w*w - b*b + c*c - d*d, 2*(c*d - w*b)],
                         [2*(b*d - w*c), 2*(c*d + w*b), w*w - b*b - c*c + d*d]])
         pts.append((k + 0.5) * a * p @ rot.T)
-    return np.asarray(center, dtype=np.float64) + np.concatenate(pts)
+    x = np.asarray(center, dtype=np.float64) + np.concatenate(pts)
+    return x[cell_order(x, ORDER_CELLS * dx)]
+
+
+ORDER_CELLS = 2.6   # cell edge of cell_order, in dx (about the support 2h = 2.6 dx)
+
+
+def cell_order(x: np.ndarray, cell: float) -> np.ndarray:
+    """The permutation (n,) that puts positions x (n, 3) m in the order of the cubic cells of edge
+    ``cell`` (m) that hold them: z-major, then y, then x; within a cell, the given order.
+
+    Neighbours are then close in memory, and the pair passes gather from the cache: at
+    dx = 5e-4 the gradient, momentum and shift passes of the shell-packed drop take 49.5, 21.6
+    and 66 ms instead of 57, 32 and 78 (benchmarks, docs/performance.md).
+    """
+    c = np.floor((x - x.min(axis=0)) / cell).astype(np.int64)
+    n = c.max(axis=0) + 1
+    return np.argsort((c[:, 2] * n[1] + c[:, 1]) * n[0] + c[:, 0], kind="stable")
 
 
 def _drop(case) -> np.ndarray:

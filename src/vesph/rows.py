@@ -705,6 +705,16 @@ def shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, dr, dphi):
                 e0 += q * wx; e1 += q * wy; e2 += q * wz
                 q = tau[j, 5] - tau[i, 5]
                 f0 += q * wx; f1 += q * wy; f2 += q * wz
+    store_shift(i, shift, sx, sy, sz, cx, cy, cz, m00, m11, m22, m01, m02, m12, rx, ry, rz,
+                a0, a1, a2, b0, b1, b2, c0, c1, c2, d0, d1, d2, e0, e1, e2, f0, f1, f2, dr, dphi)
+
+
+@register_jitable
+def store_shift(i, shift, sx, sy, sz, cx, cy, cz, m00, m11, m22, m01, m02, m12, rx, ry, rz,
+                a0, a1, a2, b0, b1, b2, c0, c1, c2, d0, d1, d2, e0, e1, e2, f0, f1, f2, dr, dphi):
+    """Row i's shift dr[i] and corrections dphi[i] from its sums (:func:`shifting_row`): s the
+    shifting gradient, c grad C, m the symmetric part of sum_j V_j x_ji (x) grad_i W_ij, r grad
+    rho, a..f grad tau_xx, tau_yy, tau_zz, tau_xy, tau_xz, tau_yz (x, y, z each)."""
     lam = sym3_eigenvalues(m00, m11, m22, m01, m02, m12)[0]
     ux, uy, uz = surface_shift(-shift.D * sx, -shift.D * sy, -shift.D * sz, lam, cx, cy, cz,
                                shift.dx)
