@@ -90,6 +90,7 @@ tiny = ["numerics.dx=2.5e-3", "drop.diameter=0.0125", "drop.center=[0,0,0.00875]
         "numerics.device=cuda"]
 cases = [
     vesph.load_case("drop-ptt", tiny + ["numerics.density_filter_every=1"]),
+    vesph.load_case("drop-oldroyd-b", tiny + ["numerics.stress_formulation=log-conformation"]),
     vesph.load_case("drop-newtonian", tiny + ["numerics.scheme=paper", "numerics.density=summation",
                                               "numerics.negative_pressure=clip"]),
     vesph.load_case("drop-oldroyd-b", tiny + ["wall.boundary=fang2006"]),

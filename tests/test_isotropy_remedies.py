@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from vesph import physics as ph
+from vesph import rows
 from vesph.backends import cpu
 from vesph.case import load_case
 from vesph.geometry import FLUID, build_layout, count_particles, particle_mass, shell_count
 from vesph.isotropy import anisotropy
 from vesph.neighbours import build_neighbour_list
-from vesph.params import Shift, tuples_of, typed_tuple
+from vesph.params import Material, Shift, tuples_of, typed_tuple
 from vesph.simulation import Simulation
 
 DROP = ["numerics.dx=2e-3", "drop.center=[0.0, 0.0, 0.0125]", "wall.half_width=0.02",
@@ -150,7 +151,7 @@ def _shift(x, start, nbr, rho, tau, D=0.2 * H * H, correct=True):
     st, rt, mat, ker, opt, geo, wl, nl = tuples_of(a)
     shift = typed_tuple(Shift, np.float64, D=D, dx=DX, correct=correct)
     dr, dphi = np.zeros((n, 3)), np.zeros((n, 7))
-    cpu.shift_pass(n, nl, st, geo, ker, opt, shift, dr, dphi, False)
+    cpu.shift_pass(n, nl, st, geo, ker, mat, opt, shift, st.tau, dr, dphi, False)
     return dr
 
 
@@ -185,6 +186,48 @@ def test_shifting_leaves_a_lattice_and_moves_the_fields_with_the_particles():
     change = np.abs(dr[inner] @ grad).max()
     assert np.abs(rho[inner] - want).max() < 0.1 * change
     assert np.abs(tau[inner, 5] - 6.0 * (x[inner] @ grad)).max() < 0.6 * change
+
+
+def _conformation_min(tau, mat):
+    c = rows.conformation(*tau, mat)
+    return ph.sym3_eigenvalues(*c)[0]
+
+
+def test_shift_correction_keeps_the_conformation_positive_definite():
+    # direct integration: the linear correction tau += dr . grad tau is refused where it would
+    # take c's smallest eigenvalue below half of its value (rows.shift_tau_guarded); with
+    # log-conformation psi = log c is corrected instead, and c = exp(psi) stays positive definite
+    mat = typed_tuple(Material, np.float64, rho0=1000.0, c=12.5, eta_s=0.4, eta_p=3.6,
+                      lambda1=0.02, epsilon=0.0, model=0, alpha=0.0, l2=0.0, xi=0.0)
+    tau = np.array([[50.0, 10.0, 20.0, 30.0, 0.0, 0.0]])
+    before = _conformation_min(tau[0], mat)
+    assert before > 0.0
+    small = np.zeros((1, 7))
+    small[0, 1:] = [1.0, -1.0, 0.5, 0.2, 0.0, 0.0]
+    t = tau.copy()
+    rows.shift_tau_guarded(0, t, small, mat)
+    np.testing.assert_array_equal(t, tau + small[:, 1:])          # a small correction: applied
+    big = np.zeros((1, 7))
+    big[0, 1:] = [-300.0, 0.0, 0.0, 80.0, 0.0, 0.0]                # c would lose definiteness
+    assert _conformation_min(tau[0] + big[0, 1:], mat) < 0.0
+    t = tau.copy()
+    rows.shift_tau_guarded(0, t, big, mat)
+    np.testing.assert_array_equal(t, tau)                         # refused: tau as it was
+    # log-conformation: psi = log c (tr psi = log det c), and a large correction of psi keeps
+    # c = exp(psi) positive definite
+    st, _, _, _, opt, *_ = tuples_of(dict(x=np.zeros((1, 3)), tau=tau.copy(), h=H, mass=1.0,
+                                          start=np.zeros(2, np.int64), nbr=np.zeros(0, np.int32),
+                                          log_conformation=True))
+    field = np.zeros((1, 6))
+    rows.shift_field_row(0, st, mat, field)
+    c = rows.conformation(*tau[0], mat)
+    cm = np.array([[c[0], c[3], c[4]], [c[3], c[1], c[5]], [c[4], c[5], c[2]]])
+    assert field[0, :3].sum() == pytest.approx(np.log(np.linalg.det(cm)), rel=1e-12)
+    shift = typed_tuple(Shift, np.float64, D=0.0, dx=DX, correct=True)
+    dphi = np.array([[0.0, -3.0, 0.0, 0.0, 2.0, 0.0, 0.0]])
+    rows.apply_shift_row(0, st, mat, opt, shift, field, np.zeros((1, 3)), dphi)
+    assert _conformation_min(st.tau[0], mat) > 0.0
+    assert np.abs(st.tau[0] - tau[0]).max() > 1.0                 # it did change tau
 
 
 def test_shifting_run_conserves_mass_and_particles():

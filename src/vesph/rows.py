@@ -637,9 +637,11 @@ def wall_stress_rate_row(k, n_fluid, st, rt, wl, mat, opt):
 
 
 @register_jitable
-def shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, dr, dphi):
+def shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, field, dr, dphi):
     """Fluid row i: its shift dr[i] (3, m) and the Taylor corrections dphi[i] (7): dr . grad rho
-    and, for a polymer, dr . grad tau (6 components).
+    and, for a polymer, dr . grad of ``field`` (6 components): tau (Pa), or with
+    log-conformation psi = log c (:func:`shift_field_row`), whose correction keeps c positive
+    definite (that of tau, near a steep stress at the free surface, did not: measured, docs/isotropy.md).
 
     dr = -D sum_j V_j (1 + R (W_ij / W(dx))^4) grad_i W_ij over fluid and wall neighbours
     (D = shift.D = A h U dt, m^2; physics.shifting_weight), then physics.surface_shift with
@@ -655,7 +657,7 @@ def shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, dr, dphi):
     start, nbr = nl
     x = st.x
     rho = st.rho
-    tau = st.tau
+    tau = field
     period = geo.period
     sx = sy = sz = z            # the shifting gradient
     cx = cy = cz = z            # grad C
@@ -731,16 +733,63 @@ def store_shift(i, shift, sx, sy, sz, cx, cy, cz, m00, m11, m22, m01, m02, m12, 
 
 
 @register_jitable
-def apply_shift_row(i, st, opt, shift, dr, dphi):
+def shift_field_row(i, st, mat, field):
+    """psi_i = log c(tau_i) (6 components) into field[i]: the field that the shift corrects with
+    log-conformation (Fattal & Kupferman 2004)."""
+    tau = st.tau
+    c = conformation(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5], mat)
+    e = symmetric_eigen(c[0], c[1], c[2], c[3], c[4], c[5])
+    psi = spectral_compose(e, math.log(e[0]), math.log(e[1]), math.log(e[2]))
+    for a in range(6):
+        field[i, a] = psi[a]
+
+
+@register_jitable
+def apply_shift_row(i, st, mat, opt, shift, field, dr, dphi):
     """x_i += dr_i; with shift.correct, rho_i += dr_i . grad rho_i and (a polymer) tau_i +=
-    dr_i . grad tau_i (the first-order Taylor term: the fields move with the particle)."""
+    dr_i . grad tau_i, or with log-conformation tau_i = tau(exp(psi_i + dr_i . grad psi_i)) (the
+    first-order Taylor term: the fields move with the particle)."""
     for a in range(3):
         st.x[i, a] += dr[i, a]
     if shift.correct:
         st.rho[i] += dphi[i, 0]
         if opt.polymer:
-            for a in range(6):
-                st.tau[i, a] += dphi[i, 1 + a]
+            if opt.log_conformation:
+                q = symmetric_eigen(field[i, 0] + dphi[i, 1], field[i, 1] + dphi[i, 2],
+                                    field[i, 2] + dphi[i, 3], field[i, 3] + dphi[i, 4],
+                                    field[i, 4] + dphi[i, 5], field[i, 5] + dphi[i, 6])
+                c = spectral_compose(q, math.exp(q[0]), math.exp(q[1]), math.exp(q[2]))
+                t = polymer_stress(c[0], c[1], c[2], c[3], c[4], c[5], mat)
+                for a in range(6):
+                    st.tau[i, a] = t[a]
+            else:
+                shift_tau_guarded(i, st.tau, dphi, mat)
+
+
+@register_jitable
+def shift_tau_guarded(i, tau, dphi, mat):
+    """tau_i += dr_i . grad tau_i (direct integration) unless it would take the smallest
+    eigenvalue of the conformation tensor below half of its value before: the linear correction
+    of a steep stress at the free surface made c lose positive definiteness (measured: the
+    Oldroyd-B drop, Wi = 1, dx = 1e-3, at T = 2.33; without the correction it kept it to T = 2.5).
+    A particle whose correction is refused keeps its tau (the zeroth order) for this step."""
+    t0 = tau[i, 0] + dphi[i, 1]
+    t1 = tau[i, 1] + dphi[i, 2]
+    t2 = tau[i, 2] + dphi[i, 3]
+    t3 = tau[i, 3] + dphi[i, 4]
+    t4 = tau[i, 4] + dphi[i, 5]
+    t5 = tau[i, 5] + dphi[i, 6]
+    c = conformation(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5], mat)
+    before = sym3_eigenvalues(c[0], c[1], c[2], c[3], c[4], c[5])[0]
+    c = conformation(t0, t1, t2, t3, t4, t5, mat)
+    after = sym3_eigenvalues(c[0], c[1], c[2], c[3], c[4], c[5])[0]
+    if after >= like(after, 0.5) * before:
+        tau[i, 0] = t0
+        tau[i, 1] = t1
+        tau[i, 2] = t2
+        tau[i, 3] = t3
+        tau[i, 4] = t4
+        tau[i, 5] = t5
 
 
 # --------------------------------------------------------------------------------------------

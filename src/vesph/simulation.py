@@ -167,6 +167,9 @@ class Simulation:
         self.shift = typed_tuple(Shift, ft, **shift_of(case, self.dt))
         self.dr = np.zeros((nf, 3), ft)
         self.dphi = np.zeros((nf, 7), ft)
+        # with log-conformation the shift corrects psi = log c (rows.shift_field_row): (nf, 6)
+        log_shift = self.opt.log_conformation and self.shift.correct and n.shifting > 0
+        self.shift_field = np.zeros((nf if log_shift else 0, 6), ft)
         self.geo = Geometry(self.period, self.box_origin, self.gravity)
         self.wl = Walls(lay.link, normal, rho_static.astype(ft), wstart, wnbr, out_mirror,
                         fang_mirror, fang_rho)

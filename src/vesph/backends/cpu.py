@@ -115,13 +115,17 @@ def drift_pass(n_fluid, dt, st, geo, periodic):
 
 
 @nb.njit(parallel=True, cache=True)
-def shift_pass(n_fluid, nl, st, geo, ker, opt, shift, dr, dphi, periodic):
-    """rows.shifting_row for the fluid (every shift from the unshifted state), then
-    rows.apply_shift_row and (periodic) rows.wrap_row."""
+def shift_pass(n_fluid, nl, st, geo, ker, mat, opt, shift, field, dr, dphi, periodic):
+    """With log-conformation rows.shift_field_row (field: psi = log c), then rows.shifting_row for
+    the fluid (every shift from the unshifted state), rows.apply_shift_row and (periodic)
+    rows.wrap_row. field is st.tau otherwise."""
+    if opt.log_conformation and shift.correct:
+        for i in nb.prange(n_fluid):
+            rows.shift_field_row(i, st, mat, field)
     for i in nb.prange(n_fluid):
-        rows.shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, dr, dphi)
+        rows.shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, field, dr, dphi)
     for i in nb.prange(n_fluid):
-        rows.apply_shift_row(i, st, opt, shift, dr, dphi)
+        rows.apply_shift_row(i, st, mat, opt, shift, field, dr, dphi)
     if periodic:
         for i in nb.prange(n_fluid):
             rows.wrap_row(i, st.x, geo)
@@ -390,19 +394,23 @@ SHIFT_COLUMNS = 33        # shift_pass_half's scratch: s (3), grad C (3), m (6),
 
 
 @nb.njit(parallel=True, cache=True)
-def shift_pass_half(n_fluid, hl, sbuf, st, geo, ker, opt, shift, dr, dphi, periodic):
+def shift_pass_half(n_fluid, hl, sbuf, st, geo, ker, mat, opt, shift, field, dr, dphi, periodic):
     """:func:`shift_pass` with each fluid-fluid pair evaluated once: the same dr and dphi up to
     round-off. hl as in :func:`momentum_pass_half`; sbuf (n, SHIFT_COLUMNS) scratch. For the pair
     (i, j), j > i, both fluid, with g = grad_i W_ij and fw = physics.shifting_weight: row i adds
     V_j g (its sums of rows.shifting_row), row j the terms of grad_j W_ji = -g with V_i: -fw V_i g
     to s, -V_i g to grad C, the same sign to m (x_ji (x) -g = x_ij (x) g) and to the
     corrections ((phi_i - phi_j) (-g) = (phi_j - phi_i) g). Wall neighbours add to the fluid row
-    only. Then rows.store_shift, rows.apply_shift_row and (periodic) rows.wrap_row."""
+    only. Then rows.store_shift, rows.apply_shift_row and (periodic) rows.wrap_row; field as in
+    :func:`shift_pass`."""
     hstart, hnbr, bounds, band_off, band_end, _ = hl
+    if opt.log_conformation and shift.correct:
+        for i in nb.prange(n_fluid):
+            rows.shift_field_row(i, st, mat, field)
     buf = sbuf
     x = st.x
     rho = st.rho
-    tau = st.tau
+    tau = field
     period = geo.period
     h = ker.h
     mass = ker.mass
@@ -525,7 +533,7 @@ def shift_pass_half(n_fluid, hl, sbuf, st, geo, ker, opt, shift, dr, dphi, perio
                          t[20], t[21], t[22], t[23], t[24], t[25], t[26], t[27], t[28], t[29],
                          t[30], t[31], t[32], dr, dphi)
     for i in nb.prange(n_fluid):
-        rows.apply_shift_row(i, st, opt, shift, dr, dphi)
+        rows.apply_shift_row(i, st, mat, opt, shift, field, dr, dphi)
     if periodic:
         for i in nb.prange(n_fluid):
             rows.wrap_row(i, st.x, geo)
@@ -699,12 +707,13 @@ class CpuBackend:
         """numerics.shifting: the neighbour list, then every fluid particle shifted (shift_pass)."""
         s = self.sim
         self.neighbours()
+        field = s.shift_field if s.shift_field.shape[0] else s.tau
         if s.half_gradient:
-            shift_pass_half(s.n_fluid, self.hl, self._shift_scratch(), s.st, s.geo, s.ker, s.opt,
-                            s.shift, s.dr, s.dphi, s.periodic)
+            shift_pass_half(s.n_fluid, self.hl, self._shift_scratch(), s.st, s.geo, s.ker, s.mat,
+                            s.opt, s.shift, field, s.dr, s.dphi, s.periodic)
         else:
-            shift_pass(s.n_fluid, self.nl, s.st, s.geo, s.ker, s.opt, s.shift, s.dr, s.dphi,
-                       s.periodic)
+            shift_pass(s.n_fluid, self.nl, s.st, s.geo, s.ker, s.mat, s.opt, s.shift, field, s.dr,
+                       s.dphi, s.periodic)
 
     def density_filter(self):
         """Shepard filter: rho_i = sum_j m_j W_ij / sum_j (m_j / rho_j) W_ij."""

@@ -239,16 +239,22 @@ if cuda is not None:
             rows.wall_kick_row(i, n_fluid, half_dt, st, rt, mat, opt)
 
     @cuda.jit
-    def _shifting(n_fluid, nl, st, geo, ker, opt, shift, dr, dphi):
+    def _shift_field(n_fluid, st, mat, field):
         i = cuda.grid(1)
         if i < n_fluid:
-            rows.shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, dr, dphi)
+            rows.shift_field_row(i, st, mat, field)
 
     @cuda.jit
-    def _apply_shift(n_fluid, st, geo, opt, shift, dr, dphi, periodic):
+    def _shifting(n_fluid, nl, st, geo, ker, opt, shift, field, dr, dphi):
         i = cuda.grid(1)
         if i < n_fluid:
-            rows.apply_shift_row(i, st, opt, shift, dr, dphi)
+            rows.shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, field, dr, dphi)
+
+    @cuda.jit
+    def _apply_shift(n_fluid, st, geo, mat, opt, shift, field, dr, dphi, periodic):
+        i = cuda.grid(1)
+        if i < n_fluid:
+            rows.apply_shift_row(i, st, mat, opt, shift, field, dr, dphi)
             if periodic:
                 rows.wrap_row(i, st.x, geo)
 
@@ -296,6 +302,7 @@ class CudaBackend:
         self.volume_sum = cuda.device_array(nf, dtype=sim.dtype)
         self._disp = cuda.device_array(1, dtype=sim.dtype)
         self.dr = _device(sim.dr)           # the shift's scratch (numerics.shifting)
+        self.shift_field = _device(sim.shift_field)
         self.dphi = _device(sim.dphi)
         self._grid(sim)
         self.nl = self.pl_fang = self.pl_out = None
@@ -516,10 +523,13 @@ class CudaBackend:
         s = self.sim
         self.neighbours()
         nf = s.n_fluid
+        field = self.shift_field if s.shift_field.shape[0] else self.st.tau
+        if s.shift_field.shape[0]:          # log-conformation: the shift corrects psi = log c
+            _shift_field[_blocks(nf), THREADS](nf, self.st, s.mat, field)
         _shifting[_blocks(nf), THREADS](nf, self.nl, self.st, self.geo, s.ker, s.opt, s.shift,
-                                        self.dr, self.dphi)
-        _apply_shift[_blocks(nf), THREADS](nf, self.st, self.geo, s.opt, s.shift, self.dr,
-                                           self.dphi, s.periodic)
+                                        field, self.dr, self.dphi)
+        _apply_shift[_blocks(nf), THREADS](nf, self.st, self.geo, s.mat, s.opt, s.shift, field,
+                                           self.dr, self.dphi, s.periodic)
 
     def drift(self, dt):
         s = self.sim
