@@ -5,9 +5,10 @@
 
 Each RUN_DIR is a run folder of the drop (a preset at some fluid.lambda1 and
 numerics.stress_formulation, docs/validation.md case 7 has the commands). Prints one markdown
-table row per run (model, Wi = lambda1 V / D, formulation, how it ended, max and min width,
+table row per run (model, Wi = lambda1 V / D, formulation, how it ended, the maximum width and
+the minimum after it (the continuum width of vesph.widths),
 the smallest conformation eigenvalue) and, for each Wi run in both formulations, the relative
-difference of their widths over the time both ran; plots width_x / D and the smallest
+difference of their widths over the time both ran; plots the width and the smallest
 eigenvalue of c against T. With ``--markdown`` the table replaces the part between
 ``<!-- BEGIN generated: case 7 -->`` and its END marker in that file.
 """
@@ -21,6 +22,7 @@ import numpy as np
 
 from ..case import load_case
 from ..output import read_history
+from ..widths import continuum_width_D
 
 
 def summary(run_dir):
@@ -31,9 +33,11 @@ def summary(run_dir):
     meta = json.loads((run_dir / "run.json").read_text())
     speed = float(np.linalg.norm(case.drop.velocity))
     T = h["T"]
-    w = h["width_x"] / case.drop.diameter
+    w = continuum_width_D(h, case)        # vesph.widths: the width used everywhere
     after = T >= 1.0                      # the impact: the spreading starts about T = 1
     k = int(np.argmax(np.where(after, w, -np.inf)))
+    later = np.arange(T.size) > k         # the contraction after the first maximum
+    m = int(np.argmin(np.where(later, w, np.inf))) if later[k + 1:].any() and k + 1 < T.size else k
     status = meta.get("status", "?")
     error = meta.get("error") or ""
     return {"dir": run_dir, "model": case.fluid.model,
@@ -43,13 +47,15 @@ def summary(run_dir):
             "t_end_case": case.run.t_end * speed / case.drop.diameter, "status": status,
             "positive_definite_loss": "positive definite" in error,
             "max_width": float(w[k]), "T_max": float(T[k]),
+            "min_width": float(w[m]) if m > k else float("nan"), "T_min": float(T[m]),
             "min_eig": float(np.nanmin(h["min_conformation_eigenvalue"])), "error": error}
 
 
 def table(runs):
     """Markdown lines: one row per run, then the width differences of matching pairs."""
-    lines = ["| model | Wi | formulation | ended | max width / D (T) | smallest eigenvalue of c |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| model | Wi | formulation | ended | max width / D (T) | min width / D after it (T) "
+             "| smallest eigenvalue of c |",
+             "|---|---|---|---|---|---|---|"]
     for r in sorted(runs, key=lambda r: (r["model"], r["wi"], r["formulation"])):
         if r["status"] == "completed":
             ended = f"survives to T = {r['T_end']:.2f} (the run's end)"
@@ -62,8 +68,10 @@ def table(runs):
             ended = f"**fails at T = {r['T_end']:.2f}**"
         else:
             ended = f"running / stopped at T = {r['T_end']:.2f} of {r['t_end_case']:.2f}"
+        low = (f"{r['min_width']:.4f} ({r['T_min']:.2f})" if np.isfinite(r["min_width"])
+               and r["T_min"] < r["T_end"] - 1e-9 else "-")
         lines.append(f"| {r['model']} | {r['wi']:g} | {r['formulation']} | {ended} | "
-                     f"{r['max_width']:.4f} ({r['T_max']:.2f}) | {r['min_eig']:.3g} |")
+                     f"{r['max_width']:.4f} ({r['T_max']:.2f}) | {low} | {r['min_eig']:.3g} |")
     lines.append("")
     for a in runs:
         for b in runs:
@@ -71,7 +79,7 @@ def table(runs):
                     and b["formulation"] == "log-conformation":
                 n = min(len(a["T"]), len(b["T"]))
                 d = np.abs(a["width"][:n] - b["width"][:n]) / b["width"][:n]
-                lines.append(f"- {a['model']}, Wi = {a['wi']:g}: width_x of direct and "
+                lines.append(f"- {a['model']}, Wi = {a['wi']:g}: the widths of direct and "
                              f"log-conformation differ by at most {d.max():.3%} (to T = "
                              f"{a['T'][n - 1]:.2f}); maximum widths {a['max_width']:.4f} and "
                              f"{b['max_width']:.4f}.")
@@ -92,7 +100,8 @@ def plot(runs, path):
         ax[1].plot(r["T"], r["eig"], style, color=line.get_color(), label=label)
         if r["positive_definite_loss"]:
             ax[0].plot(r["T"][-1], r["width"][-1], "x", color=line.get_color(), ms=9)
-    ax[0].set(xlabel="T = t V / D", ylabel="width_x / D", title="Drop width (x: the run stopped)")
+    ax[0].set(xlabel="T = t V / D", ylabel="continuum width / D (vesph.widths)",
+              title="Drop width (x: the run stopped)")
     ax[0].legend(fontsize=7)
     ax[1].axhline(0.0, color="k", lw=0.6)
     ax[1].set(xlabel="T = t V / D", ylabel="smallest eigenvalue of c over the fluid",
