@@ -393,6 +393,9 @@ class Numerics(_Model):
     wall_no_slip_gradient: bool = Field(
         True, description="the wall-on velocity gradient (of the solvent stress 2 eta_s d, and of the polymer rate of wall_polymer_stress = 'constitutive', which always uses it) is its no-slip part t n^T: no d(v.n)/dn, no derivative along the wall"
     )
+    solvent_viscosity: Literal["stress", "laplacian"] = Field(
+        "stress", description="the solvent's (and a Newtonian fluid's) viscous force: 'stress' (2 eta_s d inside sigma, eq. 3 and 15, the paper's) or 'laplacian' (the pair form of Morris, Fox & Zhu 1997, which damps the 2 dx velocity modes that the divergence of the stress does not see)"
+    )
     wall_velocity_continuity: Literal["mirror", "wall"] = Field(
         "mirror", description="the velocity a wall neighbour has in continuity (eq. 9) and the artificial viscosity: 'mirror' (the same as in the velocity gradient: the wall-out particles' no-slip image with wall_velocity = 'mirror') or 'wall' (the wall's own, 0: Adami, Hu & Adams 2012)"
     )

@@ -109,7 +109,8 @@ class Options(NamedTuple):
     clip_negative: negative_pressure = "clip"; kick_rho: continuity density; principal: eq. 14
     in the principal axes of sigma (artificial_stress_frame = "principal"); wall_own_velocity: wall
     neighbours enter continuity and the artificial viscosity with v = 0
-    (numerics.wall_velocity_continuity = "wall");
+    (numerics.wall_velocity_continuity = "wall"); solvent_laplacian: the solvent's viscous force
+    in Morris et al. (1997)'s pair form, not in sigma (numerics.solvent_viscosity = "laplacian");
     log_conformation: stress_formulation = "log-conformation" (the kicks integrate log c).
     """
     delta: float
@@ -131,6 +132,7 @@ class Options(NamedTuple):
     kick_rho: bool
     principal: bool
     wall_own_velocity: bool = False
+    solvent_laplacian: bool = False
     log_conformation: bool = False
 
 
@@ -197,6 +199,7 @@ def options_of(case) -> dict:
         kick_rho=n.density == "continuity",
         principal=n.artificial_stress_frame == "principal",
         wall_own_velocity=n.wall_velocity_continuity == "wall",
+        solvent_laplacian=n.solvent_viscosity == "laplacian",
         log_conformation=polymer and n.stress_formulation == "log-conformation")
 
 
@@ -253,7 +256,7 @@ def tuples_of(values: dict):
                     use_art=None, wall_tension=True, correct=True, wall_gradient=False,
                     wall_compression=False, shepard_tau=True, wall_hydrostatic=False,
                     diffusion_hydrostatic=False, wall_no_slip=False, polymer=True, clip_negative=False,
-                    kick_rho=True, principal=False, wall_own_velocity=False,
+                    kick_rho=True, principal=False, wall_own_velocity=False, solvent_laplacian=False,
                     log_conformation=False)
     o = {k: get(k, d) for k, d in defaults.items()}
     o["b_shear"] = o["b"] if o["b_shear"] is None else o["b_shear"]

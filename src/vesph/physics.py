@@ -589,6 +589,21 @@ def artificial_viscosity_pair(alpha, h, c, rho_i, rho_j, vx_ij, vy_ij, vz_ij, dx
 
 
 @register_jitable
+def laplacian_viscosity_pair(m_j, eta_s, h, rho_i, rho_j, dx, dy, dz, gx, gy, gz):
+    """The factor F of the solvent's viscous force of the pair in Morris, Fox & Zhu (1997)'s form,
+    dv_i/dt += F v_ij, 1/s (F <= 0: it pulls v_i towards v_j):
+
+        F = m_j (eta_i + eta_j) / (rho_i rho_j) (x_ij . grad_i W_ij) / (r^2 + 0.01 h^2),
+
+    eta_i = eta_j = eta_s (Pa s). A second derivative of v from one kernel gradient: it damps
+    the shortest (2 dx) modes, which the divergence of eta_s (L + L^T) with L from the same
+    gradient does not see (numerics.solvent_viscosity = "laplacian", docs/numerics.md)."""
+    xg = dx * gx + dy * gy + dz * gz
+    r2 = dx * dx + dy * dy + dz * dz
+    return m_j * (eta_s + eta_s) / (rho_i * rho_j) * xg / (r2 + like(h, 0.01) * h * h)
+
+
+@register_jitable
 def artificial_stress_factor(w_ij, w_dx, n):
     """f_ij^n of eq. 13: (W_ij / W(dx, h))^n, dimensionless."""
     return (w_ij / w_dx) ** n

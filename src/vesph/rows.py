@@ -20,7 +20,7 @@ import math
 
 from numba.extending import overload, register_jitable
 
-from .physics import (add9, artificial_stress, artificial_stress_factor, artificial_viscosity_pair,
+from .physics import (laplacian_viscosity_pair, add9, artificial_stress, artificial_stress_factor, artificial_viscosity_pair,
                       continuity_pair, corrected_gradient, density_diffusion_pair, eos_pressure,
                       kernel_dwdr, kernel_gradient, kernel_w, like, minimum_image, mirror_gradient,
                       momentum_pair, no_slip_gradient, no_slip_velocity, pair_stress,
@@ -397,8 +397,11 @@ def stress_row(i, st, mat, opt):
     has_tension_i: some R_i component is non-zero."""
     tau = st.tau
     L = st.L
+    # numerics.solvent_viscosity = "laplacian": the solvent's stress is not in sigma; its force is
+    # the pair term of physics.laplacian_viscosity_pair (pair_acceleration_g)
+    eta = like(mat.eta_s, 0.0) if opt.solvent_laplacian else mat.eta_s
     sg = total_stress(st.p[i], tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
-                      mat.eta_s, L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
+                      eta, L[i, 0], L[i, 1], L[i, 2], L[i, 3], L[i, 4], L[i, 5], L[i, 6],
                       L[i, 7], L[i, 8])
     rho = st.rho[i]
     if opt.principal:
@@ -455,14 +458,19 @@ def pair_acceleration_g(i, j, dx, dy, dz, gx, gy, gz, fn, n_fluid, v, rho, p, s,
             uz = v[i, 2]
         dp -= artificial_viscosity_pair(opt.alpha, h, mat.c, rho[i], rho[j], ux, uy, uz,
                                         dx, dy, dz)
-    return momentum_pair(ker.mass,
-                         pair_stress(s[i, 0], s[j, 0], R[i, 0], R[j, 0], fn) + dp,
-                         pair_stress(s[i, 1], s[j, 1], R[i, 1], R[j, 1], fn) + dp,
-                         pair_stress(s[i, 2], s[j, 2], R[i, 2], R[j, 2], fn) + dp,
-                         pair_stress(s[i, 3], s[j, 3], R[i, 3], R[j, 3], fn),
-                         pair_stress(s[i, 4], s[j, 4], R[i, 4], R[j, 4], fn),
-                         pair_stress(s[i, 5], s[j, 5], R[i, 5], R[j, 5], fn),
-                         gx, gy, gz)
+    a = momentum_pair(ker.mass,
+                      pair_stress(s[i, 0], s[j, 0], R[i, 0], R[j, 0], fn) + dp,
+                      pair_stress(s[i, 1], s[j, 1], R[i, 1], R[j, 1], fn) + dp,
+                      pair_stress(s[i, 2], s[j, 2], R[i, 2], R[j, 2], fn) + dp,
+                      pair_stress(s[i, 3], s[j, 3], R[i, 3], R[j, 3], fn),
+                      pair_stress(s[i, 4], s[j, 4], R[i, 4], R[j, 4], fn),
+                      pair_stress(s[i, 5], s[j, 5], R[i, 5], R[j, 5], fn),
+                      gx, gy, gz)
+    if opt.solvent_laplacian:
+        f = laplacian_viscosity_pair(ker.mass, mat.eta_s, h, rho[i], rho[j], dx, dy, dz, gx, gy, gz)
+        return (a[0] + f * (v[i, 0] - v[j, 0]), a[1] + f * (v[i, 1] - v[j, 1]),
+                a[2] + f * (v[i, 2] - v[j, 2]))
+    return a
 
 
 @register_jitable
