@@ -93,10 +93,12 @@ def plot(runs, path):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
-    for r in sorted(runs, key=lambda r: (r["wi"], r["formulation"])):
+    keys = sorted({(r["model"], r["wi"]) for r in runs})     # one colour per model and Wi
+    for r in sorted(runs, key=lambda r: (r["model"], r["wi"], r["formulation"])):
         style = "-" if r["formulation"] == "direct" else "--"
         label = f"{r['model']}, Wi = {r['wi']:g}, {r['formulation']}"
-        line, = ax[0].plot(r["T"], r["width"], style, label=label)
+        line, = ax[0].plot(r["T"], r["width"], style, label=label,
+                           color=f"C{keys.index((r['model'], r['wi'])) % 10}")
         ax[1].plot(r["T"], r["eig"], style, color=line.get_color(), label=label)
         if r["positive_definite_loss"]:
             ax[0].plot(r["T"][-1], r["width"][-1], "x", color=line.get_color(), ms=9)
