@@ -565,16 +565,29 @@ def _tensor_rate(txx, tyy, tzz, txy, txz, tyz, lxx, lxy, lxz, lyx, lyy, lyz, lzx
 
 
 @register_jitable
+def log_conformation_of(txx, tyy, tzz, txy, txz, tyz, mat):
+    """psi = log c (six components) of the polymer stress tau (Pa), c = :func:`conformation`."""
+    c = conformation(txx, tyy, tzz, txy, txz, tyz, mat)
+    e = symmetric_eigen(c[0], c[1], c[2], c[3], c[4], c[5])
+    return spectral_compose(e, math.log(e[0]), math.log(e[1]), math.log(e[2]))
+
+
+@register_jitable
+def stress_of_log_conformation(p0, p1, p2, p3, p4, p5, mat):
+    """tau (Pa, six components) of psi = log c: c = exp(psi), then :func:`polymer_stress`."""
+    q = symmetric_eigen(p0, p1, p2, p3, p4, p5)
+    c = spectral_compose(q, math.exp(q[0]), math.exp(q[1]), math.exp(q[2]))
+    return polymer_stress(c[0], c[1], c[2], c[3], c[4], c[5], mat)
+
+
+@register_jitable
 def log_conformation_kick(tau, i, h, d0, d1, d2, d3, d4, d5, mat):
     """tau[i] after psi = log c(tau[i]) += h d psi (d0..d5, 1/s, times h s): c = exp(psi) and
     tau = tau(c), so that c stays positive definite (Fattal & Kupferman 2004)."""
-    c = conformation(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5], mat)
-    e = symmetric_eigen(c[0], c[1], c[2], c[3], c[4], c[5])
-    psi = spectral_compose(e, math.log(e[0]), math.log(e[1]), math.log(e[2]))
-    q = symmetric_eigen(psi[0] + h * d0, psi[1] + h * d1, psi[2] + h * d2, psi[3] + h * d3,
-                        psi[4] + h * d4, psi[5] + h * d5)
-    c = spectral_compose(q, math.exp(q[0]), math.exp(q[1]), math.exp(q[2]))
-    t = polymer_stress(c[0], c[1], c[2], c[3], c[4], c[5], mat)
+    psi = log_conformation_of(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
+                              mat)
+    t = stress_of_log_conformation(psi[0] + h * d0, psi[1] + h * d1, psi[2] + h * d2,
+                                   psi[3] + h * d3, psi[4] + h * d4, psi[5] + h * d5, mat)
     for a in range(6):
         tau[i, a] = t[a]
 
@@ -645,99 +658,113 @@ def wall_stress_rate_row(k, n_fluid, st, rt, wl, mat, opt):
 
 
 @register_jitable
+def shifting_kernel(dx, dy, dz, r, ker):
+    """grad_i W_ij (three components, 1/m^4) and the weight 1 + R (W_ij / W(dx))^4
+    (physics.shifting_weight) of the pair at x_ij = (dx, dy, dz), 0 < r < 2h."""
+    gx, gy, gz = kernel_gradient(dx, dy, dz, r, ker.h)
+    return gx, gy, gz, shifting_weight(kernel_w(r, ker.h), ker.w_dx)
+
+
+@register_jitable
+def shifting_sums_pair(dx, dy, dz, wx, wy, wz, fw):
+    """The pair's terms of the shift's first twelve sums, for w = V grad W (1/m): fw w (the
+    shifting gradient), w (grad C), and -x (x) w symmetrised (sum V x_ji (x) grad_i W_ij,
+    x_ji = -x_ij: m00, m11, m22, m01, m02, m12)."""
+    half = like(wx, 0.5)
+    return (fw * wx, fw * wy, fw * wz, wx, wy, wz, -(dx * wx), -(dy * wy), -(dz * wz),
+            -(half * (dx * wy + dy * wx)), -(half * (dx * wz + dz * wx)),
+            -(half * (dy * wz + dz * wy)))
+
+
+@register_jitable
+def field_gradient_pair(field, i, j, wx, wy, wz):
+    """(field_j - field_i) w for the six components of field (n, 6): 18 terms, x y z each."""
+    t0 = field[j, 0] - field[i, 0]
+    t1 = field[j, 1] - field[i, 1]
+    t2 = field[j, 2] - field[i, 2]
+    t3 = field[j, 3] - field[i, 3]
+    t4 = field[j, 4] - field[i, 4]
+    t5 = field[j, 5] - field[i, 5]
+    return (t0 * wx, t0 * wy, t0 * wz, t1 * wx, t1 * wy, t1 * wz, t2 * wx, t2 * wy, t2 * wz,
+            t3 * wx, t3 * wy, t3 * wz, t4 * wx, t4 * wy, t4 * wz, t5 * wx, t5 * wy, t5 * wz)
+
+
+@register_jitable
+def add12(a, b):
+    """Component-wise sum of two 12-tuples (the shift's sums)."""
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5],
+            a[6] + b[6], a[7] + b[7], a[8] + b[8], a[9] + b[9], a[10] + b[10], a[11] + b[11])
+
+
+@register_jitable
+def add18(a, b):
+    """Component-wise sum of two 18-tuples (the shift's grad tau)."""
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3], a[4] + b[4], a[5] + b[5],
+            a[6] + b[6], a[7] + b[7], a[8] + b[8], a[9] + b[9], a[10] + b[10], a[11] + b[11],
+            a[12] + b[12], a[13] + b[13], a[14] + b[14], a[15] + b[15], a[16] + b[16],
+            a[17] + b[17])
+
+
+@register_jitable
 def shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, field, dr, dphi):
     """Fluid row i: its shift dr[i] (3, m) and the Taylor corrections dphi[i] (7): dr . grad rho
     and, for a polymer, dr . grad of ``field`` (6 components): tau (Pa), or with
     log-conformation psi = log c (:func:`shift_field_row`), whose correction keeps c positive
-    definite (that of tau, near a steep stress at the free surface, did not: measured, docs/isotropy.md).
+    definite (that of tau, near a steep stress at the free surface, did not: measured, docs/numerics.md).
 
     dr = -D sum_j V_j (1 + R (W_ij / W(dx))^4) grad_i W_ij over fluid and wall neighbours
     (D = shift.D = A h U dt, m^2; physics.shifting_weight), then physics.surface_shift with
     lambda = the smallest eigenvalue of the symmetric part of sum_j V_j x_ji (x) grad_i W_ij and
     grad C = sum_j V_j grad_i W_ij. With shift.correct, grad phi = sum_j V_j (phi_j - phi_i)
     grad_i W_ij over the fluid neighbours (raw, uncorrected; the wall's rho and tau are not the
-    fluid's); else dphi[i] = 0."""
-    h = ker.h
+    fluid's); else dphi[i] = 0. The pair terms: :func:`shifting_sums_pair`,
+    :func:`field_gradient_pair`."""
     mass = ker.mass
-    z = like(h, 0.0)
-    support = like(h, 2.0) * h
-    half = like(h, 0.5)
+    z = like(ker.h, 0.0)
+    support = like(ker.h, 2.0) * ker.h
     start, nbr = nl
     x = st.x
     rho = st.rho
-    tau = field
     period = geo.period
-    sx = sy = sz = z            # the shifting gradient
-    cx = cy = cz = z            # grad C
-    m00 = m11 = m22 = m01 = m02 = m12 = z
-    rx = ry = rz = z            # grad rho
-    a0 = a1 = a2 = b0 = b1 = b2 = c0 = c1 = c2 = z     # grad tau_xx, tau_yy, tau_zz
-    d0 = d1 = d2 = e0 = e1 = e2 = f0 = f1 = f2 = z     # grad tau_xy, tau_xz, tau_yz
+    sums = (z, z, z, z, z, z, z, z, z, z, z, z)      # shifting gradient, grad C, m
+    rx = ry = rz = z                                 # grad rho
+    gtau = (z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z)
     for k in range(start[i], start[i + 1]):
         j = nbr[k]
         dx, dy, dz, r = separation(x, i, j, period)
         if r >= support or r == z:
             continue
-        gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+        gx, gy, gz, fw = shifting_kernel(dx, dy, dz, r, ker)
         vol = mass / rho[j]
         wx = vol * gx
         wy = vol * gy
         wz = vol * gz
-        fw = shifting_weight(kernel_w(r, h), ker.w_dx)
-        sx += fw * wx
-        sy += fw * wy
-        sz += fw * wz
-        cx += wx
-        cy += wy
-        cz += wz
-        # sum V x_ji (x) g, x_ji = -x_ij: its symmetric part
-        m00 -= dx * wx
-        m11 -= dy * wy
-        m22 -= dz * wz
-        m01 -= half * (dx * wy + dy * wx)
-        m02 -= half * (dx * wz + dz * wx)
-        m12 -= half * (dy * wz + dz * wy)
+        sums = add12(sums, shifting_sums_pair(dx, dy, dz, wx, wy, wz, fw))
         if shift.correct and j < n_fluid:
             q = rho[j] - rho[i]
             rx += q * wx
             ry += q * wy
             rz += q * wz
             if opt.polymer:
-                q = tau[j, 0] - tau[i, 0]
-                a0 += q * wx; a1 += q * wy; a2 += q * wz
-                q = tau[j, 1] - tau[i, 1]
-                b0 += q * wx; b1 += q * wy; b2 += q * wz
-                q = tau[j, 2] - tau[i, 2]
-                c0 += q * wx; c1 += q * wy; c2 += q * wz
-                q = tau[j, 3] - tau[i, 3]
-                d0 += q * wx; d1 += q * wy; d2 += q * wz
-                q = tau[j, 4] - tau[i, 4]
-                e0 += q * wx; e1 += q * wy; e2 += q * wz
-                q = tau[j, 5] - tau[i, 5]
-                f0 += q * wx; f1 += q * wy; f2 += q * wz
-    store_shift(i, shift, sx, sy, sz, cx, cy, cz, m00, m11, m22, m01, m02, m12, rx, ry, rz,
-                a0, a1, a2, b0, b1, b2, c0, c1, c2, d0, d1, d2, e0, e1, e2, f0, f1, f2, dr, dphi)
+                gtau = add18(gtau, field_gradient_pair(field, i, j, wx, wy, wz))
+    store_shift(i, shift, sums, rx, ry, rz, gtau, dr, dphi)
 
 
 @register_jitable
-def store_shift(i, shift, sx, sy, sz, cx, cy, cz, m00, m11, m22, m01, m02, m12, rx, ry, rz,
-                a0, a1, a2, b0, b1, b2, c0, c1, c2, d0, d1, d2, e0, e1, e2, f0, f1, f2, dr, dphi):
-    """Row i's shift dr[i] and corrections dphi[i] from its sums (:func:`shifting_row`): s the
-    shifting gradient, c grad C, m the symmetric part of sum_j V_j x_ji (x) grad_i W_ij, r grad
-    rho, a..f grad tau_xx, tau_yy, tau_zz, tau_xy, tau_xz, tau_yz (x, y, z each)."""
-    lam = sym3_eigenvalues(m00, m11, m22, m01, m02, m12)[0]
-    ux, uy, uz = surface_shift(-shift.D * sx, -shift.D * sy, -shift.D * sz, lam, cx, cy, cz,
-                               shift.dx)
+def store_shift(i, shift, sums, rx, ry, rz, gtau, dr, dphi):
+    """Row i's shift dr[i] and corrections dphi[i] from its sums (:func:`shifting_row`): sums the
+    12 of :func:`shifting_sums_pair` (the shifting gradient, grad C, the symmetric part of
+    sum_j V_j x_ji (x) grad_i W_ij), (rx, ry, rz) grad rho, gtau the 18 of
+    :func:`field_gradient_pair`."""
+    lam = sym3_eigenvalues(sums[6], sums[7], sums[8], sums[9], sums[10], sums[11])[0]
+    ux, uy, uz = surface_shift(-shift.D * sums[0], -shift.D * sums[1], -shift.D * sums[2], lam,
+                               sums[3], sums[4], sums[5], shift.dx)
     dr[i, 0] = ux
     dr[i, 1] = uy
     dr[i, 2] = uz
     dphi[i, 0] = ux * rx + uy * ry + uz * rz
-    dphi[i, 1] = ux * a0 + uy * a1 + uz * a2
-    dphi[i, 2] = ux * b0 + uy * b1 + uz * b2
-    dphi[i, 3] = ux * c0 + uy * c1 + uz * c2
-    dphi[i, 4] = ux * d0 + uy * d1 + uz * d2
-    dphi[i, 5] = ux * e0 + uy * e1 + uz * e2
-    dphi[i, 6] = ux * f0 + uy * f1 + uz * f2
+    for a in range(6):
+        dphi[i, 1 + a] = ux * gtau[3 * a] + uy * gtau[3 * a + 1] + uz * gtau[3 * a + 2]
 
 
 @register_jitable
@@ -745,9 +772,8 @@ def shift_field_row(i, st, mat, field):
     """psi_i = log c(tau_i) (6 components) into field[i]: the field that the shift corrects with
     log-conformation (Fattal & Kupferman 2004)."""
     tau = st.tau
-    c = conformation(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5], mat)
-    e = symmetric_eigen(c[0], c[1], c[2], c[3], c[4], c[5])
-    psi = spectral_compose(e, math.log(e[0]), math.log(e[1]), math.log(e[2]))
+    psi = log_conformation_of(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5],
+                              mat)
     for a in range(6):
         field[i, a] = psi[a]
 
@@ -763,15 +789,21 @@ def apply_shift_row(i, st, mat, opt, shift, field, dr, dphi):
         st.rho[i] += dphi[i, 0]
         if opt.polymer:
             if opt.log_conformation:
-                q = symmetric_eigen(field[i, 0] + dphi[i, 1], field[i, 1] + dphi[i, 2],
-                                    field[i, 2] + dphi[i, 3], field[i, 3] + dphi[i, 4],
-                                    field[i, 4] + dphi[i, 5], field[i, 5] + dphi[i, 6])
-                c = spectral_compose(q, math.exp(q[0]), math.exp(q[1]), math.exp(q[2]))
-                t = polymer_stress(c[0], c[1], c[2], c[3], c[4], c[5], mat)
+                t = stress_of_log_conformation(
+                    field[i, 0] + dphi[i, 1], field[i, 1] + dphi[i, 2], field[i, 2] + dphi[i, 3],
+                    field[i, 3] + dphi[i, 4], field[i, 4] + dphi[i, 5], field[i, 5] + dphi[i, 6],
+                    mat)
                 for a in range(6):
                     st.tau[i, a] = t[a]
             else:
                 shift_tau_guarded(i, st.tau, dphi, mat)
+
+
+@register_jitable
+def conformation_min_eigenvalue(txx, tyy, tzz, txy, txz, tyz, mat):
+    """The smallest eigenvalue of :func:`conformation` of tau (closed form), dimensionless."""
+    c = conformation(txx, tyy, tzz, txy, txz, tyz, mat)
+    return sym3_eigenvalues(c[0], c[1], c[2], c[3], c[4], c[5])[0]
 
 
 @register_jitable
@@ -787,10 +819,9 @@ def shift_tau_guarded(i, tau, dphi, mat):
     t3 = tau[i, 3] + dphi[i, 4]
     t4 = tau[i, 4] + dphi[i, 5]
     t5 = tau[i, 5] + dphi[i, 6]
-    c = conformation(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4], tau[i, 5], mat)
-    before = sym3_eigenvalues(c[0], c[1], c[2], c[3], c[4], c[5])[0]
-    c = conformation(t0, t1, t2, t3, t4, t5, mat)
-    after = sym3_eigenvalues(c[0], c[1], c[2], c[3], c[4], c[5])[0]
+    before = conformation_min_eigenvalue(tau[i, 0], tau[i, 1], tau[i, 2], tau[i, 3], tau[i, 4],
+                                         tau[i, 5], mat)
+    after = conformation_min_eigenvalue(t0, t1, t2, t3, t4, t5, mat)
     if after >= like(after, 0.5) * before:
         tau[i, 0] = t0
         tau[i, 1] = t1

@@ -16,8 +16,7 @@ from ..neighbours import build_neighbour_list, build_point_list, half_pair_list
 from ..params import Neighbours
 from ..fastpow import pow_pos
 from ..physics import (add9, density_diffusion_pair, hydrostatic_density_step, kernel_dwdr,
-                       kernel_w, like, separation, shifting_weight,
-                       velocity_gradient_pair)
+                       kernel_w, like, separation, velocity_gradient_pair)
 
 # The options this backend runs (see vesph.backends.SUPPORTED): all of them.
 SUPPORTS = {"periodic": True, "fang2006": True, "wall_velocity=mirror": True,
@@ -115,13 +114,18 @@ def drift_pass(n_fluid, dt, st, geo, periodic):
 
 
 @nb.njit(parallel=True, cache=True)
+def shift_field_pass(n_fluid, st, mat, field):
+    """rows.shift_field_row for the fluid: psi = log c, the field the shift corrects with
+    log-conformation."""
+    for i in nb.prange(n_fluid):
+        rows.shift_field_row(i, st, mat, field)
+
+
+@nb.njit(parallel=True, cache=True)
 def shift_pass(n_fluid, nl, st, geo, ker, mat, opt, shift, field, dr, dphi, periodic):
-    """With log-conformation rows.shift_field_row (field: psi = log c), then rows.shifting_row for
-    the fluid (every shift from the unshifted state), rows.apply_shift_row and (periodic)
-    rows.wrap_row. field is st.tau otherwise."""
-    if opt.log_conformation and shift.correct:
-        for i in nb.prange(n_fluid):
-            rows.shift_field_row(i, st, mat, field)
+    """rows.shifting_row for the fluid (every shift from the unshifted state), then
+    rows.apply_shift_row and (periodic) rows.wrap_row. field: st.tau, or psi of
+    :func:`shift_field_pass` with log-conformation."""
     for i in nb.prange(n_fluid):
         rows.shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, field, dr, dphi)
     for i in nb.prange(n_fluid):
@@ -390,34 +394,26 @@ def gradient_pass_half(n_fluid, n_rows, nl, hl, gbuf, st, rt, geo, wl, ker, mat,
         drho[i] = d
 
 
-SHIFT_COLUMNS = 33        # shift_pass_half's scratch: s (3), grad C (3), m (6), grad rho (3), grad tau (18)
+SHIFT_COLUMNS = 33        # shift_pass_half's scratch: rows.shifting_sums_pair (12), grad rho (3), grad tau (18)
 
 
 @nb.njit(parallel=True, cache=True)
 def shift_pass_half(n_fluid, hl, sbuf, st, geo, ker, mat, opt, shift, field, dr, dphi, periodic):
     """:func:`shift_pass` with each fluid-fluid pair evaluated once: the same dr and dphi up to
     round-off. hl as in :func:`momentum_pass_half`; sbuf (n, SHIFT_COLUMNS) scratch. For the pair
-    (i, j), j > i, both fluid, with g = grad_i W_ij and fw = physics.shifting_weight: row i adds
-    V_j g (its sums of rows.shifting_row), row j the terms of grad_j W_ji = -g with V_i: -fw V_i g
-    to s, -V_i g to grad C, the same sign to m (x_ji (x) -g = x_ij (x) g) and to the
+    (i, j), j > i, both fluid, with g = grad_i W_ij: row i takes the terms of rows.shifting_row
+    with w = V_j g, row j those with u = V_i g and grad_j W_ji = -g: minus the first six of
+    rows.shifting_sums_pair (fw u, u), the same m terms (x_ji (x) -g = x_ij (x) g) and the same
     corrections ((phi_i - phi_j) (-g) = (phi_j - phi_i) g). Wall neighbours add to the fluid row
-    only. Then rows.store_shift, rows.apply_shift_row and (periodic) rows.wrap_row; field as in
-    :func:`shift_pass`."""
+    only. Then rows.store_shift, rows.apply_shift_row and (periodic) rows.wrap_row."""
     hstart, hnbr, bounds, band_off, band_end, _ = hl
-    if opt.log_conformation and shift.correct:
-        for i in nb.prange(n_fluid):
-            rows.shift_field_row(i, st, mat, field)
     buf = sbuf
     x = st.x
     rho = st.rho
-    tau = field
     period = geo.period
-    h = ker.h
     mass = ker.mass
-    w_dx = ker.w_dx
-    z = like(h, 0.0)
-    half = like(h, 0.5)
-    support = like(h, 2.0) * h
+    z = like(ker.h, 0.0)
+    support = like(ker.h, 2.0) * ker.h
     correct = shift.correct
     polymer = opt.polymer and correct
     n_chunks = bounds.shape[0] - 1
@@ -427,59 +423,35 @@ def shift_pass_half(n_fluid, hl, sbuf, st, geo, ker, mat, opt, shift, field, dr,
             for a in range(SHIFT_COLUMNS):
                 buf[q, a] = z
         for i in range(bounds[ch], bounds[ch + 1]):
-            sx = sy = sz = cx = cy = cz = z
-            m00 = m11 = m22 = m01 = m02 = m12 = z
+            sums = (z, z, z, z, z, z, z, z, z, z, z, z)
             rx = ry = rz = z
-            a0 = a1 = a2 = b0 = b1 = b2 = c0 = c1 = c2 = z
-            d0 = d1 = d2 = e0 = e1 = e2 = f0 = f1 = f2 = z
+            gtau = (z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z)
             vol_i = mass / rho[i]
-            rho_i = rho[i]
             for k in range(hstart[i], hstart[i + 1]):
                 j = hnbr[k]
                 dx, dy, dz, r = separation(x, i, j, period)
                 if r >= support or r == z:
                     continue
-                f = kernel_dwdr(r, h) / r          # as physics.kernel_gradient
-                gx = f * dx
-                gy = f * dy
-                gz = f * dz
-                fw = shifting_weight(kernel_w(r, h), w_dx)
+                gx, gy, gz, fw = rows.shifting_kernel(dx, dy, dz, r, ker)
                 vol = mass / rho[j]
                 wx = vol * gx
                 wy = vol * gy
                 wz = vol * gz
-                sx += fw * wx
-                sy += fw * wy
-                sz += fw * wz
-                cx += wx
-                cy += wy
-                cz += wz
-                m00 -= dx * wx
-                m11 -= dy * wy
-                m22 -= dz * wz
-                m01 -= half * (dx * wy + dy * wx)
-                m02 -= half * (dx * wz + dz * wx)
-                m12 -= half * (dy * wz + dz * wy)
+                sums = rows.add12(sums, rows.shifting_sums_pair(dx, dy, dz, wx, wy, wz, fw))
                 if j >= n_fluid:
                     continue
                 q = off + j
                 ux = vol_i * gx
                 uy = vol_i * gy
                 uz = vol_i * gz
-                buf[q, 0] -= fw * ux
-                buf[q, 1] -= fw * uy
-                buf[q, 2] -= fw * uz
-                buf[q, 3] -= ux
-                buf[q, 4] -= uy
-                buf[q, 5] -= uz
-                buf[q, 6] -= dx * ux
-                buf[q, 7] -= dy * uy
-                buf[q, 8] -= dz * uz
-                buf[q, 9] -= half * (dx * uy + dy * ux)
-                buf[q, 10] -= half * (dx * uz + dz * ux)
-                buf[q, 11] -= half * (dy * uz + dz * uy)
+                t = rows.shifting_sums_pair(dx, dy, dz, ux, uy, uz, fw)
+                # constant indices: a loop index into a tuple costs a stack copy per pair
+                buf[q, 0] -= t[0]; buf[q, 1] -= t[1]; buf[q, 2] -= t[2]
+                buf[q, 3] -= t[3]; buf[q, 4] -= t[4]; buf[q, 5] -= t[5]
+                buf[q, 6] += t[6]; buf[q, 7] += t[7]; buf[q, 8] += t[8]
+                buf[q, 9] += t[9]; buf[q, 10] += t[10]; buf[q, 11] += t[11]
                 if correct:
-                    dp = rho[j] - rho_i
+                    dp = rho[j] - rho[i]
                     rx += dp * wx
                     ry += dp * wy
                     rz += dp * wz
@@ -487,36 +459,22 @@ def shift_pass_half(n_fluid, hl, sbuf, st, geo, ker, mat, opt, shift, field, dr,
                     buf[q, 13] += dp * uy
                     buf[q, 14] += dp * uz
                     if polymer:
-                        dp = tau[j, 0] - tau[i, 0]
-                        a0 += dp * wx; a1 += dp * wy; a2 += dp * wz
-                        buf[q, 15] += dp * ux; buf[q, 16] += dp * uy; buf[q, 17] += dp * uz
-                        dp = tau[j, 1] - tau[i, 1]
-                        b0 += dp * wx; b1 += dp * wy; b2 += dp * wz
-                        buf[q, 18] += dp * ux; buf[q, 19] += dp * uy; buf[q, 20] += dp * uz
-                        dp = tau[j, 2] - tau[i, 2]
-                        c0 += dp * wx; c1 += dp * wy; c2 += dp * wz
-                        buf[q, 21] += dp * ux; buf[q, 22] += dp * uy; buf[q, 23] += dp * uz
-                        dp = tau[j, 3] - tau[i, 3]
-                        d0 += dp * wx; d1 += dp * wy; d2 += dp * wz
-                        buf[q, 24] += dp * ux; buf[q, 25] += dp * uy; buf[q, 26] += dp * uz
-                        dp = tau[j, 4] - tau[i, 4]
-                        e0 += dp * wx; e1 += dp * wy; e2 += dp * wz
-                        buf[q, 27] += dp * ux; buf[q, 28] += dp * uy; buf[q, 29] += dp * uz
-                        dp = tau[j, 5] - tau[i, 5]
-                        f0 += dp * wx; f1 += dp * wy; f2 += dp * wz
-                        buf[q, 30] += dp * ux; buf[q, 31] += dp * uy; buf[q, 32] += dp * uz
+                        gtau = rows.add18(gtau, rows.field_gradient_pair(field, i, j, wx, wy, wz))
+                        t = rows.field_gradient_pair(field, i, j, ux, uy, uz)
+                        buf[q, 15] += t[0]; buf[q, 16] += t[1]; buf[q, 17] += t[2]
+                        buf[q, 18] += t[3]; buf[q, 19] += t[4]; buf[q, 20] += t[5]
+                        buf[q, 21] += t[6]; buf[q, 22] += t[7]; buf[q, 23] += t[8]
+                        buf[q, 24] += t[9]; buf[q, 25] += t[10]; buf[q, 26] += t[11]
+                        buf[q, 27] += t[12]; buf[q, 28] += t[13]; buf[q, 29] += t[14]
+                        buf[q, 30] += t[15]; buf[q, 31] += t[16]; buf[q, 32] += t[17]
             q = off + i
-            buf[q, 0] += sx; buf[q, 1] += sy; buf[q, 2] += sz
-            buf[q, 3] += cx; buf[q, 4] += cy; buf[q, 5] += cz
-            buf[q, 6] += m00; buf[q, 7] += m11; buf[q, 8] += m22
-            buf[q, 9] += m01; buf[q, 10] += m02; buf[q, 11] += m12
-            buf[q, 12] += rx; buf[q, 13] += ry; buf[q, 14] += rz
-            buf[q, 15] += a0; buf[q, 16] += a1; buf[q, 17] += a2
-            buf[q, 18] += b0; buf[q, 19] += b1; buf[q, 20] += b2
-            buf[q, 21] += c0; buf[q, 22] += c1; buf[q, 23] += c2
-            buf[q, 24] += d0; buf[q, 25] += d1; buf[q, 26] += d2
-            buf[q, 27] += e0; buf[q, 28] += e1; buf[q, 29] += e2
-            buf[q, 30] += f0; buf[q, 31] += f1; buf[q, 32] += f2
+            for a in range(12):
+                buf[q, a] += sums[a]
+            buf[q, 12] += rx
+            buf[q, 13] += ry
+            buf[q, 14] += rz
+            for a in range(18):
+                buf[q, 15 + a] += gtau[a]
     for i in nb.prange(n_fluid):
         own = 0         # the row of i in its own chunk's band holds the total (no other i writes it)
         while bounds[own + 1] <= i:
@@ -528,10 +486,10 @@ def shift_pass_half(n_fluid, hl, sbuf, st, geo, ker, mat, opt, shift, field, dr,
                 for a in range(SHIFT_COLUMNS):
                     buf[p, a] += buf[q, a]
         t = buf[p]
-        rows.store_shift(i, shift, t[0], t[1], t[2], t[3], t[4], t[5], t[6], t[7], t[8], t[9],
-                         t[10], t[11], t[12], t[13], t[14], t[15], t[16], t[17], t[18], t[19],
-                         t[20], t[21], t[22], t[23], t[24], t[25], t[26], t[27], t[28], t[29],
-                         t[30], t[31], t[32], dr, dphi)
+        rows.store_shift(i, shift, (t[0], t[1], t[2], t[3], t[4], t[5], t[6], t[7], t[8], t[9],
+                                    t[10], t[11]), t[12], t[13], t[14],
+                         (t[15], t[16], t[17], t[18], t[19], t[20], t[21], t[22], t[23], t[24],
+                          t[25], t[26], t[27], t[28], t[29], t[30], t[31], t[32]), dr, dphi)
     for i in nb.prange(n_fluid):
         rows.apply_shift_row(i, st, mat, opt, shift, field, dr, dphi)
     if periodic:
@@ -707,7 +665,10 @@ class CpuBackend:
         """numerics.shifting: the neighbour list, then every fluid particle shifted (shift_pass)."""
         s = self.sim
         self.neighbours()
-        field = s.shift_field if s.shift_field.shape[0] else s.tau
+        field = s.tau
+        if s.shift_field.shape[0]:          # log-conformation: the shift corrects psi = log c
+            field = s.shift_field
+            shift_field_pass(s.n_fluid, s.st, s.mat, field)
         if s.half_gradient:
             shift_pass_half(s.n_fluid, self.hl, self._shift_scratch(), s.st, s.geo, s.ker, s.mat,
                             s.opt, s.shift, field, s.dr, s.dphi, s.periodic)

@@ -523,8 +523,9 @@ class CudaBackend:
         s = self.sim
         self.neighbours()
         nf = s.n_fluid
-        field = self.shift_field if s.shift_field.shape[0] else self.st.tau
+        field = self.st.tau
         if s.shift_field.shape[0]:          # log-conformation: the shift corrects psi = log c
+            field = self.shift_field
             _shift_field[_blocks(nf), THREADS](nf, self.st, s.mat, field)
         _shifting[_blocks(nf), THREADS](nf, self.nl, self.st, self.geo, s.ker, s.opt, s.shift,
                                         field, self.dr, self.dphi)
