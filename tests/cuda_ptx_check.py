@@ -94,6 +94,7 @@ cases = [
     vesph.load_case("drop-newtonian", tiny + ["numerics.scheme=paper", "numerics.density=summation",
                                               "numerics.negative_pressure=clip"]),
     vesph.load_case("drop-oldroyd-b", tiny + ["wall.boundary=fang2006"]),
+    vesph.load_case("drop-ptt", tiny + ["fluid.surface_tension=50.0", "wall.contact_angle=60.0"]),
     vesph.load_case("drop-ptt", tiny + ["numerics.wall_velocity=mirror",
                                         "numerics.wall_polymer_stress=constitutive"]),
     case_from_dict({"geometry": {"kind": "channel", "depth": 6e-4},

@@ -56,13 +56,18 @@ CASES = {
     "oldroyd-b-remedies": ("drop-oldroyd-b", TINY + [
         "numerics.packing=shells", "numerics.artificial_stress_frame=principal",
         "numerics.shifting=2.0", "numerics.shifting_correct=true"]),
+    # surface tension (fluid.surface_tension; its three passes) with a contact angle: sigma so
+    # large that the surface force is of the order of the other terms of dv, so that the
+    # comparison sees it; the drop one dx above the wall (the contact-angle normals)
+    "ptt-capillary": ("drop-ptt", TINY + ["fluid.surface_tension=50.0", "wall.contact_angle=60.0"]),
 }
 # (case, precision) pairs: every option in float64; the full vesph scheme and the fang2006 wall
 # also in float32
 RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64", "ptt-vesph-filter@float32",
         "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32", "ptt-consistent@float64",
         "channel-consistent@float64", "oldroyd-b-remedies@float64", "oldroyd-b-remedies@float32",
-        "fene-p-consistent@float64", "giesekus-consistent@float64", "fene-p-log@float64")
+        "fene-p-consistent@float64", "giesekus-consistent@float64", "fene-p-log@float64",
+        "ptt-capillary@float64")
 RATES = ("dv", "drho", "dtau", "L", "p", "tau", "s", "R", "v")
 STATE = ("x", "v", "rho", "tau", "p", "dv", "drho", "dtau")
 

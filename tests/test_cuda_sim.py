@@ -45,7 +45,8 @@ RTOL = {"float64": 1e-10, "float32": 1e-3}
 # principal axes, the consistent wall, the fang2006 wall, periodic walls, log-conformation) and
 # float32 once (about 12 s of the simulator each)
 RUNS = ("ptt-vesph-filter@float64", "ptt-vesph-filter@float32", "oldroyd-b-fang-vesph@float64",
-        "channel-consistent@float64", "oldroyd-b-remedies@float64", "fene-p-log@float64")
+        "channel-consistent@float64", "oldroyd-b-remedies@float64", "fene-p-log@float64",
+        "ptt-capillary@float64")
 # the rest (pytest -m slow, about a minute and a half more): the other models in the direct
 # formulation with the consistent wall, the paper scheme's summation density, more float32
 SLOW_RUNS = ("fene-p-consistent@float64", "giesekus-consistent@float64",

@@ -152,6 +152,9 @@ class Fluid(_Model):
     L2: float = Field(
         0.0, description="FENE extensibility L^2 (fene-p, fene-cr), > 3; 0 otherwise"
     )
+    surface_tension: float = Field(
+        0.0, ge=0, description="surface tension sigma against the surrounding gas, N/m (water 0.072); 0 = off (the paper)"
+    )
 
     @property
     def eta_total(self) -> float:
@@ -205,6 +208,9 @@ class Wall(_Model):
     layers: int = Field(3, ge=1, description="wall particle layers below z = 0")
     boundary: Literal["improved", "fang2006"] = Field(
         "improved", description="wall boundary treatment"
+    )
+    contact_angle: float = Field(
+        90.0, gt=0, le=180, description="static contact angle of the fluid on the wall, degrees (with fluid.surface_tension > 0)"
     )
 
 

@@ -106,6 +106,25 @@ def case_summary(case, rate=None, rate_source=None) -> dict:
             "rate_source": rate_source or "given"}
 
 
+def dimensionless_numbers(case) -> dict:
+    """The drop's Re = rho0 V D / eta0, We = rho0 V^2 D / sigma, Wi = lambda1 V / D (a polymer),
+    Oh = eta0 / sqrt(rho0 sigma D) and Fr = V^2 / (|g| D), with V = |drop.velocity|, D the
+    diameter and eta0 = eta_s + eta_p; inf where sigma or g is 0, and {} for a case without a drop."""
+    if case.geometry.kind != "drop":
+        return {}
+    f, D = case.fluid, case.drop.diameter
+    V = math.sqrt(sum(v * v for v in case.drop.velocity))
+    g = math.sqrt(sum(gi * gi for gi in case.numerics.gravity))
+    sigma = f.surface_tension
+    out = {"Re": f.rho0 * V * D / f.eta_total,
+           "We": f.rho0 * V * V * D / sigma if sigma > 0 else math.inf}
+    if f.model != "newtonian":
+        out["Wi"] = f.lambda1 * V / D
+    out["Oh"] = f.eta_total / math.sqrt(f.rho0 * sigma * D) if sigma > 0 else math.inf
+    out["Fr"] = V * V / (g * D) if g > 0 else math.inf
+    return out
+
+
 def format_summary(case, rate=None, rate_source=None) -> str:
     """The text `vesph info` prints."""
     s = case_summary(case, rate, rate_source)
@@ -116,6 +135,10 @@ def format_summary(case, rate=None, rate_source=None) -> str:
              f"   total {c['total']}",
              f"  dx {case.numerics.dx:.4g} m   h {s['h']:.4g} m   particle mass {s['mass']:.4g} kg",
              f"  dt {s['dt']:.4g} s" + ("  (auto: the smallest bound)" if case.numerics.dt == "auto" else "")]
+    numbers = dimensionless_numbers(case)
+    if numbers:
+        lines.insert(3, "  numbers     " + "   ".join(f"{k} {v:.4g}" for k, v in numbers.items())
+                     + "   (V = |drop.velocity|, D = drop.diameter, eta0 = eta_s + eta_p)")
     for b in s["bounds"]:
         ok = "ok" if s["dt"] <= b.dt_max else "EXCEEDED"
         lines.append(f"  bound {b.name:<11} dt <= {b.dt_max:.4g} s  ({b.formula})  {ok}"

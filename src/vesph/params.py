@@ -111,7 +111,8 @@ class Options(NamedTuple):
     neighbours enter continuity and the artificial viscosity with v = 0
     (numerics.wall_velocity_continuity = "wall"); solvent_laplacian: the solvent's viscous force
     in Morris et al. (1997)'s pair form, not in sigma (numerics.solvent_viscosity = "laplacian");
-    log_conformation: stress_formulation = "log-conformation" (the kicks integrate log c).
+    log_conformation: stress_formulation = "log-conformation" (the kicks integrate log c);
+    surface_tension: fluid.surface_tension > 0 (the passes of :class:`Surface`).
     """
     delta: float
     alpha: float
@@ -134,6 +135,45 @@ class Options(NamedTuple):
     wall_own_velocity: bool = False
     solvent_laplacian: bool = False
     log_conformation: bool = False
+    surface_tension: bool = False
+
+
+class Surface(NamedTuple):
+    """fluid.surface_tension (rows.surface_normal_row, curvature_row, surface_force_row).
+
+    normal (nf, 3) 1/m: n_i = -sum_j V_j grad_i W_ij over fluid and wall neighbours (outward);
+    unit (nf, 3): its unit vector, turned to the contact angle next to the wall, 0 where
+    |n| < n_min; kappa (nf,) 1/m: div of the unit normal; sigma N/m; cos_theta, sin_theta of
+    wall.contact_angle; n_min 1/m = NORMAL_MIN / h; depth m = CURVATURE_DEPTH h."""
+    normal: np.ndarray
+    unit: np.ndarray
+    kappa: np.ndarray
+    sigma: float
+    cos_theta: float
+    sin_theta: float
+    n_min: float
+    depth: float
+
+
+# a particle has a surface normal where |n| h > NORMAL_MIN: a flat surface of the cubic spline
+# has |n| h = 0.7 at its outer particles (the kernel's integral over the plane through them),
+# the interior 0 up to round-off and particle disorder
+NORMAL_MIN = 0.1
+# the curvature of rows.curvature_row is that of the surface layer's interior side: on a packed
+# sphere of radius R it is 2 / (R - 0.82 h) (0.817, 0.812, 0.819, 0.831 at R / dx = 8, 12, 16, 20;
+# h = 1.5 dx), and physics.surface_curvature takes it out to the surface
+CURVATURE_DEPTH = 0.82
+
+
+def surface_of(case, n_fluid, h, dtype) -> Surface:
+    """The :class:`Surface` of a case (arrays of n_fluid rows, or 0 without surface tension)."""
+    import math
+    on = case.fluid.surface_tension > 0.0
+    n = n_fluid if on else 0
+    theta = math.radians(case.wall.contact_angle)
+    return Surface(np.zeros((n, 3), dtype), np.zeros((n, 3), dtype), np.zeros(n, dtype),
+                   dtype(case.fluid.surface_tension), dtype(math.cos(theta)),
+                   dtype(math.sin(theta)), dtype(NORMAL_MIN / h), dtype(CURVATURE_DEPTH * h))
 
 
 class Shift(NamedTuple):
@@ -200,7 +240,8 @@ def options_of(case) -> dict:
         principal=n.artificial_stress_frame == "principal",
         wall_own_velocity=n.wall_velocity_continuity == "wall",
         solvent_laplacian=n.solvent_viscosity == "laplacian",
-        log_conformation=polymer and n.stress_formulation == "log-conformation")
+        log_conformation=polymer and n.stress_formulation == "log-conformation",
+        surface_tension=case.fluid.surface_tension > 0.0)
 
 
 def shift_of(case, dt) -> dict:
@@ -257,7 +298,7 @@ def tuples_of(values: dict):
                     wall_compression=False, shepard_tau=True, wall_hydrostatic=False,
                     diffusion_hydrostatic=False, wall_no_slip=False, polymer=True, clip_negative=False,
                     kick_rho=True, principal=False, wall_own_velocity=False, solvent_laplacian=False,
-                    log_conformation=False)
+                    log_conformation=False, surface_tension=False)
     o = {k: get(k, d) for k, d in defaults.items()}
     o["b_shear"] = o["b"] if o["b_shear"] is None else o["b_shear"]
     o["use_art"] = o["b"] > 0.0 if o["use_art"] is None else o["use_art"]

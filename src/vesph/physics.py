@@ -726,6 +726,63 @@ def separation(x, i, j, period):
 
 
 # --------------------------------------------------------------------------------------------
+# Surface tension (fluid.surface_tension, wall.contact_angle; docs/numerics.md, "Surface tension"):
+# a continuum surface force (Brackbill, Kothe & Zemach 1992) in the free-surface form that
+# balances vesph's own pressure sum at the surface, with Brackbill's contact-angle condition
+# --------------------------------------------------------------------------------------------
+
+
+@register_jitable
+def contact_angle_normal(nx, ny, nz, wx, wy, wz, cos_theta, sin_theta):
+    """The unit outward normal of the free surface (n / |n|, |n| > 0) at a particle next to the
+    wall, turned to the static contact angle theta (Brackbill et al. 1992): t sin theta +
+    n_w cos theta, with n_w = w / |w| the wall's normal into the fluid and t the unit part of
+    n / |n| along the wall. Where n has no part along the wall (|t| < 1e-3) it stays n / |n|."""
+    inv = like(nx, 1.0) / math.sqrt(nx * nx + ny * ny + nz * nz)
+    ux = nx * inv
+    uy = ny * inv
+    uz = nz * inv
+    w = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if not w > like(w, 0.0):
+        return ux, uy, uz
+    wx = wx / w
+    wy = wy / w
+    wz = wz / w
+    un = ux * wx + uy * wy + uz * wz
+    tx = ux - un * wx
+    ty = uy - un * wy
+    tz = uz - un * wz
+    t = math.sqrt(tx * tx + ty * ty + tz * tz)
+    if not t > like(t, 1e-3):
+        return ux, uy, uz
+    s = sin_theta / t
+    return tx * s + wx * cos_theta, ty * s + wy * cos_theta, tz * s + wz * cos_theta
+
+
+@register_jitable
+def surface_curvature(kappa, depth):
+    """The curvature at the surface, 1/m, of a curvature kappa (1/m) estimated depth (m) inside
+    it: kappa / (1 + depth kappa / 2), the mean curvature 2 / r of a sphere followed outward from
+    r to r + depth (concave, kappa < 0, likewise); the denominator is kept >= 1/2."""
+    d = like(kappa, 1.0) + like(kappa, 0.5) * depth * kappa
+    return kappa / max(d, like(kappa, 0.5))
+
+
+@register_jitable
+def surface_tension_acceleration(sigma, kappa, rho, nx, ny, nz):
+    """The surface force on particle i, m/s^2: -2 sigma kappa_i n_i / rho_i.
+
+    n_i = -sum_j V_j grad_i W_ij (1/m, outward, fluid and wall neighbours) is the part of the
+    kernel's support that lies outside the fluid; the symmetric pressure sum of eq. 15 pushes a
+    particle of uniform pressure P outward by 2 P n_i / rho_i, so this force holds it where
+    P = sigma kappa, the Young-Laplace jump, at every depth of the surface layer. kappa: the mean
+    curvature at the surface (1/m; 2/R on a sphere, :func:`surface_curvature`), sigma N/m,
+    rho kg/m^3."""
+    f = -(sigma + sigma) * kappa / rho
+    return f * nx, f * ny, f * nz
+
+
+# --------------------------------------------------------------------------------------------
 # The comparison wall of Fang et al. (2006) (wall.boundary = "fang2006", docs/walls.md)
 # --------------------------------------------------------------------------------------------
 

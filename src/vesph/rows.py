@@ -26,7 +26,8 @@ from .physics import (laplacian_viscosity_pair, add9, artificial_stress, artific
                       momentum_pair, no_slip_gradient, no_slip_velocity, pair_stress,
                       principal_artificial_stress, separation, separation_to,
                       shepard_weight, shifting_weight, surface_shift, sym3_eigenvalues,
-                      total_stress, velocity_gradient_pair, wall_shepard_pressure, hydrostatic_density_step)
+                      total_stress, velocity_gradient_pair, wall_shepard_pressure, hydrostatic_density_step,
+                      contact_angle_normal, surface_curvature, surface_tension_acceleration)
 from .physics import (fene_cr_conformation, fene_cr_log_source, fene_cr_stress_rate,
                       fene_p_conformation, fene_p_log_source, fene_p_stress_rate,
                       giesekus_log_source, giesekus_stress_rate, log_conformation_rate,
@@ -834,6 +835,121 @@ def shift_tau_guarded(i, tau, dphi, mat):
 # --------------------------------------------------------------------------------------------
 # Time integration (kick-drift-kick) and periodic wrap
 # --------------------------------------------------------------------------------------------
+
+
+# --------------------------------------------------------------------------------------------
+# Surface tension (fluid.surface_tension; physics.surface_tension_acceleration): three passes,
+# the normals, then the curvature from the normals, then the force after the momentum pass
+# --------------------------------------------------------------------------------------------
+
+
+@register_jitable
+def surface_normal_row(i, n_fluid, nl, st, geo, ker, sf):
+    """Fluid row i: sf.normal[i] = n_i = -sum_j V_j grad_i W_ij over every neighbour, fluid and
+    wall (1/m; the wall fills the kernel like fluid, so a wetted wall is no free surface), and
+    sf.unit[i], its unit vector (0 where |n_i| < sf.n_min), turned to the contact angle
+    (physics.contact_angle_normal) if a wall particle is within h."""
+    h = ker.h
+    z = like(h, 0.0)
+    support = like(h, 2.0) * h
+    start, nbr = nl
+    x = st.x
+    rho = st.rho
+    period = geo.period
+    nx = z
+    ny = z
+    nz = z
+    wx = z
+    wy = z
+    wz = z
+    near_wall = False
+    for k in range(start[i], start[i + 1]):
+        j = nbr[k]
+        dx, dy, dz, r = separation(x, i, j, period)
+        if r >= support or not r > z:
+            continue
+        gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+        vol = ker.mass / rho[j]
+        nx -= vol * gx
+        ny -= vol * gy
+        nz -= vol * gz
+        if j >= n_fluid:
+            wx -= vol * gx
+            wy -= vol * gy
+            wz -= vol * gz
+            near_wall = near_wall or r < h
+    sf.normal[i, 0] = nx
+    sf.normal[i, 1] = ny
+    sf.normal[i, 2] = nz
+    ux = z
+    uy = z
+    uz = z
+    if nx * nx + ny * ny + nz * nz > sf.n_min * sf.n_min:
+        if near_wall:
+            ux, uy, uz = contact_angle_normal(nx, ny, nz, wx, wy, wz, sf.cos_theta, sf.sin_theta)
+        else:
+            inv = like(h, 1.0) / math.sqrt(nx * nx + ny * ny + nz * nz)
+            ux = nx * inv
+            uy = ny * inv
+            uz = nz * inv
+    sf.unit[i, 0] = ux
+    sf.unit[i, 1] = uy
+    sf.unit[i, 2] = uz
+
+
+@register_jitable
+def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
+    """Fluid row i with a unit normal: sf.kappa[i] = div of the unit normal u (1/m), the corrected
+    gradient over the fluid neighbours that have one: grad u = G A^-1 with G = sum_j V_j
+    (u_j - u_i) (x) grad_i W_ij and A = sum_j V_j (x_j - x_i) (x) grad_i W_ij (exact for a linear
+    u on a one-sided support; physics.corrected_gradient, which falls back to G where
+    det A < opt.det_min). 0 without a normal."""
+    h = ker.h
+    z = like(h, 0.0)
+    ux = sf.unit[i, 0]
+    uy = sf.unit[i, 1]
+    uz = sf.unit[i, 2]
+    if ux == z and uy == z and uz == z:
+        sf.kappa[i] = z
+        return
+    support = like(h, 2.0) * h
+    start, nbr = nl
+    x = st.x
+    rho = st.rho
+    period = geo.period
+    u = sf.unit
+    gsum = _zero9(z)
+    asum = gsum
+    for k in range(start[i], start[i + 1]):
+        j = nbr[k]
+        if j >= n_fluid:
+            continue
+        if u[j, 0] == z and u[j, 1] == z and u[j, 2] == z:
+            continue
+        dx, dy, dz, r = separation(x, i, j, period)
+        if r >= support or not r > z:
+            continue
+        gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+        vol = ker.mass / rho[j]
+        gsum = add9(gsum, velocity_gradient_pair(vol, u[j, 0] - ux, u[j, 1] - uy, u[j, 2] - uz,
+                                                 gx, gy, gz))
+        asum = add9(asum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
+    g = corrected_gradient(gsum[0], gsum[1], gsum[2], gsum[3], gsum[4], gsum[5], gsum[6],
+                           gsum[7], gsum[8], asum[0], asum[1], asum[2], asum[3], asum[4],
+                           asum[5], asum[6], asum[7], asum[8], opt.det_min)
+    sf.kappa[i] = g[0] + g[4] + g[8]
+
+
+@register_jitable
+def surface_force_row(i, st, rt, sf):
+    """Fluid row i: dv_i/dt += -2 sigma kappa n_i / rho_i (physics.surface_tension_acceleration)
+    with kappa_i taken out to the surface (physics.surface_curvature), after the momentum pass."""
+    kappa = surface_curvature(sf.kappa[i], sf.depth)
+    a = surface_tension_acceleration(sf.sigma, kappa, st.rho[i], sf.normal[i, 0],
+                                     sf.normal[i, 1], sf.normal[i, 2])
+    rt.dv[i, 0] += a[0]
+    rt.dv[i, 1] += a[1]
+    rt.dv[i, 2] += a[2]
 
 
 @register_jitable

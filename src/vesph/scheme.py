@@ -14,8 +14,11 @@ fang_wall           wall.boundary = "fang2006": every wall particle from its mir
 mirror_velocity     numerics.wall_velocity = "mirror": wall-out v, the no-slip image
 gradient            fluid: L (eq. 11), d rho/dt (eq. 9); wall-on: p, tau (eq. 16), L
 copy_wall_out       improved wall: wall-out p, tau, L from the linked wall-on particle
+surface_normal      fluid.surface_tension > 0: the surface normal n = -sum V grad W, its unit
+curvature           fluid.surface_tension > 0: kappa = div of the unit normal
 stress              s = sigma / rho^2 (eq. 3), R (eq. 14) of every particle
 momentum            fluid: dv/dt (eq. 15), d tau/dt (eq. 12)
+surface_force       fluid.surface_tension > 0: dv/dt += -2 sigma kappa n / rho
 wall_stress_rate    numerics.wall_polymer_stress = "constitutive": d tau/dt of the wall-on particles
 ================== =========================================================================
 
@@ -54,7 +57,12 @@ def rate_passes(case) -> tuple[str, ...]:
     passes.append("gradient")
     if not fang:
         passes.append("copy_wall_out")
+    capillary = case.fluid.surface_tension > 0.0
+    if capillary:
+        passes += ["surface_normal", "curvature"]
     passes += ["stress", "momentum"]
+    if capillary:
+        passes.append("surface_force")
     if wall_tau:
         passes.append("wall_stress_rate")
     return tuple(passes)

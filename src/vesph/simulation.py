@@ -28,7 +28,7 @@ from .case import SEARCH_SKIN
 from .diagnostics import fluid_diagnostics, min_conformation_eigenvalue
 from .geometry import build_layout, domain_bounds, particle_mass
 from .params import (Geometry, Kernel, Options, Rates, Shift, State, Walls, material_of,
-                     options_of, shift_of, typed_tuple)
+                     options_of, shift_of, surface_of, typed_tuple)
 from .physics import eos_density, kernel_w
 from .stability import choose_dt, likely_cause
 from .wall_setup import fang_static, out_mirror_points, wall_on_normals, wall_on_static
@@ -91,6 +91,11 @@ class Simulation:
             surface = case.geometry.depth + 0.5 * n.dx
             for i in range(nf):
                 self.rho[i] = eos_density(f.rho0 * g * (surface - lay.x[i, 2]), f.rho0, n.sound_speed)
+        if case.geometry.kind == "drop" and f.surface_tension > 0.0:
+            # a drop holds its Young-Laplace pressure 2 sigma / R from the start (a drop at rest
+            # stays at rest instead of ringing from p = 0)
+            laplace = 4.0 * f.surface_tension / case.drop.diameter
+            self.rho[:nf] = eos_density(laplace, f.rho0, n.sound_speed)
         self.p = np.zeros(N, ft)
         self.tau = np.zeros((N, 6), ft)
         self.L = np.zeros((N, 9), ft)
@@ -171,6 +176,8 @@ class Simulation:
         log_shift = self.opt.log_conformation and self.shift.correct and n.shifting > 0
         self.shift_field = np.zeros((nf if log_shift else 0, 6), ft)
         self.geo = Geometry(self.period, self.box_origin, self.gravity)
+        # fluid.surface_tension: the normals and curvature (rows.surface_normal_row, ...)
+        self.sf = surface_of(case, nf, self.h, self.dtype)
         self.wl = Walls(lay.link, normal, rho_static.astype(ft), wstart, wnbr, out_mirror,
                         fang_mirror, fang_rho)
         self.passes = scheme.rate_passes(case)

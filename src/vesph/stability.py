@@ -15,7 +15,9 @@ def stability_bounds(case) -> list[Bound]:
     """The explicit stability limits of a case (h = h_factor dx), in s.
 
     acoustic dt <= 0.4 h / c; viscous dt <= 0.125 h^2 rho0 / eta, with eta = eta_s when a polymer
-    stress is integrated separately and eta_s + eta_p for Newtonian; body force dt <= 0.25 sqrt(h / |g|).
+    stress is integrated separately and eta_s + eta_p for Newtonian; body force dt <= 0.25 sqrt(h / |g|);
+    with fluid.surface_tension sigma > 0, capillary dt <= 0.25 sqrt(rho0 h^3 / (2 pi sigma))
+    (Brackbill, Kothe & Zemach 1992).
     """
     n = case.numerics
     h = n.h
@@ -26,6 +28,10 @@ def stability_bounds(case) -> list[Bound]:
     g = math.sqrt(sum(gi * gi for gi in n.gravity))
     if g > 0.0:
         bounds.append(Bound("body force", 0.25 * math.sqrt(h / g), "0.25 sqrt(h / |g|)"))
+    sigma = case.fluid.surface_tension
+    if sigma > 0.0:
+        bounds.append(Bound("capillary", 0.25 * math.sqrt(case.fluid.rho0 * h ** 3 / (2.0 * math.pi * sigma)),
+                            "0.25 sqrt(rho0 h^3 / (2 pi sigma))"))
     return bounds
 
 

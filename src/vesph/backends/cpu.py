@@ -88,6 +88,27 @@ def momentum_pass(n_fluid, nl, st, rt, geo, ker, mat, opt):
 
 
 @nb.njit(parallel=True, cache=True)
+def surface_normal_pass(n_fluid, nl, st, geo, ker, sf):
+    """rows.surface_normal_row over the fluid (fluid.surface_tension)."""
+    for i in nb.prange(n_fluid):
+        rows.surface_normal_row(i, n_fluid, nl, st, geo, ker, sf)
+
+
+@nb.njit(parallel=True, cache=True)
+def curvature_pass(n_fluid, nl, st, geo, ker, opt, sf):
+    """rows.curvature_row over the fluid, after every normal is known."""
+    for i in nb.prange(n_fluid):
+        rows.curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf)
+
+
+@nb.njit(parallel=True, cache=True)
+def surface_force_pass(n_fluid, st, rt, sf):
+    """rows.surface_force_row over the fluid, after the momentum pass."""
+    for i in nb.prange(n_fluid):
+        rows.surface_force_row(i, st, rt, sf)
+
+
+@nb.njit(parallel=True, cache=True)
 def wall_stress_rate_pass(n_fluid, st, rt, wl, mat, opt):
     """rows.wall_stress_rate_row for every wall-on particle (constitutive wall-on stress)."""
     for k in nb.prange(rt.dtau_wall.shape[0]):
@@ -647,6 +668,18 @@ class CpuBackend:
             momentum_pass_half(s.n_fluid, self.hl, s.st, s.rt, s.geo, s.ker, s.mat, s.opt)
         else:
             momentum_pass(s.n_fluid, self.nl, s.st, s.rt, s.geo, s.ker, s.mat, s.opt)
+
+    def surface_normal(self):
+        s = self.sim
+        surface_normal_pass(s.n_fluid, self.nl, s.st, s.geo, s.ker, s.sf)
+
+    def curvature(self):
+        s = self.sim
+        curvature_pass(s.n_fluid, self.nl, s.st, s.geo, s.ker, s.opt, s.sf)
+
+    def surface_force(self):
+        s = self.sim
+        surface_force_pass(s.n_fluid, s.st, s.rt, s.sf)
 
     def wall_stress_rate(self):
         s = self.sim

@@ -225,6 +225,24 @@ if cuda is not None:
             rows.momentum_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt)
 
     @cuda.jit
+    def _surface_normal(n_fluid, nl, st, geo, ker, sf):
+        i = cuda.grid(1)
+        if i < n_fluid:
+            rows.surface_normal_row(i, n_fluid, nl, st, geo, ker, sf)
+
+    @cuda.jit
+    def _curvature(n_fluid, nl, st, geo, ker, opt, sf):
+        i = cuda.grid(1)
+        if i < n_fluid:
+            rows.curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf)
+
+    @cuda.jit
+    def _surface_force(n_fluid, st, rt, sf):
+        i = cuda.grid(1)
+        if i < n_fluid:
+            rows.surface_force_row(i, st, rt, sf)
+
+    @cuda.jit
     def _wall_stress_rate(n_wall_on, n_fluid, st, rt, wl, mat, opt):
         k = cuda.grid(1)
         if k < n_wall_on:
@@ -304,6 +322,8 @@ class CudaBackend:
         self.dr = _device(sim.dr)           # the shift's scratch (numerics.shifting)
         self.shift_field = _device(sim.shift_field)
         self.dphi = _device(sim.dphi)
+        # fluid.surface_tension: the normals' and curvature's scratch on the device
+        self.sf = type(sim.sf)(*(_device(a) if isinstance(a, np.ndarray) else a for a in sim.sf))
         self._grid(sim)
         self.nl = self.pl_fang = self.pl_out = None
 
@@ -503,6 +523,20 @@ class CudaBackend:
         s = self.sim
         _momentum[_blocks(s.n_fluid), THREADS](s.n_fluid, self.nl, self.st, self.rt, self.geo,
                                                s.ker, s.mat, s.opt)
+
+    def surface_normal(self):
+        s = self.sim
+        _surface_normal[_blocks(s.n_fluid), THREADS](s.n_fluid, self.nl, self.st, self.geo,
+                                                     s.ker, self.sf)
+
+    def curvature(self):
+        s = self.sim
+        _curvature[_blocks(s.n_fluid), THREADS](s.n_fluid, self.nl, self.st, self.geo, s.ker,
+                                                s.opt, self.sf)
+
+    def surface_force(self):
+        s = self.sim
+        _surface_force[_blocks(s.n_fluid), THREADS](s.n_fluid, self.st, self.rt, self.sf)
 
     def wall_stress_rate(self):
         s = self.sim

@@ -1,0 +1,125 @@
+"""Surface tension (fluid.surface_tension, wall.contact_angle): the continuum surface force of
+vesph.physics.surface_tension_acceleration with its normals and curvature (vesph.rows).
+
+The static drop: R = 1 mm of a Newtonian fluid (rho0 = 1000 kg/m^3, eta = 0.05 Pa s,
+sigma = 0.07 N/m), no gravity, far above a small wall, c = 5 m/s, dt = 5e-6 s (a third of the
+acoustic bound: at the bound itself, 0.4 h / c, the static drop rings up within 2 ms whatever
+sigma). Its Young-Laplace pressure is 2 sigma / R = 140 Pa. The fast test runs R / dx = 8
+(2,145 particles); docs/validation.md runs R / dx = 20.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from vesph import load_case
+from vesph.case import CaseError
+from vesph.info import dimensionless_numbers
+from vesph.physics import contact_angle_normal, surface_curvature
+from vesph.scheme import rate_passes
+from vesph.simulation import Simulation
+from vesph.stability import stability_bounds
+
+R, SIGMA, ETA = 1e-3, 0.07, 0.05
+
+
+def static_drop(n_per_radius, *extra):
+    dx = R / n_per_radius
+    return load_case("drop-newtonian", [
+        f"numerics.dx={dx}", f"fluid.eta_s={ETA}", "fluid.eta_p=0.0",
+        f"fluid.surface_tension={SIGMA}", f"drop.diameter={2 * R}",
+        f"drop.center=[0.0, 0.0, {R + 10 * dx}]", "drop.velocity=[0.0, 0.0, 0.0]",
+        f"wall.half_width={R + 2 * dx}", "numerics.gravity=[0.0, 0.0, 0.0]",
+        "numerics.sound_speed=5.0", "numerics.dt=5e-6", "run.t_end=0.002", *extra])
+
+
+def test_contact_angle_normal_turns_the_normal_to_the_angle():
+    # a normal pointing out of the drop's side and a little into the wall (z = 0, fluid above)
+    for theta in (30.0, 60.0, 90.0, 120.0, 150.0):
+        t = math.radians(theta)
+        u = contact_angle_normal(1.0, 0.0, -0.2, 0.0, 0.0, 3.0, math.cos(t), math.sin(t))
+        assert np.allclose(u, (math.sin(t), 0.0, math.cos(t)), atol=1e-14)
+    # no part along the wall: left alone
+    assert np.allclose(contact_angle_normal(0.0, 0.0, 2.0, 0.0, 0.0, 1.0, 0.5, 0.866), (0, 0, 1))
+
+
+def test_surface_curvature_follows_a_sphere_outward():
+    # the mean curvature 2 / r at r = 0.9 mm, taken 0.1 mm out: 2 / 1 mm; concave likewise
+    assert surface_curvature(2.0 / 0.9e-3, 0.1e-3) == pytest.approx(2.0 / 1e-3, rel=1e-12)
+    assert surface_curvature(-2.0 / 1.1e-3, 0.1e-3) == pytest.approx(-2.0 / 1e-3, rel=1e-12)
+
+
+def test_curvature_of_the_packed_sphere_at_its_surface():
+    """Every particle with a normal, on the shell-packed sphere at t = 0: the surface curvature
+    (|n|-weighted mean of rows.curvature_row's, taken out by physics.surface_curvature) is 2 / R
+    within 2% (the rows' own scatter is +-10% at R / dx = 12)."""
+    sim = Simulation(static_drop(12))
+    sf = sim.sf
+    has = sf.kappa != 0
+    w = np.linalg.norm(sf.normal[has], axis=1)
+    k = np.array([surface_curvature(x, float(sf.depth)) for x in sf.kappa[has]])
+    assert has.sum() > 0.15 * sim.n_fluid
+    assert (k * w).sum() / w.sum() == pytest.approx(2.0 / R, rel=0.02)
+    # the interior has no normal: only the outer two shells
+    r = np.linalg.norm(sim.x[:sim.n_fluid] - np.array(sim.case.drop.center), axis=1)
+    assert r[has].min() > R - 3 * sim.case.numerics.dx
+
+
+def test_static_drop_holds_the_laplace_pressure():
+    """R / dx = 8 to t = 2 ms: the mean pressure inside r < R / 2 is 2 sigma / R within 5%
+    (measured 0.986 at 1.6 ms, 0.962 at 16 ms), and the rms velocity, the spurious current, is
+    below 3e-3 of the capillary velocity sigma / eta (measured 1.4e-3 at this resolution)."""
+    sim = Simulation(static_drop(8))
+    nf = sim.n_fluid
+    for _ in range(400):
+        sim.step()
+    x = sim.x[:nf]
+    r = np.linalg.norm(x - x.mean(axis=0), axis=1)
+    p_in = sim.p[:nf][r < 0.5 * R].mean()
+    assert p_in == pytest.approx(2 * SIGMA / R, rel=0.05)
+    v_rms = np.sqrt((sim.v[:nf] ** 2).sum(axis=1).mean())
+    assert v_rms < 3e-3 * SIGMA / ETA
+    assert np.isfinite(sim.v[:nf]).all()
+
+
+def test_a_drop_starts_with_its_laplace_pressure():
+    sim = Simulation(static_drop(6))
+    assert np.allclose(sim.p[:sim.n_fluid], 4 * SIGMA / (2 * R), rtol=1e-9)
+
+
+def test_surface_tension_off_adds_no_pass():
+    case = load_case("drop-ptt")
+    assert case.fluid.surface_tension == 0.0
+    assert not {"surface_normal", "curvature", "surface_force"} & set(rate_passes(case))
+    on = rate_passes(static_drop(6))
+    assert on.index("surface_normal") < on.index("curvature") < on.index("momentum") \
+        < on.index("surface_force")
+
+
+def test_capillary_bound_and_the_dimensionless_numbers():
+    case = load_case("drop-ptt", ["fluid.surface_tension=0.07"])
+    cap = [b for b in stability_bounds(case) if b.name == "capillary"]
+    h = case.numerics.h
+    assert cap and cap[0].dt_max == pytest.approx(0.25 * math.sqrt(1000.0 * h ** 3 / (2 * math.pi * 0.07)))
+    assert not [b for b in stability_bounds(load_case("drop-ptt")) if b.name == "capillary"]
+    num = dimensionless_numbers(case)
+    # V = 1 m/s, D = 0.02 m, eta0 = 4 Pa s, lambda1 = 0.02 s, g = 9.81 m/s^2
+    assert num["Re"] == pytest.approx(1000 * 1 * 0.02 / 4.0)
+    assert num["We"] == pytest.approx(1000 * 1 * 0.02 / 0.07)
+    assert num["Wi"] == pytest.approx(1.0)
+    assert num["Oh"] == pytest.approx(4.0 / math.sqrt(1000 * 0.07 * 0.02))
+    assert num["Fr"] == pytest.approx(1 / (9.81 * 0.02))
+    assert dimensionless_numbers(load_case("drop-ptt"))["We"] == math.inf
+
+
+@pytest.mark.parametrize("key, value, words", [
+    ("fluid.surface_tension", "-0.01", "[fluid] surface_tension"),
+    ("wall.contact_angle", "0.0", "[wall] contact_angle"),
+    ("wall.contact_angle", "200.0", "[wall] contact_angle"),
+])
+def test_bad_surface_keys_are_one_line(key, value, words):
+    with pytest.raises(CaseError) as err:
+        load_case("drop-ptt", [f"{key}={value}"])
+    msg = str(err.value)
+    assert words in msg and "\n" not in msg
