@@ -144,7 +144,8 @@ class Surface(NamedTuple):
     normal (nf, 3) 1/m: n_i = -sum_j V_j grad_i W_ij over fluid and wall neighbours (outward);
     unit (nf, 3): its unit vector, turned to the contact angle next to the wall, 0 where
     |n| < n_min; kappa (nf,) 1/m: div of the unit normal; sigma N/m; cos_theta, sin_theta of
-    wall.contact_angle; n_min 1/m = NORMAL_MIN / h; depth m = CURVATURE_DEPTH h."""
+    wall.contact_angle; n_min 1/m = NORMAL_MIN / h; depth m = CURVATURE_DEPTH h; wall_reach m =
+    CONTACT_REACH dx: a fluid particle with a wall particle closer than this takes the contact angle."""
     normal: np.ndarray
     unit: np.ndarray
     kappa: np.ndarray
@@ -153,6 +154,7 @@ class Surface(NamedTuple):
     sin_theta: float
     n_min: float
     depth: float
+    wall_reach: float
 
 
 # a particle has a surface normal where |n| h > NORMAL_MIN: a flat surface of the cubic spline
@@ -163,6 +165,9 @@ NORMAL_MIN = 0.1
 # sphere of radius R it is 2 / (R - 0.82 h) (0.817, 0.812, 0.819, 0.831 at R / dx = 8, 12, 16, 20;
 # h = 1.5 dx), and physics.surface_curvature takes it out to the surface
 CURVATURE_DEPTH = 0.82
+# the fluid particles next to the wall: the first lattice layer (dx above the wall-on plane) and a
+# shell-packed drop's lowest particles (1.5 dx above it), not the second layer (2 dx)
+CONTACT_REACH = 1.6
 
 
 def surface_of(case, n_fluid, h, dtype) -> Surface:
@@ -173,7 +178,8 @@ def surface_of(case, n_fluid, h, dtype) -> Surface:
     theta = math.radians(case.wall.contact_angle)
     return Surface(np.zeros((n, 3), dtype), np.zeros((n, 3), dtype), np.zeros(n, dtype),
                    dtype(case.fluid.surface_tension), dtype(math.cos(theta)),
-                   dtype(math.sin(theta)), dtype(NORMAL_MIN / h), dtype(CURVATURE_DEPTH * h))
+                   dtype(math.sin(theta)), dtype(NORMAL_MIN / h), dtype(CURVATURE_DEPTH * h),
+                   dtype(CONTACT_REACH * case.numerics.dx))
 
 
 class Shift(NamedTuple):

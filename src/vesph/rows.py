@@ -848,7 +848,7 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, sf):
     """Fluid row i: sf.normal[i] = n_i = -sum_j V_j grad_i W_ij over every neighbour, fluid and
     wall (1/m; the wall fills the kernel like fluid, so a wetted wall is no free surface), and
     sf.unit[i], its unit vector (0 where |n_i| < sf.n_min), turned to the contact angle
-    (physics.contact_angle_normal) if a wall particle is within h."""
+    (physics.contact_angle_normal) if a wall particle is within sf.wall_reach."""
     h = ker.h
     z = like(h, 0.0)
     support = like(h, 2.0) * h
@@ -877,7 +877,7 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, sf):
             wx -= vol * gx
             wy -= vol * gy
             wz -= vol * gz
-            near_wall = near_wall or r < h
+            near_wall = near_wall or r < sf.wall_reach
     sf.normal[i, 0] = nx
     sf.normal[i, 1] = ny
     sf.normal[i, 2] = nz

@@ -1,0 +1,241 @@
+"""Validation case 8: surface tension (fluid.surface_tension, wall.contact_angle).
+
+    python -m vesph.validation.capillary [--cases laplace oscillation sessile]
+        [--resolutions 8 12 20] [--angles 60 90 120] [--plot docs/validation/capillary.png]
+        [--markdown docs/validation.md]
+
+A drop of radius R = 1 mm (rho0 = 1000 kg/m^3, sigma = 0.07 N/m, Newtonian), no gravity,
+c = 5 m/s, dt = 5e-6 s, R / dx particles per radius:
+
+* ``laplace``: at rest, far above a small wall, eta = 0.05 Pa s, 4 ms. The mean pressure inside
+  r < R / 2 over the last ms against 2 sigma / R (Young-Laplace), and the spurious current (the
+  rms speed over the last ms) against the capillary velocity sigma / eta.
+* ``oscillation``: the same drop, eta = 0.005 Pa s (Oh = 0.019), started with the n = 2 mode's
+  potential flow v = A (-x, -y, 2z), A = 20 1/s (a spheroid's axes 2% off R; at A = 50 1/s, 5.5%, the
+  frequency at R / dx = 8 was 6% lower, the nonlinear shift); 20 ms. The second moment
+  Q = <z^2> - (<x^2> + <y^2>) / 2 of the particles is fitted with C + B exp(-t / tau)
+  cos(omega t + phi) (scipy.optimize.curve_fit): omega against Lamb's (1932)
+  omega^2 = 8 sigma / (rho0 R^3), tau against Lamb's viscous 1 / tau = 5 nu / R^2.
+* ``sessile``: the drop set on the wall (centre R + dx above the wall-on plane), eta = 0.05 Pa s,
+  25 ms; the contact angle of the spherical cap of the drop's height H and volume V,
+  tan(theta / 2) = H / a with V = pi H (3 a^2 + H^2) / 6, over the last 2 ms, against
+  wall.contact_angle.
+
+Each is a run of :class:`vesph.Simulation` through the Python API (the oscillation needs its
+initial velocity field, which no case key gives); the cases are those of :func:`case_of`.
+With ``--markdown`` the table replaces the part between ``<!-- BEGIN generated: case 8 -->`` and
+its END marker in that file.
+"""
+
+import argparse
+import math
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..case import load_case
+from ..simulation import Simulation
+
+R = 1e-3            # drop radius, m
+RHO = 1000.0        # kg/m^3
+SIGMA = 0.07        # N/m
+DT = 5e-6           # s: a third of the acoustic bound 0.4 h / c at R / dx = 8 (docs/numerics.md)
+C = 5.0             # m/s: the Laplace pressure 140 Pa is 0.6% of rho0 c^2
+ETA = {"laplace": 0.05, "oscillation": 0.005, "sessile": 0.05}
+T_END = {"laplace": 4e-3, "oscillation": 20e-3, "sessile": 25e-3}
+STRAIN = 20.0       # 1/s: the oscillation's initial v = A (-x, -y, 2z)
+
+
+def case_of(kind, n_per_radius, angle=90.0, threads=0):
+    """The case of one run: ``kind`` one of ETA's keys, R / dx = n_per_radius."""
+    dx = R / n_per_radius
+    on_wall = kind == "sessile"
+    z = R + dx if on_wall else R + 10 * dx
+    half = 2.5 * R if on_wall else R + 2 * dx
+    return load_case("drop-newtonian", [
+        f"numerics.dx={dx}", f"fluid.eta_s={ETA[kind]}", "fluid.eta_p=0.0", f"fluid.rho0={RHO}",
+        f"fluid.surface_tension={SIGMA}", f"wall.contact_angle={angle}",
+        f"drop.diameter={2 * R}", f"drop.center=[0.0, 0.0, {z}]", "drop.velocity=[0.0, 0.0, 0.0]",
+        f"wall.half_width={half}", "numerics.gravity=[0.0, 0.0, 0.0]",
+        f"numerics.sound_speed={C}", f"numerics.dt={DT}", f"run.t_end={T_END[kind]}",
+        f"numerics.threads={threads}"])
+
+
+def _run(sim, t_end, sample, every=10):
+    """Step sim to t_end; sample(sim) every ``every`` steps: (t array, list of samples)."""
+    ts, out = [], []
+    n = int(round(t_end / sim.dt))
+    for k in range(n + 1):
+        if k % every == 0:
+            ts.append(sim.t)
+            out.append(sample(sim))
+        if k < n:
+            sim.step()
+    return np.array(ts), out
+
+
+def laplace(n_per_radius, threads=0):
+    """The static drop: dict of the pressure ratio and the spurious current."""
+    sim = Simulation(case_of("laplace", n_per_radius, threads=threads))
+    nf = sim.n_fluid
+
+    def sample(s):
+        x = s.x[:nf]
+        r = np.linalg.norm(x - x.mean(axis=0), axis=1)
+        return (float(s.p[:nf][r < 0.5 * R].mean()),
+                float(np.sqrt((s.v[:nf] ** 2).sum(axis=1).mean())))
+
+    t, out = _run(sim, T_END["laplace"], sample)
+    last = t >= t[-1] - 1e-3
+    p = np.array([o[0] for o in out])[last].mean()
+    v = np.array([o[1] for o in out])[last].mean()
+    return {"case": "laplace", "R/dx": n_per_radius, "particles": nf,
+            "p_over_laplace": p / (2 * SIGMA / R), "spurious": v / (SIGMA / ETA["laplace"]),
+            "t": t, "series": np.array([o[0] for o in out]) / (2 * SIGMA / R)}
+
+
+def oscillation(n_per_radius, threads=0):
+    """The n = 2 oscillation: dict of omega and tau against Lamb's."""
+    from scipy.optimize import curve_fit
+
+    sim = Simulation(case_of("oscillation", n_per_radius, threads=threads))
+    nf = sim.n_fluid
+    x0 = sim.x[:nf] - np.array(sim.case.drop.center)
+    sim.v[:nf] = STRAIN * x0 * np.array([-1.0, -1.0, 2.0])
+    sim.compute_rates()
+
+    def sample(s):
+        x = s.x[:nf] - s.x[:nf].mean(axis=0)
+        return float((x[:, 2] ** 2).mean() - 0.5 * ((x[:, 0] ** 2).mean() + (x[:, 1] ** 2).mean()))
+
+    t, q = _run(sim, T_END["oscillation"], sample)
+    q = np.array(q) / R ** 2
+    omega = math.sqrt(8 * SIGMA / (RHO * R ** 3))
+    tau = R ** 2 / (5 * ETA["oscillation"] / RHO)
+
+    def model(t, c, b, w, tt, phi):
+        return c + b * np.exp(-t / tt) * np.cos(w * t + phi)
+
+    p0 = (float(q.mean()), float(q.max() - q.mean()), omega, tau, -math.pi / 2)
+    lo = (-np.inf, -np.inf, 0.3 * omega, 0.05 * tau, -4 * math.pi)
+    hi = (np.inf, np.inf, 3.0 * omega, 100 * tau, 4 * math.pi)
+    popt, _ = curve_fit(model, t, q, p0=p0, bounds=(lo, hi), maxfev=20000)
+    return {"case": "oscillation", "R/dx": n_per_radius, "particles": nf,
+            "omega": abs(popt[2]), "omega_lamb": omega, "tau": popt[3], "tau_lamb": tau,
+            "t": t, "series": q}
+
+
+def cap_angle(height, volume):
+    """The contact angle (degrees) of a spherical cap of height H (m) and volume V (m^3)."""
+    a2 = (6 * volume / (math.pi * height) - height * height) / 3
+    if a2 <= 0:
+        return 180.0
+    return math.degrees(2 * math.atan(height / math.sqrt(a2)))
+
+
+def sessile(n_per_radius, angle, threads=0):
+    """The drop on the wall: dict of the measured contact angle."""
+    sim = Simulation(case_of("sessile", n_per_radius, angle, threads=threads))
+    nf = sim.n_fluid
+    dx = sim.case.numerics.dx
+    volume = 4.0 / 3.0 * math.pi * R ** 3
+
+    def sample(s):
+        height = float(s.x[:nf, 2].max()) + 0.5 * dx       # the wall-on plane z = 0 as the wall
+        return cap_angle(height, volume)
+
+    t, th = _run(sim, T_END["sessile"], sample)
+    th = np.array(th)
+    last = t >= t[-1] - 2e-3
+    return {"case": "sessile", "R/dx": n_per_radius, "particles": nf, "angle": angle,
+            "measured": float(th[last].mean()), "t": t, "series": th}
+
+
+def table(results):
+    """Markdown rows of the results."""
+    lines = ["| case | R/dx | particles | measured | reference | error |", "|---|---|---|---|---|---|"]
+    for r in results:
+        if r["case"] == "laplace":
+            lines.append(f"| Laplace pressure | {r['R/dx']} | {r['particles']} | "
+                         f"p = {r['p_over_laplace']:.4f} x 2 sigma / R; spurious rms speed "
+                         f"{r['spurious']:.2e} sigma / eta | 2 sigma / R; < 1e-3 | "
+                         f"{100 * (r['p_over_laplace'] - 1):+.1f}% |")
+        elif r["case"] == "oscillation":
+            lines.append(f"| n = 2 oscillation | {r['R/dx']} | {r['particles']} | omega "
+                         f"{r['omega']:.1f} 1/s, tau {1e3 * r['tau']:.2f} ms | Lamb: "
+                         f"{r['omega_lamb']:.1f} 1/s, {1e3 * r['tau_lamb']:.2f} ms | omega "
+                         f"{100 * (r['omega'] / r['omega_lamb'] - 1):+.1f}%, tau "
+                         f"{100 * (r['tau'] / r['tau_lamb'] - 1):+.0f}% |")
+        else:
+            lines.append(f"| sessile drop | {r['R/dx']} | {r['particles']} | "
+                         f"{r['measured']:.1f} deg | {r['angle']:.0f} deg | "
+                         f"{r['measured'] - r['angle']:+.1f} deg |")
+    return "\n".join(lines)
+
+
+def plot(results, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    kinds = [k for k in ("laplace", "oscillation", "sessile") if any(r["case"] == k for r in results)]
+    fig, axes = plt.subplots(1, len(kinds), figsize=(5 * len(kinds), 3.8), squeeze=False)
+    for ax, kind in zip(axes[0], kinds):
+        for r in (r for r in results if r["case"] == kind):
+            label = f"R/dx = {r['R/dx']}" + (f", {r['angle']:.0f} deg" if kind == "sessile" else "")
+            ax.plot(1e3 * r["t"], r["series"], label=label)
+            if kind == "sessile":
+                ax.axhline(r["angle"], color="0.6", lw=0.8, ls="--")
+        ax.set_xlabel("t (ms)")
+        ax.set_ylabel({"laplace": "p inside / (2 sigma / R)",
+                       "oscillation": "(<z^2> - (<x^2> + <y^2>) / 2) / R^2",
+                       "sessile": "cap contact angle (deg)"}[kind])
+        if kind == "laplace":
+            ax.axhline(1.0, color="0.6", lw=0.8, ls="--")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", nargs="+", default=["laplace", "oscillation", "sessile"])
+    ap.add_argument("--resolutions", nargs="+", type=int, default=[8, 12, 20])
+    ap.add_argument("--angles", nargs="+", type=float, default=[60.0, 90.0, 120.0])
+    ap.add_argument("--threads", type=int, default=0)
+    ap.add_argument("--plot")
+    ap.add_argument("--markdown")
+    a = ap.parse_args(argv)
+    results = []
+    for kind in a.cases:
+        for n in a.resolutions:
+            t0 = time.perf_counter()
+            if kind == "laplace":
+                res = [laplace(n, a.threads)]
+            elif kind == "oscillation":
+                res = [oscillation(n, a.threads)]
+            else:
+                res = [sessile(n, th, a.threads) for th in a.angles]
+            results += res
+            print(table(res).splitlines()[-len(res):][0] if len(res) == 1 else
+                  "\n".join(table(res).splitlines()[2:]), f"  ({time.perf_counter() - t0:.0f} s)",
+                  flush=True)
+    text = table(results)
+    print(text)
+    if a.plot:
+        plot(results, a.plot)
+    if a.markdown:
+        path = Path(a.markdown)
+        doc = path.read_text()
+        pat = re.compile(r"(<!-- BEGIN generated: case 8 -->\n).*?(<!-- END generated: case 8 -->)", re.S)
+        if not pat.search(doc):
+            raise SystemExit(f"{path}: no <!-- BEGIN generated: case 8 --> ... END marker")
+        path.write_text(pat.sub(lambda m: m.group(1) + text + "\n" + m.group(2), doc))
+
+
+if __name__ == "__main__":
+    main()
