@@ -23,7 +23,8 @@ from vesph.case import (
     preset_text,
 )
 
-PRESETS = ["drop-fene-p", "drop-giesekus", "drop-newtonian", "drop-oldroyd-b", "drop-ptt"]
+PRESETS = ["drop-fene-p", "drop-giesekus", "drop-newtonian", "drop-oldroyd-b", "drop-ptt",
+           "drop-ptt-capillary"]
 SECTIONS = {"fluid": Fluid, "drop": Drop, "wall": Wall, "numerics": Numerics, "run": Run}
 
 
@@ -58,7 +59,10 @@ def test_preset_round_trips(name, tmp_path):
     assert case_from_dict(case_to_dict(case)) == case
 
 
-@pytest.mark.parametrize("name", PRESETS)
+PAPER_PRESETS = [p for p in PRESETS if p != "drop-ptt-capillary"]   # the paper's drop
+
+
+@pytest.mark.parametrize("name", PAPER_PRESETS)
 def test_preset_paper_values(name):
     case = load_case(name)
     assert case.fluid.rho0 == 1000.0
@@ -74,6 +78,17 @@ def test_preset_paper_values(name):
     assert (n.artificial_stress_b, n.artificial_stress_n) == (0.5, "paper")
     assert n.gravity == (0.0, 0.0, -9.81)
     assert (case.run.t_end, case.run.output_every, case.run.snapshot_every) == (0.2, 1e-3, 5e-3)
+
+
+def test_capillary_preset_numbers():
+    """drop-ptt-capillary: the numbers its header states."""
+    from vesph.info import dimensionless_numbers
+
+    case = load_case("drop-ptt-capillary")
+    num = dimensionless_numbers(case)
+    assert (round(num["Re"]), round(num["We"]), num["Wi"]) == (40, 33, pytest.approx(2.5))
+    assert num["Oh"] == pytest.approx(0.144, abs=5e-4)
+    assert case.drop.center[2] - case.drop.diameter / 2 == pytest.approx(2 * case.numerics.dx)
 
 
 def test_preset_models():
@@ -94,7 +109,7 @@ def test_preset_text_is_commented_toml(name):
 
 
 def test_unknown_preset_text():
-    with pytest.raises(CaseError, match="drop-fene-p, drop-giesekus, drop-newtonian, drop-oldroyd-b, drop-ptt"):
+    with pytest.raises(CaseError, match="drop-fene-p, drop-giesekus, drop-newtonian, drop-oldroyd-b, drop-ptt, drop-ptt-capillary"):
         preset_text("drop")
 
 
@@ -263,7 +278,7 @@ def test_unknown_case_name():
     message = error_of("drop-ptx")
     assert message == (
         "unknown case 'drop-ptx': not a preset (drop-fene-p, drop-giesekus, drop-newtonian, "
-        "drop-oldroyd-b, drop-ptt) nor a file; did you mean 'drop-ptt'?"
+        "drop-oldroyd-b, drop-ptt, drop-ptt-capillary) nor a file; did you mean 'drop-ptt'?"
     )
 
 

@@ -7,7 +7,8 @@ from typer.testing import CliRunner
 
 from vesph.cli import app
 
-PRESETS = ["drop-fene-p", "drop-giesekus", "drop-newtonian", "drop-oldroyd-b", "drop-ptt"]
+PRESETS = ["drop-fene-p", "drop-giesekus", "drop-newtonian", "drop-oldroyd-b", "drop-ptt",
+           "drop-ptt-capillary"]
 # a run that, if it ever started by mistake, would be over in a fraction of a second
 TINY = ["--set", "numerics.dx=2e-3", "--set", "drop.center=[0,0,0.0125]",
         "--set", "run.t_end=0.0001", "--set", "run.output_every=0.0001"]

@@ -123,3 +123,13 @@ def test_bad_surface_keys_are_one_line(key, value, words):
         load_case("drop-ptt", [f"{key}={value}"])
     msg = str(err.value)
     assert words in msg and "\n" not in msg
+
+
+def test_laan_fit_of_the_maximum_spread():
+    """Laan et al. (2014): beta Re^(-1/5) = P^(1/2) / (1.24 + P^(1/2)), P = We Re^(-2/5); at
+    We = Re = 100, P = 15.85 and beta = 2.512 * 3.981 / 5.221 = 1.915."""
+    from vesph.validation.capillary import cap_angle, laan_beta
+
+    assert laan_beta(100.0, 100.0) == pytest.approx(1.9153, abs=1e-4)
+    # a hemisphere of radius a: H = a, V = 2/3 pi a^3: 90 degrees
+    assert cap_angle(1e-3, 2.0 / 3.0 * math.pi * 1e-9) == pytest.approx(90.0, abs=1e-9)

@@ -141,7 +141,9 @@ def presets():
         # the model's own parameter (fluid.alpha, L2 or epsilon)
         key = {"giesekus": "alpha", "fene-p": "L2", "fene-cr": "L2"}.get(c.fluid.model, "epsilon")
         param = f"{key} {getattr(c.fluid, key):g}"
-        typer.echo(f"{name:<16} model {c.fluid.model:<15} {param:<13} dx {c.numerics.dx:g} m"
+        if c.fluid.surface_tension > 0:
+            param += f"  sigma {c.fluid.surface_tension:g} N/m"
+        typer.echo(f"{name:<18} model {c.fluid.model:<15} {param:<28} dx {c.numerics.dx:g} m"
                    f"  t_end {c.run.t_end:g} s")
 
 

@@ -21,7 +21,11 @@ c = 5 m/s, dt = 5e-6 s, R / dx particles per radius:
   tan(theta / 2) = H / a with V = pi H (3 a^2 + H^2) / 6, over the last 2 ms, against
   wall.contact_angle.
 
-Each is a run of :class:`vesph.Simulation` through the Python API (the oscillation needs its
+* ``--laan RUN_DIR ...``: the run folders of studies/laan-impacts.toml (Newtonian impacts with
+  surface tension): the maximum of the continuum width (vesph.widths) against the universal fit of
+  Laan et al. (2014): beta_max Re^(-1/5) = P^(1/2) / (1.24 + P^(1/2)), P = We Re^(-2/5).
+
+Each of the first three is a run of :class:`vesph.Simulation` through the Python API (the oscillation needs its
 initial velocity field, which no case key gives); the cases are those of :func:`case_of`.
 With ``--markdown`` the table replaces the part between ``<!-- BEGIN generated: case 8 -->`` and
 its END marker in that file.
@@ -153,6 +157,42 @@ def sessile(n_per_radius, angle, threads=0):
             "measured": float(th[last].mean()), "t": t, "series": th}
 
 
+def laan_beta(we, re):
+    """Laan et al. (2014)'s maximum spread D_max / D at Weber and Reynolds numbers we, re."""
+    p = we * re ** -0.4
+    return re ** 0.2 * math.sqrt(p) / (1.24 + math.sqrt(p))
+
+
+def laan(run_dirs):
+    """Rows (dicts) of the impacts: We, Re, the measured and Laan's maximum spread."""
+    from ..info import dimensionless_numbers
+    from ..output import read_history
+    from ..widths import continuum_width_D
+
+    out = []
+    for d in run_dirs:
+        d = Path(d)
+        case = load_case(d / "case.toml")
+        num = dimensionless_numbers(case)
+        h = read_history(d)
+        w = continuum_width_D(h, case)
+        k = int(np.argmax(w))
+        beta = laan_beta(num["We"], num["Re"])
+        out.append({"case": "laan", "run": d.name, "We": num["We"], "Re": num["Re"],
+                    "beta": float(w[k]), "T": float(h["T"][k]), "beta_laan": beta,
+                    "T_end": float(h["T"][-1])})
+    return out
+
+
+def laan_table(rows):
+    lines = ["| run | We | Re | beta_max (T) | Laan et al. (2014) | error |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        note = " (still rising at the run's end)" if r["T"] >= r["T_end"] - 1e-9 else ""
+        lines.append(f"| {r['run']} | {r['We']:.0f} | {r['Re']:.0f} | {r['beta']:.3f} ({r['T']:.2f}){note} "
+                     f"| {r['beta_laan']:.3f} | {100 * (r['beta'] / r['beta_laan'] - 1):+.1f}% |")
+    return "\n".join(lines)
+
+
 def table(results):
     """Markdown rows of the results."""
     lines = ["| case | R/dx | particles | measured | reference | error |", "|---|---|---|---|---|---|"]
@@ -207,9 +247,14 @@ def main(argv=None):
     ap.add_argument("--resolutions", nargs="+", type=int, default=[8, 12, 20])
     ap.add_argument("--angles", nargs="+", type=float, default=[60.0, 90.0, 120.0])
     ap.add_argument("--threads", type=int, default=0)
+    ap.add_argument("--laan", nargs="+", metavar="RUN_DIR",
+                    help="report the impacts of studies/laan-impacts.toml instead")
     ap.add_argument("--plot")
     ap.add_argument("--markdown")
     a = ap.parse_args(argv)
+    if a.laan:
+        print(laan_table(laan(a.laan)))
+        return
     results = []
     for kind in a.cases:
         for n in a.resolutions:
