@@ -17,10 +17,9 @@ c = 5 m/s, dt = 5e-6 s, R / dx particles per radius:
   cos(omega t + phi) (scipy.optimize.curve_fit): omega against Lamb's (1932)
   omega^2 = 8 sigma / (rho0 R^3), tau against Lamb's viscous 1 / tau = 5 nu / R^2.
 * ``sessile``: the drop set on the wall (centre R + dx above the wall-on plane), eta = 0.05 Pa s,
-  25 ms; the contact angle of the spherical cap of the drop's height H and volume V,
-  tan(theta / 2) = H / a with V = pi H (3 a^2 + H^2) / 6, over the last 2 ms, against
-  wall.contact_angle.
-
+  40 ms (at R / dx = 8 the 60 degree cap was still settling at 32 ms); the contact angle of
+  the spherical cap of the drop's height H and volume V, tan(theta / 2) = H / a with
+  V = pi H (3 a^2 + H^2) / 6, over the last 2 ms, against wall.contact_angle.
 * ``--laan RUN_DIR ...``: the run folders of studies/laan-impacts.toml (Newtonian impacts with
   surface tension): the maximum of the continuum width (vesph.widths) against the universal fit of
   Laan et al. (2014): beta_max Re^(-1/5) = P^(1/2) / (1.24 + P^(1/2)), P = We Re^(-2/5).
@@ -48,7 +47,7 @@ SIGMA = 0.07        # N/m
 DT = 5e-6           # s: a third of the acoustic bound 0.4 h / c at R / dx = 8 (docs/numerics.md)
 C = 5.0             # m/s: the Laplace pressure 140 Pa is 0.6% of rho0 c^2
 ETA = {"laplace": 0.05, "oscillation": 0.005, "sessile": 0.05}
-T_END = {"laplace": 4e-3, "oscillation": 20e-3, "sessile": 25e-3}
+T_END = {"laplace": 4e-3, "oscillation": 20e-3, "sessile": 40e-3}
 STRAIN = 20.0       # 1/s: the oscillation's initial v = A (-x, -y, 2z)
 
 
