@@ -104,11 +104,13 @@ def _wait_for(pred, timeout=60.0, proc=None):
 # 1. bitwise continuation
 # --------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("precision", ["float64", "float32"])
-def test_checkpoint_restore_is_bitwise(tmp_path, precision):
+@pytest.mark.parametrize("precision, extra", [("float64", []), ("float32", []),
+                                              ("float64", ["fluid.surface_tension=5.0"])])
+def test_checkpoint_restore_is_bitwise(tmp_path, precision, extra):
     """N steps, checkpoint to HDF5, restore in a new Simulation, N more == 2N steps straight;
-    a float32 run's checkpoint holds float32 arrays (as in memory) and says so."""
-    case = load_case("drop-oldroyd-b", RUN + [f"numerics.precision={precision}"])
+    a float32 run's checkpoint holds float32 arrays (as in memory) and says so. With surface
+    tension too (its normals and curvature are scratch of each rate evaluation, not state)."""
+    case = load_case("drop-oldroyd-b", RUN + [f"numerics.precision={precision}", *extra])
     n = 100
     a = vesph.Simulation(case)
     for _ in range(n):
