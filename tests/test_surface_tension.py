@@ -133,3 +133,21 @@ def test_laan_fit_of_the_maximum_spread():
     assert laan_beta(100.0, 100.0) == pytest.approx(1.9153, abs=1e-4)
     # a hemisphere of radius a: H = a, V = 2/3 pi a^3: 90 degrees
     assert cap_angle(1e-3, 2.0 / 3.0 * math.pi * 1e-9) == pytest.approx(90.0, abs=1e-9)
+
+
+def test_capillary_results_file_keeps_every_call(tmp_path):
+    """vesph.validation.capillary --results: a later call adds its runs; the same case, R / dx and
+    angle replaces the earlier one."""
+    from vesph.validation.capillary import merge_results, table
+
+    f = tmp_path / "capillary.json"
+    lap = {"case": "laplace", "R/dx": 8, "particles": 2145, "p_over_laplace": 0.97,
+           "spurious": 1e-3, "t": np.arange(3.0), "series": np.ones(3)}
+    merge_results(f, [lap])
+    ses = {"case": "sessile", "R/dx": 8, "particles": 2145, "angle": 60.0, "measured": 63.0,
+           "t": np.arange(3.0), "series": np.ones(3)}
+    out = merge_results(f, [ses, {**lap, "p_over_laplace": 0.99}])
+    assert [r["case"] for r in out] == ["laplace", "sessile"]
+    assert out[0]["p_over_laplace"] == 0.99 and isinstance(out[0]["t"], np.ndarray)
+    text = table(out)
+    assert "0.9900 x 2 sigma / R" in text and "63.0 deg" in text and "+3.0 deg" in text

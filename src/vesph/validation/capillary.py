@@ -1,11 +1,17 @@
 """Validation case 8: surface tension (fluid.surface_tension, wall.contact_angle).
 
     python -m vesph.validation.capillary [--cases laplace oscillation sessile]
-        [--resolutions 8 12 20] [--angles 60 90 120] [--plot docs/validation/capillary.png]
-        [--markdown docs/validation.md]
+        [--resolutions 8 12 20] [--angles 60 90 120] [--results runs/capillary.json]
+        [--plot docs/validation/capillary.png] [--markdown docs/validation.md]
+
+With ``--results FILE`` the results are kept in FILE (JSON): a later call adds its runs to
+those there (a run of the same case, R / dx and angle replaces the old one), and the table and the
+plot show them all, so that cases of different cost can run at different resolutions.
 
 A drop of radius R = 1 mm (rho0 = 1000 kg/m^3, sigma = 0.07 N/m, Newtonian), no gravity,
-c = 5 m/s, dt = 5e-6 s, R / dx particles per radius:
+c = 5 m/s (the Laplace case 10 m/s: its spurious current is the weak compressibility's,
+v ~ dp / (rho0 c), halved from c = 5 to 10), dt = 0.2 dx / c (a third of the acoustic bound
+0.4 h / c: at 0.83 of it the static drop at R / dx = 20 rang up), R / dx particles per radius:
 
 * ``laplace``: at rest, far above a small wall, eta = 0.05 Pa s, 4 ms. The mean pressure inside
   r < R / 2 over the last ms against 2 sigma / R (Young-Laplace), and the spurious current (the
@@ -31,6 +37,7 @@ its END marker in that file.
 """
 
 import argparse
+import json
 import math
 import re
 import time
@@ -44,8 +51,11 @@ from ..simulation import Simulation
 R = 1e-3            # drop radius, m
 RHO = 1000.0        # kg/m^3
 SIGMA = 0.07        # N/m
-DT = 5e-6           # s: a third of the acoustic bound 0.4 h / c at R / dx = 8 (docs/numerics.md)
-C = 5.0             # m/s: the Laplace pressure 140 Pa is 0.6% of rho0 c^2
+# m/s: the Laplace pressure 140 Pa is 0.6% of rho0 c^2 at c = 5 m/s
+C = {"laplace": 10.0, "oscillation": 5.0, "sessile": 5.0}
+# dt = DT_FACTOR dx / c: a third of the acoustic bound 0.4 h / c (h = 1.5 dx; docs/numerics.md:
+# at the bound itself the drop rings up and blows up, at 0.83 of it it rang up at R / dx = 20)
+DT_FACTOR = 0.2
 ETA = {"laplace": 0.05, "oscillation": 0.005, "sessile": 0.05}
 T_END = {"laplace": 4e-3, "oscillation": 20e-3, "sessile": 40e-3}
 STRAIN = 20.0       # 1/s: the oscillation's initial v = A (-x, -y, 2z)
@@ -62,7 +72,8 @@ def case_of(kind, n_per_radius, angle=90.0, threads=0):
         f"fluid.surface_tension={SIGMA}", f"wall.contact_angle={angle}",
         f"drop.diameter={2 * R}", f"drop.center=[0.0, 0.0, {z}]", "drop.velocity=[0.0, 0.0, 0.0]",
         f"wall.half_width={half}", "numerics.gravity=[0.0, 0.0, 0.0]",
-        f"numerics.sound_speed={C}", f"numerics.dt={DT}", f"run.t_end={T_END[kind]}",
+        f"numerics.sound_speed={C[kind]}", f"numerics.dt={DT_FACTOR * dx / C[kind]}",
+        f"run.t_end={T_END[kind]}",
         f"numerics.threads={threads}"])
 
 
@@ -90,7 +101,7 @@ def laplace(n_per_radius, threads=0):
         return (float(s.p[:nf][r < 0.5 * R].mean()),
                 float(np.sqrt((s.v[:nf] ** 2).sum(axis=1).mean())))
 
-    t, out = _run(sim, T_END["laplace"], sample)
+    t, out = _run(sim, T_END["laplace"], sample, every=max(1, int(round(2e-5 / sim.dt))))
     last = t >= t[-1] - 1e-3
     p = np.array([o[0] for o in out])[last].mean()
     v = np.array([o[1] for o in out])[last].mean()
@@ -113,7 +124,7 @@ def oscillation(n_per_radius, threads=0):
         x = s.x[:nf] - s.x[:nf].mean(axis=0)
         return float((x[:, 2] ** 2).mean() - 0.5 * ((x[:, 0] ** 2).mean() + (x[:, 1] ** 2).mean()))
 
-    t, q = _run(sim, T_END["oscillation"], sample)
+    t, q = _run(sim, T_END["oscillation"], sample, every=max(1, int(round(5e-5 / sim.dt))))
     q = np.array(q) / R ** 2
     omega = math.sqrt(8 * SIGMA / (RHO * R ** 3))
     tau = R ** 2 / (5 * ETA["oscillation"] / RHO)
@@ -149,7 +160,7 @@ def sessile(n_per_radius, angle, threads=0):
         height = float(s.x[:nf, 2].max()) + 0.5 * dx       # the wall-on plane z = 0 as the wall
         return cap_angle(height, volume)
 
-    t, th = _run(sim, T_END["sessile"], sample)
+    t, th = _run(sim, T_END["sessile"], sample, every=max(1, int(round(5e-5 / sim.dt))))
     th = np.array(th)
     last = t >= t[-1] - 2e-3
     return {"case": "sessile", "R/dx": n_per_radius, "particles": nf, "angle": angle,
@@ -240,6 +251,24 @@ def plot(results, path):
     fig.savefig(path, dpi=120)
 
 
+def _key(r):
+    return (r["case"], r["R/dx"], r.get("angle"))
+
+
+def merge_results(path, new):
+    """The results kept in the JSON file ``path`` with ``new`` added (same key: replaced); saved."""
+    path = Path(path)
+    old = json.loads(path.read_text()) if path.exists() else []
+    keys = {_key(r) for r in new}
+    out = [r for r in old if _key(r) not in keys]
+    out += [{k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in r.items()} for r in new]
+    order = {"laplace": 0, "oscillation": 1, "sessile": 2}
+    out.sort(key=lambda r: (order[r["case"]], r["R/dx"], r.get("angle") or 0))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(out))
+    return [{k: (np.array(v) if isinstance(v, list) else v) for k, v in r.items()} for r in out]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="+", default=["laplace", "oscillation", "sessile"])
@@ -248,6 +277,7 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=0)
     ap.add_argument("--laan", nargs="+", metavar="RUN_DIR",
                     help="report the impacts of studies/laan-impacts.toml instead")
+    ap.add_argument("--results", help="a JSON file that keeps the results of every call")
     ap.add_argument("--plot")
     ap.add_argument("--markdown")
     a = ap.parse_args(argv)
@@ -268,6 +298,8 @@ def main(argv=None):
             print(table(res).splitlines()[-len(res):][0] if len(res) == 1 else
                   "\n".join(table(res).splitlines()[2:]), f"  ({time.perf_counter() - t0:.0f} s)",
                   flush=True)
+    if a.results:
+        results = merge_results(a.results, results)
     text = table(results)
     print(text)
     if a.plot:
