@@ -6,7 +6,8 @@
 
 With ``--results FILE`` the results are kept in FILE (JSON): a later call adds its runs to
 those there (a run of the same case, R / dx and angle replaces the old one), and the table and the
-plot show them all, so that cases of different cost can run at different resolutions.
+plot show them all, so that cases of different cost can run at different resolutions
+(``--cases --results FILE --markdown ...`` alone runs nothing and reports what FILE holds).
 
 A drop of radius R = 1 mm (rho0 = 1000 kg/m^3, sigma = 0.07 N/m, Newtonian), no gravity,
 c = 5 m/s (the Laplace case 10 m/s: its spurious current is the weak compressibility's,
@@ -271,7 +272,8 @@ def merge_results(path, new):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", nargs="+", default=["laplace", "oscillation", "sessile"])
+    ap.add_argument("--cases", nargs="*", default=["laplace", "oscillation", "sessile"],
+                    help="the set-ups to run; none (--cases alone) with --results: only report")
     ap.add_argument("--resolutions", nargs="+", type=int, default=[8, 12, 20])
     ap.add_argument("--angles", nargs="+", type=float, default=[60.0, 90.0, 120.0])
     ap.add_argument("--threads", type=int, default=0)
