@@ -175,7 +175,15 @@ def measured_rates(folder=None, this_machine=True) -> list:
     return rows
 
 
-TABLE_PHASES = ("neighbours", "gradient", "stress", "momentum", "shift", "other")
+TABLE_PHASES = ("neighbours", "gradient", "stress", "momentum", "surface", "shift", "other")
+# the table's "surface" column: the passes of fluid.surface_tension (vesph.scheme)
+SURFACE_PASSES = ("surface_normal", "curvature", "surface_force")
+
+
+def _phase(r, p):
+    if p == "surface":
+        return sum(r.phase_ms.get(q, 0.0) for q in SURFACE_PASSES)
+    return r.phase_ms.get(p, 0.0)
 
 
 def format_table(results) -> str:
@@ -189,7 +197,7 @@ def format_table(results) -> str:
         lines.append(f"{r.case:<15} {r.dx:>8.3g} {r.n_fluid:>7} {r.n_total:>7} "
                      f"{r.fluid_particle_steps_per_s:>10.3g} {r.fluid_particle_steps_per_cpu_s:>9.3g} "
                      f"{r.step_ms:>8.2f} "
-                     + " ".join(f"{r.phase_ms.get(p, 0.0):>9.2f}" for p in TABLE_PHASES)
+                     + " ".join(f"{_phase(r, p):>9.2f}" for p in TABLE_PHASES)
                      + f" {r.neighbours_per_fluid:>5.0f} {r.state_bytes_per_particle:>7.0f}"
                      f" {r.peak_rss_mib:>8.0f}")
     lines.append("fp-steps/s: fluid-particle-steps per wall-clock second; per CPU-s: per second of "
