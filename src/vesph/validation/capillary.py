@@ -20,9 +20,10 @@ v ~ dp / (rho0 c), halved from c = 5 to 10), dt = 0.2 dx / c (a third of the aco
 * ``oscillation``: the same drop, eta = 0.005 Pa s (Oh = 0.019), started with the n = 2 mode's
   potential flow v = A (-x, -y, 2z), A = 20 1/s (a spheroid's axes 2% off R; at A = 50 1/s, 5.5%, the
   frequency at R / dx = 8 was 6% lower, the nonlinear shift); 20 ms. The second moment
-  Q = <z^2> - (<x^2> + <y^2>) / 2 of the particles is fitted with C + B exp(-t / tau)
-  cos(omega t + phi) (scipy.optimize.curve_fit): omega against Lamb's (1932)
-  omega^2 = 8 sigma / (rho0 R^3), tau against Lamb's viscous 1 / tau = 5 nu / R^2.
+  Q = <z^2> - (<x^2> + <y^2>) / 2 of the particles (those within 1.5 R of the median: a particle
+  that leaves the drop is counted, not measured) is fitted with C + B exp(-t / tau)
+  cos(omega t + phi) (scipy.optimize.curve_fit) over the first 15 ms (1.7 periods): omega
+  against Lamb's (1932) omega^2 = 8 sigma / (rho0 R^3), tau against Lamb's viscous 1 / tau = 5 nu / R^2.
 * ``sessile``: the drop set on the wall (centre R + dx above the wall-on plane), eta = 0.05 Pa s,
   40 ms (at R / dx = 8 the 60 degree cap was still settling at 32 ms); the contact angle of
   the spherical cap of the drop's height H and volume V, tan(theta / 2) = H / a with
@@ -113,8 +114,6 @@ def laplace(n_per_radius, threads=0):
 
 def oscillation(n_per_radius, threads=0):
     """The n = 2 oscillation: dict of omega and tau against Lamb's."""
-    from scipy.optimize import curve_fit
-
     sim = Simulation(case_of("oscillation", n_per_radius, threads=threads))
     nf = sim.n_fluid
     x0 = sim.x[:nf] - np.array(sim.case.drop.center)
@@ -122,24 +121,44 @@ def oscillation(n_per_radius, threads=0):
     sim.compute_rates()
 
     def sample(s):
-        x = s.x[:nf] - s.x[:nf].mean(axis=0)
-        return float((x[:, 2] ** 2).mean() - 0.5 * ((x[:, 0] ** 2).mean() + (x[:, 1] ** 2).mean()))
+        x = s.x[:nf] - np.median(s.x[:nf], axis=0)
+        r = np.linalg.norm(x, axis=1)
+        x = x[r < 1.5 * R]                   # not the particles that left the drop
+        x = x - x.mean(axis=0)
+        q = (x[:, 2] ** 2).mean() - 0.5 * ((x[:, 0] ** 2).mean() + (x[:, 1] ** 2).mean())
+        return float(q), int(nf - x.shape[0])
 
-    t, q = _run(sim, T_END["oscillation"], sample, every=max(1, int(round(5e-5 / sim.dt))))
-    q = np.array(q) / R ** 2
+    t, out = _run(sim, T_END["oscillation"], sample, every=max(1, int(round(5e-5 / sim.dt))))
+    q = np.array([o[0] for o in out]) / R ** 2
+    ejected = max(o[1] for o in out)
+    fit = fit_oscillation(t, q)
+    return {"case": "oscillation", "R/dx": n_per_radius, "particles": nf, "ejected": ejected,
+            **fit,
+            "t": t, "series": q}
+
+
+FIT_END = 15e-3     # s: the fit's window (at R / dx = 12 the drop deformed growingly after 16 ms)
+
+
+def fit_oscillation(t, q):
+    """omega (1/s) and tau (s) of C + B exp(-t / tau) cos(omega t + phi) fitted to Q / R^2 over
+    t <= FIT_END, with Lamb's values beside them."""
+    from scipy.optimize import curve_fit
+
+    t, q = np.asarray(t), np.asarray(q)
     omega = math.sqrt(8 * SIGMA / (RHO * R ** 3))
     tau = R ** 2 / (5 * ETA["oscillation"] / RHO)
 
     def model(t, c, b, w, tt, phi):
         return c + b * np.exp(-t / tt) * np.cos(w * t + phi)
 
-    p0 = (float(q.mean()), float(q.max() - q.mean()), omega, tau, -math.pi / 2)
+    k = t <= FIT_END
+    p0 = (float(q[k].mean()), float(q[k].max() - q[k].mean()), omega, tau, -math.pi / 2)
     lo = (-np.inf, -np.inf, 0.3 * omega, 0.05 * tau, -4 * math.pi)
     hi = (np.inf, np.inf, 3.0 * omega, 100 * tau, 4 * math.pi)
-    popt, _ = curve_fit(model, t, q, p0=p0, bounds=(lo, hi), maxfev=20000)
-    return {"case": "oscillation", "R/dx": n_per_radius, "particles": nf,
-            "omega": abs(popt[2]), "omega_lamb": omega, "tau": popt[3], "tau_lamb": tau,
-            "t": t, "series": q}
+    popt, _ = curve_fit(model, t[k], q[k], p0=p0, bounds=(lo, hi), maxfev=20000)
+    return {"omega": abs(float(popt[2])), "omega_lamb": omega, "tau": float(popt[3]),
+            "tau_lamb": tau}
 
 
 def cap_angle(height, volume):
@@ -218,7 +237,9 @@ def table(results):
                          f"{r['omega']:.1f} 1/s, tau {1e3 * r['tau']:.2f} ms | Lamb: "
                          f"{r['omega_lamb']:.1f} 1/s, {1e3 * r['tau_lamb']:.2f} ms | omega "
                          f"{100 * (r['omega'] / r['omega_lamb'] - 1):+.1f}%, tau "
-                         f"{100 * (r['tau'] / r['tau_lamb'] - 1):+.0f}% |")
+                         f"{100 * (r['tau'] / r['tau_lamb'] - 1):+.0f}%"
+                         + (f"; {r['ejected']} particles left the drop" if r.get("ejected") else "")
+                         + " |")
         else:
             lines.append(f"| sessile drop | {r['R/dx']} | {r['particles']} | "
                          f"{r['measured']:.1f} deg | {r['angle']:.0f} deg | "
@@ -302,6 +323,9 @@ def main(argv=None):
                   flush=True)
     if a.results:
         results = merge_results(a.results, results)
+    for r in results:              # the fit of a stored series again (FIT_END may have changed)
+        if r["case"] == "oscillation":
+            r.update(fit_oscillation(r["t"], r["series"]))
     text = table(results)
     print(text)
     if a.plot:
