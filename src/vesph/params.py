@@ -19,6 +19,7 @@ Groups:
 * :class:`Neighbours` a compressed neighbour list: row i's neighbours are nbr[start[i]:start[i+1]].
 """
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -111,8 +112,7 @@ class Options(NamedTuple):
     neighbours enter continuity and the artificial viscosity with v = 0
     (numerics.wall_velocity_continuity = "wall"); solvent_laplacian: the solvent's viscous force
     in Morris et al. (1997)'s pair form, not in sigma (numerics.solvent_viscosity = "laplacian");
-    log_conformation: stress_formulation = "log-conformation" (the kicks integrate log c);
-    surface_tension: fluid.surface_tension > 0 (the passes of :class:`Surface`).
+    log_conformation: stress_formulation = "log-conformation" (the kicks integrate log c).
     """
     delta: float
     alpha: float
@@ -135,7 +135,6 @@ class Options(NamedTuple):
     wall_own_velocity: bool = False
     solvent_laplacian: bool = False
     log_conformation: bool = False
-    surface_tension: bool = False
 
 
 class Surface(NamedTuple):
@@ -171,8 +170,8 @@ CONTACT_REACH = 1.6
 
 
 def surface_of(case, n_fluid, h, dtype) -> Surface:
-    """The :class:`Surface` of a case (arrays of n_fluid rows, or 0 without surface tension)."""
-    import math
+    """The :class:`Surface` of a case (arrays of n_fluid rows, or 0 without surface tension; the
+    passes that use it are those of vesph.scheme.rate_passes with fluid.surface_tension > 0)."""
     on = case.fluid.surface_tension > 0.0
     n = n_fluid if on else 0
     theta = math.radians(case.wall.contact_angle)
@@ -246,8 +245,7 @@ def options_of(case) -> dict:
         principal=n.artificial_stress_frame == "principal",
         wall_own_velocity=n.wall_velocity_continuity == "wall",
         solvent_laplacian=n.solvent_viscosity == "laplacian",
-        log_conformation=polymer and n.stress_formulation == "log-conformation",
-        surface_tension=case.fluid.surface_tension > 0.0)
+        log_conformation=polymer and n.stress_formulation == "log-conformation")
 
 
 def shift_of(case, dt) -> dict:
@@ -304,7 +302,7 @@ def tuples_of(values: dict):
                     wall_compression=False, shepard_tau=True, wall_hydrostatic=False,
                     diffusion_hydrostatic=False, wall_no_slip=False, polymer=True, clip_negative=False,
                     kick_rho=True, principal=False, wall_own_velocity=False, solvent_laplacian=False,
-                    log_conformation=False, surface_tension=False)
+                    log_conformation=False)
     o = {k: get(k, d) for k, d in defaults.items()}
     o["b_shear"] = o["b"] if o["b_shear"] is None else o["b_shear"]
     o["use_art"] = o["b"] > 0.0 if o["use_art"] is None else o["use_art"]
