@@ -733,15 +733,19 @@ def separation(x, i, j, period):
 
 
 @register_jitable
+def unit_vector(nx, ny, nz):
+    """n / |n| for |n| > 0."""
+    inv = like(nx, 1.0) / math.sqrt(nx * nx + ny * ny + nz * nz)
+    return nx * inv, ny * inv, nz * inv
+
+
+@register_jitable
 def contact_angle_normal(nx, ny, nz, wx, wy, wz, cos_theta, sin_theta):
     """The unit outward normal of the free surface (n / |n|, |n| > 0) at a particle next to the
     wall, turned to the static contact angle theta (Brackbill et al. 1992): t sin theta +
     n_w cos theta, with n_w = w / |w| the wall's normal into the fluid and t the unit part of
     n / |n| along the wall. Where n has no part along the wall (|t| < 1e-3) it stays n / |n|."""
-    inv = like(nx, 1.0) / math.sqrt(nx * nx + ny * ny + nz * nz)
-    ux = nx * inv
-    uy = ny * inv
-    uz = nz * inv
+    ux, uy, uz = unit_vector(nx, ny, nz)
     w = math.sqrt(wx * wx + wy * wy + wz * wz)
     if not w > like(w, 0.0):
         return ux, uy, uz

@@ -27,7 +27,8 @@ from .physics import (laplacian_viscosity_pair, add9, artificial_stress, artific
                       principal_artificial_stress, separation, separation_to,
                       shepard_weight, shifting_weight, surface_shift, sym3_eigenvalues,
                       total_stress, velocity_gradient_pair, wall_shepard_pressure, hydrostatic_density_step,
-                      contact_angle_normal, surface_curvature, surface_tension_acceleration)
+                      contact_angle_normal, surface_curvature, surface_tension_acceleration,
+                      unit_vector)
 from .physics import (fene_cr_conformation, fene_cr_log_source, fene_cr_stress_rate,
                       fene_p_conformation, fene_p_log_source, fene_p_stress_rate,
                       giesekus_log_source, giesekus_stress_rate, log_conformation_rate,
@@ -888,10 +889,7 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, sf):
         if near_wall:
             ux, uy, uz = contact_angle_normal(nx, ny, nz, wx, wy, wz, sf.cos_theta, sf.sin_theta)
         else:
-            inv = like(h, 1.0) / math.sqrt(nx * nx + ny * ny + nz * nz)
-            ux = nx * inv
-            uy = ny * inv
-            uz = nz * inv
+            ux, uy, uz = unit_vector(nx, ny, nz)
     sf.unit[i, 0] = ux
     sf.unit[i, 1] = uy
     sf.unit[i, 2] = uz
