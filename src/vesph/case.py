@@ -416,7 +416,7 @@ class Numerics(_Model):
     )
     threads: int = Field(0, ge=0, description="numba threads, 0 = all cores")
     half_pairs: Literal["auto", "none", "momentum", "all"] = Field(
-        "auto", description="pair passes that evaluate each fluid-fluid pair once (Newton's third law): 'none', 'momentum', 'all' (momentum, gradient and the shift), 'auto' = the device's fastest ('all' on cpu, 'none' on cuda); changes results at round-off only"
+        "auto", description="pair passes that evaluate each fluid-fluid pair once (Newton's third law): 'none', 'momentum', 'all' (momentum, gradient and the shift), 'auto' = the device's fastest ('momentum' on cpu: the vectorised full-list gradient and shift passes are faster than their half-pair forms; 'none' on cuda); changes results at round-off only"
     )
     device: Literal["cpu", "cuda"] = Field(
         "cpu", description="'cpu' (numba, all cores) or 'cuda' (one NVIDIA GPU, needs numba-cuda: pip install vesph[gpu])"

@@ -15,6 +15,8 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic, overload, register_jitable
 
+from .branchless import select
+
 
 @intrinsic
 def _bits(typingctx, x):
@@ -45,8 +47,8 @@ def _log64(x):
     e = (b >> 52) - 1023
     m = _from_bits((b & 0x000FFFFFFFFFFFFF) | 0x3FF0000000000000)      # in [1, 2)
     big = m > _SQRT2
-    m = m * 0.5 if big else m
-    e = e + 1 if big else e
+    m = select(big, m * 0.5, m)
+    e = select(big, e + 1, e)
     s = (m - 1.0) / (m + 1.0)                                          # |s| < 0.172
     z = s * s
     p = 1.0 / 21.0
@@ -95,4 +97,9 @@ def pow_pos(x, n):
 def _pow_pos_typed(x, n):
     if isinstance(x, types.Float) and x.bitwidth == 64:
         return lambda x, n: _exp64(n * _log64(x))
+    return lambda x, n: x ** n
+
+
+@overload(pow_pos, target="cuda")                     # the GPU's pow is an instruction sequence
+def _pow_pos_cuda(x, n):
     return lambda x, n: x ** n

@@ -24,6 +24,9 @@ import numpy as np
 from numba import types
 from numba.extending import overload, register_jitable
 
+from .branchless import select
+from .fastpow import pow_pos
+
 
 def like(x, value):
     """``value`` as a float of ``x``'s precision: float32 if x is a float32, else float64."""
@@ -63,12 +66,11 @@ def kernel_w(r, h):
     one = like(q, 1.0)
     two = like(q, 2.0)
     sigma = one / (like(q, math.pi) * h * h * h)
-    if q < one:
-        return sigma * (one - like(q, 1.5) * q * q + like(q, 0.75) * q * q * q)
-    if q < two:
-        t = two - q
-        return sigma * like(q, 0.25) * t * t * t
-    return like(q, 0.0)
+    t = two - q
+    near = sigma * (one - like(q, 1.5) * q * q + like(q, 0.75) * q * q * q)
+    far = sigma * like(q, 0.25) * t * t * t
+    # selects, not branches: the pair loops vectorise (vesph.branchless)
+    return select(q < one, near, select(q < two, far, like(q, 0.0)))
 
 
 @register_jitable
@@ -78,12 +80,10 @@ def kernel_dwdr(r, h):
     one = like(q, 1.0)
     two = like(q, 2.0)
     sigma = one / (like(q, math.pi) * h * h * h * h)
-    if q < one:
-        return sigma * (like(q, -3.0) * q + like(q, 2.25) * q * q)
-    if q < two:
-        t = two - q
-        return -sigma * like(q, 0.75) * t * t
-    return like(q, 0.0)
+    t = two - q
+    near = sigma * (like(q, -3.0) * q + like(q, 2.25) * q * q)
+    far = -sigma * like(q, 0.75) * t * t
+    return select(q < one, near, select(q < two, far, like(q, 0.0)))
 
 
 @register_jitable
@@ -580,10 +580,8 @@ def artificial_viscosity_pair(alpha, h, c, rho_i, rho_j, vx_ij, vy_ij, vz_ij, dx
     Pi_ij = -alpha c h (v_ij . x_ij) / (rho_ij (r^2 + 0.01 h^2)) for approaching pairs (v_ij . x_ij < 0),
     else 0; rho_ij = (rho_i + rho_j) / 2. Not in the paper: numerics.artificial_viscosity = alpha.
     """
-    vr = vx_ij * dx + vy_ij * dy + vz_ij * dz
-    zero = like(vr, 0.0)
-    if vr >= zero:
-        return zero
+    # min(v_ij . x_ij, 0), not a branch on its sign: the loops that call it vectorise
+    vr = min(vx_ij * dx + vy_ij * dy + vz_ij * dz, like(dx, 0.0))
     r2 = dx * dx + dy * dy + dz * dz
     return -alpha * c * h * vr / (like(vr, 0.5) * (rho_i + rho_j) * (r2 + like(vr, 0.01) * h * h))
 
@@ -605,8 +603,9 @@ def laplacian_viscosity_pair(m_j, eta_s, h, rho_i, rho_j, dx, dy, dz, gx, gy, gz
 
 @register_jitable
 def artificial_stress_factor(w_ij, w_dx, n):
-    """f_ij^n of eq. 13: (W_ij / W(dx, h))^n, dimensionless."""
-    return (w_ij / w_dx) ** n
+    """f_ij^n of eq. 13: (W_ij / W(dx, h))^n, dimensionless, for W_ij > 0 (r < 2h); through
+    :func:`vesph.fastpow.pow_pos` (no libm call on the CPU, so that the pair loops vectorise)."""
+    return pow_pos(w_ij / w_dx, n)
 
 
 @register_jitable

@@ -34,6 +34,7 @@ from .physics import (fene_cr_conformation, fene_cr_log_source, fene_cr_stress_r
                       giesekus_log_source, giesekus_stress_rate, log_conformation_rate,
                       ptt_exponential_stress_rate, ptt_log_source, ptt_stress_rate,
                       spectral_compose, symmetric_eigen)
+from .branchless import select
 from .params import MODEL_FENE_CR, MODEL_FENE_P, MODEL_GIESEKUS, MODEL_PTT_EXPONENTIAL
 
 
@@ -106,8 +107,8 @@ def kernel_sums_row(i, nl, x, period, rho, ker):
 @register_jitable
 def gradient_pair(i, j, dx, dy, dz, r, v, rho, ker, opt):
     """The j-terms of fluid row i for the pair x_ij = (dx, dy, dz), r < 2h: the continuity term
-    of d rho_i/dt (eq. 9), the eq. 11 term of L_i (9), the correction matrix term (9, zeros
-    without opt.correct), then grad_i W_ij (3) and v_ij (3). The j-side terms of a fluid pair follow from these
+    of d rho_i/dt (eq. 9), the eq. 11 term of L_i (9), the correction matrix term (9, for
+    opt.correct), then grad_i W_ij (3) and v_ij (3). The j-side terms of a fluid pair follow from these
     (see :func:`vesph.backends.cpu.gradient_pass_half`)."""
     gx, gy, gz = kernel_gradient(dx, dy, dz, r, ker.h)
     return gradient_pair_g(i, j, dx, dy, dz, gx, gy, gz, v, rho, ker, opt)
@@ -125,17 +126,19 @@ def gradient_pair_g(i, j, dx, dy, dz, gx, gy, gz, v, rho, ker, opt):
     dc = continuity_pair(mass, vx, vy, vz, gx, gy, gz)
     vol = mass / rho[j]
     lt = velocity_gradient_pair(vol, -vx, -vy, -vz, gx, gy, gz)
-    mt = _zero9(z)
-    if opt.correct:
-        mt = velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz)
+    mt = velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz)    # used with opt.correct only
     return dc, lt, mt, gx, gy, gz, vx, vy, vz
 
 
 @register_jitable
 def fluid_gradient_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt):
     """Fluid row i: L_i (eq. 11, corrected if opt.correct) and d rho_i/dt (eq. 9 plus the
-    density diffusion of Molteni & Colagrossi 2009 with opt.delta > 0)."""
+    density diffusion of Molteni & Colagrossi 2009 with opt.delta > 0).
+
+    The options enter the neighbour loop as selects, not branches: its body is one straight
+    sequence, which LLVM vectorises across neighbours on the CPU (docs/performance.md)."""
     h = ker.h
+    mass = ker.mass
     z = like(h, 0.0)
     support = like(h, 2.0) * h
     start, nbr = nl
@@ -143,6 +146,10 @@ def fluid_gradient_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt):
     v = st.v
     rho = st.rho
     period = geo.period
+    gravity = geo.gravity
+    own_wall = opt.wall_own_velocity
+    diffuse = opt.delta > z
+    hydrostatic = opt.diffusion_hydrostatic
     lsum = _zero9(z)
     msum = lsum
     d = z
@@ -152,18 +159,15 @@ def fluid_gradient_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt):
         if r >= support:   # a pair of the Verlet skin, outside the support
             continue
         dc, lt, mt, gx, gy, gz, vx, vy, vz = gradient_pair(i, j, dx, dy, dz, r, v, rho, ker, opt)
-        if opt.wall_own_velocity and j >= n_fluid:
-            dc = continuity_pair(ker.mass, v[i, 0], v[i, 1], v[i, 2], gx, gy, gz)
-        d += dc
-        if opt.delta > z and j < n_fluid:
-            dh = z
-            if opt.diffusion_hydrostatic:
-                dh = hydrostatic_density_step(mat.rho0, mat.c, geo.gravity, dx, dy, dz)
-            d += density_diffusion_pair(opt.delta, h, mat.c, rho[i], rho[j], dh, ker.mass / rho[j],
-                                        r, kernel_dwdr(r, h))
+        wall = j >= n_fluid
+        dc_wall = continuity_pair(mass, v[i, 0], v[i, 1], v[i, 2], gx, gy, gz)
+        d += select(own_wall & wall, dc_wall, dc)
+        dh = hydrostatic_density_step(mat.rho0, mat.c, gravity, dx, dy, dz)
+        dd = density_diffusion_pair(opt.delta, h, mat.c, rho[i], rho[j], select(hydrostatic, dh, z),
+                                    mass / rho[j], r, kernel_dwdr(r, h))
+        d += select(diffuse & (not wall), dd, z)
         lsum = add9(lsum, lt)
-        if opt.correct:
-            msum = add9(msum, mt)
+        msum = add9(msum, mt)
     rt.drho[i] = d
     _store_gradient(i, lsum, msum, opt.correct, opt.det_min, st.L)
 
@@ -430,36 +434,34 @@ def pair_acceleration(i, j, dx, dy, dz, r, n_fluid, v, rho, p, s, R, has_tension
     h = ker.h
     z = like(h, 0.0)
     gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
-    fn = z
-    if opt.use_art and (has_tension[i] or has_tension[j]):
-        fn = artificial_stress_factor(kernel_w(r, h), ker.w_dx, ker.n_exp)
-    return pair_acceleration_g(i, j, dx, dy, dz, gx, gy, gz, fn, n_fluid, v, rho, p, s, R, ker,
-                               mat, opt)
+    fn = artificial_stress_factor(kernel_w(r, h), ker.w_dx, ker.n_exp)
+    # times 0 or 1, not `fn if ... else 0` nor a short-cut `or`: a branch stops vectorising
+    tension = like(h, opt.use_art & (has_tension[i] | has_tension[j]))
+    return pair_acceleration_g(i, j, dx, dy, dz, gx, gy, gz, fn * tension, n_fluid, v, rho, p,
+                               s, R, ker, mat, opt)
 
 
 @pair_body
 def pair_acceleration_g(i, j, dx, dy, dz, gx, gy, gz, fn, n_fluid, v, rho, p, s, R, ker, mat,
                         opt):
     """:func:`pair_acceleration` with grad_i W_ij = (gx, gy, gz) and the artificial stress factor
-    fn (f_ij^n of eq. 13, or 0 where neither particle has tension) given."""
+    fn (f_ij^n of eq. 13, or 0 where neither particle has tension) given. The options are
+    selects, not branches (it vectorises: :func:`fluid_gradient_row`)."""
     h = ker.h
     z = like(h, 0.0)
-    # s holds -p/rho^2 on its diagonal; replacing p by max(p, 0) adds min(p, 0)/rho^2
-    dp = z
-    if not opt.wall_tension and j >= n_fluid:
-        dp = min(p[i], z) / (rho[i] * rho[i]) + min(p[j], z) / (rho[j] * rho[j])
-    if opt.alpha > z:
-        # -m Pi grad W is the pressure-like term of an isotropic A = -Pi I; a wall neighbour
-        # moves with its own velocity 0 there with numerics.wall_velocity_continuity = "wall"
-        ux = v[i, 0] - v[j, 0]
-        uy = v[i, 1] - v[j, 1]
-        uz = v[i, 2] - v[j, 2]
-        if opt.wall_own_velocity and j >= n_fluid:
-            ux = v[i, 0]
-            uy = v[i, 1]
-            uz = v[i, 2]
-        dp -= artificial_viscosity_pair(opt.alpha, h, mat.c, rho[i], rho[j], ux, uy, uz,
-                                        dx, dy, dz)
+    wall = j >= n_fluid
+    vx = v[i, 0] - v[j, 0]
+    vy = v[i, 1] - v[j, 1]
+    vz = v[i, 2] - v[j, 2]
+    # s holds -p/rho^2 on its diagonal; replacing p by max(p, 0) adds min(p, 0)/rho^2 (a wall
+    # neighbour's, without opt.wall_tension; a product with the flag: a branch stops vectorising)
+    dp = (min(p[i], z) / (rho[i] * rho[i]) + min(p[j], z) / (rho[j] * rho[j])) * like(
+        h, wall & (not opt.wall_tension))
+    # -m Pi grad W is the pressure-like term of an isotropic A = -Pi I (0 with opt.alpha = 0); a
+    # wall neighbour moves with its own velocity 0 there with numerics.wall_velocity_continuity = "wall"
+    own = opt.wall_own_velocity & wall
+    dp -= artificial_viscosity_pair(opt.alpha, h, mat.c, rho[i], rho[j], select(own, v[i, 0], vx),
+                                    select(own, v[i, 1], vy), select(own, v[i, 2], vz), dx, dy, dz)
     a = momentum_pair(ker.mass,
                       pair_stress(s[i, 0], s[j, 0], R[i, 0], R[j, 0], fn) + dp,
                       pair_stress(s[i, 1], s[j, 1], R[i, 1], R[j, 1], fn) + dp,
@@ -468,11 +470,10 @@ def pair_acceleration_g(i, j, dx, dy, dz, gx, gy, gz, fn, n_fluid, v, rho, p, s,
                       pair_stress(s[i, 4], s[j, 4], R[i, 4], R[j, 4], fn),
                       pair_stress(s[i, 5], s[j, 5], R[i, 5], R[j, 5], fn),
                       gx, gy, gz)
-    if opt.solvent_laplacian:
-        f = laplacian_viscosity_pair(ker.mass, mat.eta_s, h, rho[i], rho[j], dx, dy, dz, gx, gy, gz)
-        return (a[0] + f * (v[i, 0] - v[j, 0]), a[1] + f * (v[i, 1] - v[j, 1]),
-                a[2] + f * (v[i, 2] - v[j, 2]))
-    return a
+    # the Laplacian solvent (0 without opt.solvent_laplacian: eta times the flag)
+    f = laplacian_viscosity_pair(ker.mass, mat.eta_s * like(h, opt.solvent_laplacian), h, rho[i],
+                                 rho[j], dx, dy, dz, gx, gy, gz)
+    return a[0] + f * vx, a[1] + f * vy, a[2] + f * vz
 
 
 @register_jitable
@@ -731,6 +732,7 @@ def shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, field, dr, dphi):
     sums = (z, z, z, z, z, z, z, z, z, z, z, z)      # shifting gradient, grad C, m
     rx = ry = rz = z                                 # grad rho
     gtau = (z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z, z)
+    polymer = like(z, opt.polymer)
     for k in range(start[i], start[i + 1]):
         j = nbr[k]
         dx, dy, dz, r = separation(x, i, j, period)
@@ -742,13 +744,15 @@ def shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, field, dr, dphi):
         wy = vol * gy
         wz = vol * gz
         sums = add12(sums, shifting_sums_pair(dx, dy, dz, wx, wy, wz, fw))
-        if shift.correct and j < n_fluid:
-            q = rho[j] - rho[i]
-            rx += q * wx
-            ry += q * wy
-            rz += q * wz
-            if opt.polymer:
-                gtau = add18(gtau, field_gradient_pair(field, i, j, wx, wy, wz))
+        # the fluid neighbours' terms with shift.correct, as products with 0 or 1, not a branch
+        # (it vectorises; field has a row for every particle)
+        c = like(z, shift.correct & (j < n_fluid))
+        q = (rho[j] - rho[i]) * c
+        rx += q * wx
+        ry += q * wy
+        rz += q * wz
+        c = c * polymer
+        gtau = add18(gtau, field_gradient_pair(field, i, j, c * wx, c * wy, c * wz))
     store_shift(i, shift, sums, rx, ry, rz, gtau, dr, dphi)
 
 

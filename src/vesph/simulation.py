@@ -134,8 +134,8 @@ class Simulation:
         # rows of the Verlet list: the fang2006 wall takes nothing from wall-on rows
         self.list_rows = nf if self.fang else nr
         half = n.half_pairs
-        if half == "auto":
-            half = "all" if n.device == "cpu" else "none"
+        if half == "auto":      # the device's fastest (docs/performance.md)
+            half = "momentum" if n.device == "cpu" else "none"
         self.half_momentum = half in ("momentum", "all")
         self.half_gradient = half == "all"
 
@@ -172,9 +172,10 @@ class Simulation:
         self.shift = typed_tuple(Shift, ft, **shift_of(case, self.dt))
         self.dr = np.zeros((nf, 3), ft)
         self.dphi = np.zeros((nf, 7), ft)
-        # with log-conformation the shift corrects psi = log c (rows.shift_field_row): (nf, 6)
+        # with log-conformation the shift corrects psi = log c (rows.shift_field_row)
         log_shift = self.opt.log_conformation and self.shift.correct and n.shifting > 0
-        self.shift_field = np.zeros((nf if log_shift else 0, 6), ft)
+        # a row for every particle (the wall's stay 0): the shift's pair loop reads any row
+        self.shift_field = np.zeros((N if log_shift else 0, 6), ft)
         self.geo = Geometry(self.period, self.box_origin, self.gravity)
         # fluid.surface_tension: the normals and curvature (rows.surface_normal_row, ...)
         self.sf = surface_of(case, nf, self.h, self.dtype)

@@ -14,9 +14,18 @@ import numpy as np
 from .. import rows
 from ..neighbours import build_neighbour_list, build_point_list, half_pair_list
 from ..params import Neighbours
+from ..branchless import select
 from ..fastpow import pow_pos
 from ..physics import (add9, density_diffusion_pair, hydrostatic_density_step, kernel_dwdr,
                        kernel_w, like, separation, velocity_gradient_pair)
+
+# The full-list pair passes are compiled so that LLVM vectorises their neighbour loops (the rows
+# write their options as selects): error_model "numpy" (no division check, which is a branch per
+# pair) and the fast-math flags that let a sum be reordered (reassoc), a multiply-add be fused
+# (contract), a division be a multiply by the reciprocal (arcp) and a zero's sign be ignored (nsz).
+# Not "nnan" / "ninf": a NaN must still reach the blow-up check. Round-off only (docs/performance.md).
+VECTOR_MATH = {"reassoc", "contract", "arcp", "nsz"}
+PAIR_LOOP = dict(parallel=True, cache=True, error_model="numpy", fastmath=VECTOR_MATH)
 
 # The options this backend runs (see vesph.backends.SUPPORTED): all of them.
 SUPPORTS = {"periodic": True, "fang2006": True, "wall_velocity=mirror": True,
@@ -55,7 +64,7 @@ def mirror_velocity_pass(first_out, pl, st, geo, wl, ker):
         rows.mirror_velocity_row(k, first_out, pl, wl.out_mirror, st, geo, ker)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PAIR_LOOP)
 def gradient_pass(n_fluid, n_rows, nl, st, rt, geo, wl, ker, mat, opt):
     """rows.fluid_gradient_row for the fluid rows and rows.wall_on_row for rows n_fluid .. n_rows-1."""
     # two loops: each is split evenly between the threads (one loop over both gave one thread
@@ -80,21 +89,21 @@ def stress_pass(n, st, mat, opt):
         rows.stress_row(i, st, mat, opt)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PAIR_LOOP)
 def momentum_pass(n_fluid, nl, st, rt, geo, ker, mat, opt):
     """rows.momentum_row for the fluid (every listed pair, from both sides)."""
     for i in nb.prange(n_fluid):
         rows.momentum_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PAIR_LOOP)
 def surface_normal_pass(n_fluid, nl, st, geo, ker, sf):
     """rows.surface_normal_row over the fluid (fluid.surface_tension)."""
     for i in nb.prange(n_fluid):
         rows.surface_normal_row(i, n_fluid, nl, st, geo, ker, sf)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PAIR_LOOP)
 def curvature_pass(n_fluid, nl, st, geo, ker, opt, sf):
     """rows.curvature_row over the fluid, after every normal is known."""
     for i in nb.prange(n_fluid):
@@ -142,7 +151,7 @@ def shift_field_pass(n_fluid, st, mat, field):
         rows.shift_field_row(i, st, mat, field)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PAIR_LOOP)
 def shift_pass(n_fluid, nl, st, geo, ker, mat, opt, shift, field, dr, dphi, periodic):
     """rows.shifting_row for the fluid (every shift from the unshifted state), then
     rows.apply_shift_row and (periodic) rows.wrap_row. field: st.tau, or psi of
@@ -254,6 +263,41 @@ def stress_factor_row(kfn, lo, hi, w_dx, n_exp):
     seg = kfn[lo:hi]     # indices from 0 (a range(lo, hi) index may be negative: not vectorised)
     for k in range(seg.shape[0]):
         seg[k] = pow_pos(seg[k] / w_dx, n_exp)
+
+
+@nb.njit(**PAIR_LOOP)
+def pair_cache_pass(hl, x, period, ker, use_art, kgf, kfn):
+    """The pair cache of :func:`momentum_pass_cached` for the positions x, entry k of the half
+    list hl: kgf[k] = dW/dr / r (1/m^5; 0 beyond 2h) and, with use_art, kfn[k] = f_ij^n of eq. 13
+    (1 beyond 2h: never used). One straight loop per row, which LLVM vectorises (f^n by
+    vesph.fastpow): the kernel once per pair and step, without the half-pair gradient pass."""
+    hstart, hnbr, bounds = hl[0], hl[1], hl[2]
+    h = ker.h
+    w_dx = ker.w_dx
+    n_exp = ker.n_exp
+    z = like(h, 0.0)
+    one = like(h, 1.0)
+    support = like(h, 2.0) * h
+    for ch in nb.prange(bounds.shape[0] - 1):
+        for i in range(bounds[ch], bounds[ch + 1]):
+            # row i's slices, indexed from 0; the distances first (a gather), then the kernel
+            # in a loop over contiguous slices only: LLVM vectorises that one (a store in a loop
+            # with gathers is not, it cannot bound the gathered addresses to rule out aliasing)
+            lo, hi = hstart[i], hstart[i + 1]
+            nbr, gf, fn = hnbr[lo:hi], kgf[lo:hi], kfn[lo:hi]
+            for k in range(gf.shape[0]):
+                gf[k] = separation(x, i, nbr[k], period)[3]
+            if use_art:
+                for k in range(gf.shape[0]):
+                    r = gf[k]
+                    inside = r < support
+                    gf[k] = select(inside, kernel_dwdr(r, h) / r, z)
+                    fn[k] = select(inside, rows.artificial_stress_factor(kernel_w(r, h), w_dx,
+                                                                         n_exp), one)
+            else:
+                for k in range(gf.shape[0]):
+                    r = gf[k]
+                    gf[k] = select(r < support, kernel_dwdr(r, h) / r, z)
 
 
 @nb.njit(parallel=True, cache=True)
@@ -664,8 +708,11 @@ class CpuBackend:
         if s.half_gradient:         # the kernel of each pair from the gradient pass
             momentum_pass_cached(s.n_fluid, self.hl, s.st, s.rt, s.geo, s.ker, s.mat, s.opt,
                                  *self._pair_cache())
-        elif s.half_momentum:
-            momentum_pass_half(s.n_fluid, self.hl, s.st, s.rt, s.geo, s.ker, s.mat, s.opt)
+        elif s.half_momentum:       # the kernel of each pair of the half list, vectorised
+            kgf, kfn = self._pair_cache()
+            pair_cache_pass(self.hl, s.x, s.period, s.ker, s.opt.use_art, kgf, kfn)
+            momentum_pass_cached(s.n_fluid, self.hl, s.st, s.rt, s.geo, s.ker, s.mat, s.opt, kgf,
+                                 kfn)
         else:
             momentum_pass(s.n_fluid, self.nl, s.st, s.rt, s.geo, s.ker, s.mat, s.opt)
 

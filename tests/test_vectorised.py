@@ -1,0 +1,88 @@
+"""The CPU's full-list pair loops vectorise (docs/performance.md, "The pair loops vectorised").
+
+LLVM vectorises a neighbour loop only if its body is one straight sequence: a conditional
+expression, a short-cut `and` / `or` or a branch on an option inside a pair body leaves a branch
+there and the loop silently goes back to one pair at a time (2x slower, the same results). This
+reads LLVM's IR of each pass, compiled as the backend compiles it (vesph.backends.cpu.PAIR_LOOP,
+one thread so that the loop is not moved into numba's gufunc), for vector arithmetic on floats.
+A check of the code, not a timer.
+"""
+
+import re
+
+import numba
+import numpy as np
+import pytest
+
+from vesph.backends import cpu
+from vesph.bench import bench_case
+from vesph.simulation import Simulation
+
+VECTOR = re.compile(r"<\d+ x double>")
+
+
+@pytest.fixture(scope="module")
+def sim():
+    n = numba.get_num_threads()
+    s = Simulation(bench_case("drop-ptt", 2e-3))
+    s.step()
+    yield s
+    numba.set_num_threads(n)
+
+
+def _ir_of(fn, *args):
+    """LLVM IR of fn compiled like the backend's pass (one thread, no cache), after a call."""
+    f = numba.njit(**{**cpu.PAIR_LOOP, "cache": False, "parallel": False})(fn.py_func)
+    f(*args)
+    return "".join(f.inspect_llvm().values())
+
+
+def test_gradient_loop_vectorises(sim):
+    s, b = sim, sim.backend
+    ir = _ir_of(cpu.gradient_pass, s.n_fluid, s.list_rows, b.nl, s.st, s.rt, s.geo, s.wl, s.ker,
+                s.mat, s.opt)
+    assert VECTOR.search(ir)
+
+
+def test_shift_loop_vectorises(sim):
+    s, b = sim, sim.backend
+    field = s.tau if not s.shift_field.shape[0] else s.shift_field
+    ir = _ir_of(cpu.shift_pass, s.n_fluid, b.nl, s.st, s.geo, s.ker, s.mat, s.opt, s.shift, field,
+                s.dr, s.dphi, s.periodic)
+    assert VECTOR.search(ir)
+
+
+def test_pair_cache_loop_vectorises(sim):
+    s, b = sim, sim.backend
+    assert s.half_momentum, "the CPU's default is the half-pair momentum pass"
+    kgf, kfn = b._pair_cache()
+    ir = _ir_of(cpu.pair_cache_pass, b.hl, s.x, s.period, s.ker, s.opt.use_art, kgf, kfn)
+    assert VECTOR.search(ir)
+
+
+def test_a_loop_that_cannot_vectorise_is_caught():
+    """The check can fail: the same sum with an early exit per pair is not vectorised, and its
+    IR has no vector arithmetic."""
+    def straight(a, idx):
+        t = 0.0
+        for k in range(idx.shape[0]):
+            t += a[idx[k]] * 2.0
+        return t
+
+    def early_exit(a, idx):
+        t = 0.0
+        for k in range(idx.shape[0]):
+            v = a[idx[k]]
+            if v > 0.999:
+                break
+            t += v * 2.0
+        return t
+
+    a, idx = np.random.default_rng(1).random(101), np.arange(100)
+    ir = {}
+    for fn in (straight, early_exit):
+        f = numba.njit(error_model="numpy", fastmath=cpu.VECTOR_MATH)(fn)
+        f(a, idx)
+        ir[fn.__name__] = "".join(f.inspect_llvm().values())
+    assert VECTOR.search(ir["straight"])
+    assert not VECTOR.search(ir["early_exit"])
