@@ -21,10 +21,12 @@ from ..physics import (add9, density_diffusion_pair, hydrostatic_density_step, k
 
 # The full-list pair passes are compiled so that LLVM vectorises their neighbour loops (the rows
 # write their options as selects): error_model "numpy" (no division check, which is a branch per
-# pair) and the fast-math flags that let a sum be reordered (reassoc), a multiply-add be fused
-# (contract), a division be a multiply by the reciprocal (arcp) and a zero's sign be ignored (nsz).
-# Not "nnan" / "ninf": a NaN must still reach the blow-up check. Round-off only (docs/performance.md).
-VECTOR_MATH = {"reassoc", "contract", "arcp", "nsz"}
+# pair) and the fast-math flags that let a sum be reordered (reassoc) and a multiply-add be fused
+# (contract). Round-off only (docs/performance.md). Not "nnan" / "ninf": a NaN must still reach
+# the blow-up check. Not "nsz" (nor "arcp"): with it, a run whose passes were compiled in this
+# process and one that loaded them from numba's cache differed at round-off (measured), which
+# breaks the bitwise resume of a run.
+VECTOR_MATH = {"reassoc", "contract"}
 PAIR_LOOP = dict(parallel=True, cache=True, error_model="numpy", fastmath=VECTOR_MATH)
 
 # The options this backend runs (see vesph.backends.SUPPORTED): all of them.
