@@ -204,11 +204,14 @@ def test_cached_kernel_momentum_matches_the_uncached_pass():
     inside = r < 2.0 * cached.h
     assert 0.3 < inside.mean() < 1.0
     dwdr = np.array([ph.kernel_dwdr(q, cached.h) for q in r[inside]])
-    assert np.array_equal(kgf[: r.size][inside], dwdr / r[inside])
+    # to round-off of the largest (the passes fuse multiply-adds, cpu.VECTOR_MATH, Python does
+    # not; near r = 2h, dW/dr ~ (2 - q)^2 amplifies an ulp of r, so not relative per pair)
+    ref = dwdr / r[inside]
+    assert np.abs(kgf[: r.size][inside] - ref).max() < 1e-14 * np.abs(ref).max()
     assert (kgf[: r.size][~inside] == 0.0).all()
     fn = np.array([ph.artificial_stress_factor(ph.kernel_w(q, cached.h), cached.w_dx, cached.n_exp)
                    for q in r[inside]])
-    assert np.abs(kfn[: r.size][inside] / fn - 1.0).max() < 1e-14
+    assert np.abs(kfn[: r.size][inside] - fn).max() < 1e-14 * np.abs(fn).max()
 
 
 def test_half_shift_pass_matches_full_pass():

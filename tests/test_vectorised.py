@@ -3,7 +3,7 @@
 LLVM vectorises a neighbour loop only if its body is one straight sequence: a conditional
 expression, a short-cut `and` / `or` or a branch on an option inside a pair body leaves a branch
 there and the loop silently goes back to one pair at a time (2x slower, the same results). This
-reads LLVM's IR of each pass, compiled as the backend compiles it (vesph.backends.cpu.PAIR_LOOP,
+reads LLVM's IR of each pass, compiled as the backend compiles it (vesph.backends.cpu.PASS_OPTIONS,
 one thread so that the loop is not moved into numba's gufunc), for vector arithmetic on floats.
 A check of the code, not a timer.
 """
@@ -32,7 +32,7 @@ def sim():
 
 def _ir_of(fn, *args):
     """LLVM IR of fn compiled like the backend's pass (one thread, no cache), after a call."""
-    f = numba.njit(**{**cpu.PAIR_LOOP, "cache": False, "parallel": False})(fn.py_func)
+    f = numba.njit(**{**cpu.PASS_OPTIONS, "cache": False, "parallel": False})(fn.py_func)
     f(*args)
     return "".join(f.inspect_llvm().values())
 

@@ -27,7 +27,9 @@ from ..physics import (add9, density_diffusion_pair, hydrostatic_density_step, k
 # process and one that loaded them from numba's cache differed at round-off (measured), which
 # breaks the bitwise resume of a run.
 VECTOR_MATH = {"reassoc", "contract"}
-PAIR_LOOP = dict(parallel=True, cache=True, error_model="numpy", fastmath=VECTOR_MATH)
+# Every pass of this backend is compiled with them, not only the pair passes: a per-particle body
+# (the stress rate) gives the same bits whichever pass calls it (tests/test_half_pairs.py).
+PASS_OPTIONS = dict(parallel=True, cache=True, error_model="numpy", fastmath=VECTOR_MATH)
 
 # The options this backend runs (see vesph.backends.SUPPORTED): all of them.
 SUPPORTS = {"periodic": True, "fang2006": True, "wall_velocity=mirror": True,
@@ -36,14 +38,14 @@ SUPPORTS = {"periodic": True, "fang2006": True, "wall_velocity=mirror": True,
             **{f"model={m}": True for m in ("ptt-exponential", "giesekus", "fene-p", "fene-cr")}}
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def pressure_pass(n_fluid, st, mat, opt):
     """rows.pressure_row for the fluid."""
     for i in nb.prange(n_fluid):
         rows.pressure_row(i, st, mat, opt)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def kernel_sums_pass(n_fluid, nl, x, period, rho, ker, mass_sum, volume_sum):
     """rows.kernel_sums_row for the fluid, into mass_sum and volume_sum (n_fluid,)."""
     for i in nb.prange(n_fluid):
@@ -52,21 +54,21 @@ def kernel_sums_pass(n_fluid, nl, x, period, rho, ker, mass_sum, volume_sum):
         volume_sum[i] = den
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def fang_wall_pass(first_wall, pl, st, geo, wl, ker, mat, opt):
     """rows.fang_row for every wall particle (pl: the mirror points' fluid neighbours)."""
     for k in nb.prange(wl.fang_mirror.shape[0]):
         rows.fang_row(k, first_wall, pl, st, geo, wl, ker, mat, opt)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def mirror_velocity_pass(first_out, pl, st, geo, wl, ker):
     """rows.mirror_velocity_row for every wall-out particle (pl: its mirror point's fluid neighbours)."""
     for k in nb.prange(wl.out_mirror.shape[0]):
         rows.mirror_velocity_row(k, first_out, pl, wl.out_mirror, st, geo, ker)
 
 
-@nb.njit(**PAIR_LOOP)
+@nb.njit(**PASS_OPTIONS)
 def gradient_pass(n_fluid, n_rows, nl, st, rt, geo, wl, ker, mat, opt):
     """rows.fluid_gradient_row for the fluid rows and rows.wall_on_row for rows n_fluid .. n_rows-1."""
     # two loops: each is split evenly between the threads (one loop over both gave one thread
@@ -77,56 +79,56 @@ def gradient_pass(n_fluid, n_rows, nl, st, rt, geo, wl, ker, mat, opt):
         rows.wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def copy_wall_out_pass(first_out, link, st):
     """rows.copy_wall_out_row for every wall-out particle."""
     for k in nb.prange(link.shape[0]):
         rows.copy_wall_out_row(k, first_out, link, st)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def stress_pass(n, st, mat, opt):
     """rows.stress_row for particles 0 .. n-1."""
     for i in nb.prange(n):
         rows.stress_row(i, st, mat, opt)
 
 
-@nb.njit(**PAIR_LOOP)
+@nb.njit(**PASS_OPTIONS)
 def momentum_pass(n_fluid, nl, st, rt, geo, ker, mat, opt):
     """rows.momentum_row for the fluid (every listed pair, from both sides)."""
     for i in nb.prange(n_fluid):
         rows.momentum_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt)
 
 
-@nb.njit(**PAIR_LOOP)
+@nb.njit(**PASS_OPTIONS)
 def surface_normal_pass(n_fluid, nl, st, geo, ker, sf):
     """rows.surface_normal_row over the fluid (fluid.surface_tension)."""
     for i in nb.prange(n_fluid):
         rows.surface_normal_row(i, n_fluid, nl, st, geo, ker, sf)
 
 
-@nb.njit(**PAIR_LOOP)
+@nb.njit(**PASS_OPTIONS)
 def curvature_pass(n_fluid, nl, st, geo, ker, opt, sf):
     """rows.curvature_row over the fluid, after every normal is known."""
     for i in nb.prange(n_fluid):
         rows.curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def surface_force_pass(n_fluid, st, rt, sf):
     """rows.surface_force_row over the fluid, after the momentum pass."""
     for i in nb.prange(n_fluid):
         rows.surface_force_row(i, st, rt, sf)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def wall_stress_rate_pass(n_fluid, st, rt, wl, mat, opt):
     """rows.wall_stress_rate_row for every wall-on particle (constitutive wall-on stress)."""
     for k in nb.prange(rt.dtau_wall.shape[0]):
         rows.wall_stress_rate_row(k, n_fluid, st, rt, wl, mat, opt)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def kick_pass(n_fluid, half_dt, st, rt, mat, opt):
     """rows.kick_row for the fluid and rows.wall_kick_row for the constitutive wall-on stress."""
     for i in nb.prange(n_fluid):
@@ -135,7 +137,7 @@ def kick_pass(n_fluid, half_dt, st, rt, mat, opt):
         rows.wall_kick_row(k, n_fluid, half_dt, st, rt, mat, opt)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def drift_pass(n_fluid, dt, st, geo, periodic):
     """rows.drift_row, then (periodic) rows.wrap_row, for the fluid."""
     for i in nb.prange(n_fluid):
@@ -145,7 +147,7 @@ def drift_pass(n_fluid, dt, st, geo, periodic):
             rows.wrap_row(i, st.x, geo)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def shift_field_pass(n_fluid, st, mat, field):
     """rows.shift_field_row for the fluid: psi = log c, the field the shift corrects with
     log-conformation."""
@@ -153,7 +155,7 @@ def shift_field_pass(n_fluid, st, mat, field):
         rows.shift_field_row(i, st, mat, field)
 
 
-@nb.njit(**PAIR_LOOP)
+@nb.njit(**PASS_OPTIONS)
 def shift_pass(n_fluid, nl, st, geo, ker, mat, opt, shift, field, dr, dphi, periodic):
     """rows.shifting_row for the fluid (every shift from the unshifted state), then
     rows.apply_shift_row and (periodic) rows.wrap_row. field: st.tau, or psi of
@@ -167,7 +169,7 @@ def shift_pass(n_fluid, nl, st, geo, ker, mat, opt, shift, field, dr, dphi, peri
             rows.wrap_row(i, st.x, geo)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def max_displacement(n_fluid, x, x_ref, period):
     """Largest |x_i - x_ref_i| over the fluid, m (nearest image along periodic axes)."""
     d2 = 0.0
@@ -184,7 +186,7 @@ def max_displacement(n_fluid, x, x_ref, period):
 GRADIENT_COLUMNS = 19     # gradient_pass_half's scratch: L (9), M (9), d rho/dt (1) of a row
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def _reduce_bands(n_fluid, bounds, band_off, band_end, buf, dv, st, rt, geo, mat, opt):
     """The second half of a half-pair momentum pass: dv_i = g + the entries of row i in the
     chunks' bands of buf, in chunk order (:func:`momentum_pass_half`); then d tau_i/dt."""
@@ -208,7 +210,7 @@ def _reduce_bands(n_fluid, bounds, band_off, band_end, buf, dv, st, rt, geo, mat
             rows.stress_rate_row(i, st, rt, mat, opt)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def momentum_pass_half(n_fluid, hl, st, rt, geo, ker, mat, opt):
     """:func:`momentum_pass` with each fluid-fluid pair evaluated once: the same dv and dtau up to
     round-off (the order of the sums).
@@ -258,7 +260,7 @@ def momentum_pass_half(n_fluid, hl, st, rt, geo, ker, mat, opt):
     _reduce_bands(n_fluid, bounds, band_off, band_end, buf, dv, st, rt, geo, mat, opt)
 
 
-@nb.njit(error_model="numpy", cache=True)
+@nb.njit(error_model="numpy", fastmath=VECTOR_MATH, cache=True)
 def stress_factor_row(kfn, lo, hi, w_dx, n_exp):
     """kfn[lo:hi] = (kfn / w_dx)^n_exp in place (W_ij in, f_ij^n of eq. 13 out): one loop that
     LLVM vectorises (vesph.fastpow; error_model "numpy": no division check in the loop)."""
@@ -267,7 +269,7 @@ def stress_factor_row(kfn, lo, hi, w_dx, n_exp):
         seg[k] = pow_pos(seg[k] / w_dx, n_exp)
 
 
-@nb.njit(**PAIR_LOOP)
+@nb.njit(**PASS_OPTIONS)
 def pair_cache_pass(hl, x, period, ker, use_art, kgf, kfn):
     """The pair cache of :func:`momentum_pass_cached` for the positions x, entry k of the half
     list hl: kgf[k] = dW/dr / r (1/m^5; 0 beyond 2h) and, with use_art, kfn[k] = f_ij^n of eq. 13
@@ -302,7 +304,7 @@ def pair_cache_pass(hl, x, period, ker, use_art, kgf, kfn):
                     gf[k] = select(r < support, kernel_dwdr(r, h) / r, z)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def momentum_pass_cached(n_fluid, hl, st, rt, geo, ker, mat, opt, kgf, kfn):
     """:func:`momentum_pass_half` with the kernel of each pair taken from the cache that
     :func:`gradient_pass_half` filled for these positions in this rate evaluation (grad W =
@@ -351,7 +353,7 @@ def momentum_pass_cached(n_fluid, hl, st, rt, geo, ker, mat, opt, kgf, kfn):
     _reduce_bands(n_fluid, bounds, band_off, band_end, buf, dv, st, rt, geo, mat, opt)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def gradient_pass_half(n_fluid, n_rows, nl, hl, gbuf, st, rt, geo, wl, ker, mat, opt, kgf, kfn):
     """:func:`gradient_pass` with each fluid-fluid pair evaluated once: the same L, drho (and
     wall-on rows) up to round-off. hl as in :func:`momentum_pass_half`; gbuf (n,
@@ -464,7 +466,7 @@ def gradient_pass_half(n_fluid, n_rows, nl, hl, gbuf, st, rt, geo, wl, ker, mat,
 SHIFT_COLUMNS = 33        # shift_pass_half's scratch: rows.shifting_sums_pair (12), grad rho (3), grad tau (18)
 
 
-@nb.njit(parallel=True, cache=True)
+@nb.njit(**PASS_OPTIONS)
 def shift_pass_half(n_fluid, hl, sbuf, st, geo, ker, mat, opt, shift, field, dr, dphi, periodic):
     """:func:`shift_pass` with each fluid-fluid pair evaluated once: the same dr and dphi up to
     round-off. hl as in :func:`momentum_pass_half`; sbuf (n, SHIFT_COLUMNS) scratch. For the pair
