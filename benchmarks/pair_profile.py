@@ -41,12 +41,27 @@ def GH(**opt):
 def MC():
     return lambda: cpu.momentum_pass_cached(s.n_fluid, b.hl, s.st, rt, s.geo, s.ker, s.mat, s.opt,
                                             *b._pair_cache())
-zero = s.typed(0.0)
+field = s.tau if not s.shift_field.shape[0] else s.shift_field
+saved = (s.x.copy(), s.rho.copy(), s.tau.copy())
+def SH(half):
+    """The shift pass (it moves the particles: the state is put back after each call)."""
+    def f():
+        if half:
+            cpu.shift_pass_half(s.n_fluid, b.hl, b._shift_scratch(), s.st, s.geo, s.ker, s.mat, s.opt,
+                                s.shift, field, s.dr, s.dphi, s.periodic)
+        else:
+            cpu.shift_pass(s.n_fluid, b.nl, s.st, s.geo, s.ker, s.mat, s.opt, s.shift, field, s.dr,
+                           s.dphi, s.periodic)
+        s.x[:], s.rho[:], s.tau[:] = saved
+    return f
+def PC():
+    return lambda: cpu.pair_cache_pass(b.hl, s.x, s.period, s.ker, s.opt.use_art, *b._pair_cache())
 V = {"gradient": G(), "gradient half-pair": GH(), "gradient half, no f^n cache": GH(use_art=False),
      "gradient half, no correction": GH(correct=False), "gradient half, no diffusion": GH(delta=zero), "gradient no correction": G(correct=False),
      "gradient no diffusion": G(delta=zero),
      "momentum": M(), "momentum no art. stress": M(use_art=False), "momentum no art. visc.": M(alpha=zero),
-     "momentum half-pair": H(), "momentum cached (after gradient half-pair)": MC(), "half-pair no art. stress": H(use_art=False),
+     "momentum half-pair": H(), "pair cache (half list)": PC(), "momentum cached": MC(),
+     "shift": SH(False), "shift half-pair": SH(True), "half-pair no art. stress": H(use_art=False),
      "half list (from full)": lambda: half_pair_list(s.n_fluid, b.nl.start, b.nl.nbr, cpu.MOMENTUM_CHUNKS),
      "nbr list": lambda: build_neighbour_list(s.x, s.kind, s.n_fluid, s.n_rows, 2*s.h+s.skin, 2*s.h+s.skin,
                                               s.box_origin, s.period),

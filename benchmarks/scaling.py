@@ -14,6 +14,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from vesph.bench import TABLE_PHASES
+
 
 def main():
     ap = argparse.ArgumentParser()
@@ -45,7 +47,7 @@ def main():
     print(f"{a.case}: {a.steps} steps x {a.repeat} blocks per dx, {rows[0]['threads']} threads")
     print(f"{'dx':>8} {'fluid':>7} {'total':>7} {'fp-steps/s':>10} {'ratio':>6} {'per CPU-s':>9} "
           f"{'ratio':>6} {'ms/step':>8} "
-          f"{'nbr list':>8} {'gradient':>8} {'momentum':>8} {'other':>7} {'nbrs':>5} "
+          + "".join(f"{k:>9}" for k in TABLE_PHASES) + f" {'nbrs':>5} "
           f"{'B/part':>7} {'peak MiB':>8}")
     for r in rows:
         ph = r["phase_ms"]
@@ -53,9 +55,8 @@ def main():
               f"{r['fluid_particle_steps_per_s']:>10.3g} {r['fluid_particle_steps_per_s'] / r0:>6.2f} "
               f"{r['fluid_particle_steps_per_cpu_s']:>9.3g} "
               f"{r['fluid_particle_steps_per_cpu_s'] / c0:>6.2f} "
-              f"{r['step_ms']:>8.1f} {ph.get('neighbour list', 0):>8.2f} "
-              f"{ph.get('gradient pass', 0):>8.2f} {ph.get('momentum pass', 0):>8.2f} "
-              f"{ph.get('other', 0):>7.2f} {r['neighbours_per_fluid']:>5.0f} "
+              f"{r['step_ms']:>8.1f} " + "".join(f"{ph.get(k, 0):>9.2f}" for k in TABLE_PHASES)
+              + f" {r['neighbours_per_fluid']:>5.0f} "
               f"{r['state_bytes_per_particle']:>7.0f} {r['peak_rss_mib']:>8.0f}")
     if a.out:
         Path(a.out).write_text(json.dumps(rows, indent=2) + "\n")
