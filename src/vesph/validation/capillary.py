@@ -53,8 +53,10 @@ from ..simulation import Simulation
 R = 1e-3            # drop radius, m
 RHO = 1000.0        # kg/m^3
 SIGMA = 0.07        # N/m
-# m/s: the Laplace pressure 140 Pa is 0.6% of rho0 c^2 at c = 5 m/s
-C = {"laplace": 10.0, "oscillation": 5.0, "sessile": 5.0}
+# m/s: the Laplace pressure 140 Pa is 0.6% of rho0 c^2 at c = 5 m/s; the Laplace case at 12.5 m/s
+# (its spurious current, the weak compressibility's, scales as 1 / c: 1.18e-3 of sigma / eta at
+# R / dx = 20 and c = 10, 0.996e-3 at 12.5; docs/validation.md, case 8)
+C = {"laplace": 12.5, "oscillation": 5.0, "sessile": 5.0}
 # dt = DT_FACTOR dx / c: a third of the acoustic bound 0.4 h / c (h = 1.5 dx; docs/numerics.md:
 # at the bound itself the drop rings up and blows up, at 0.83 of it it rang up at R / dx = 20)
 DT_FACTOR = 0.2
