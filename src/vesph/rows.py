@@ -434,11 +434,13 @@ def pair_acceleration(i, j, dx, dy, dz, r, n_fluid, v, rho, p, s, R, has_tension
     h = ker.h
     z = like(h, 0.0)
     gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
-    fn = artificial_stress_factor(kernel_w(r, h), ker.w_dx, ker.n_exp)
-    # times 0 or 1, not `fn if ... else 0` nor a short-cut `or`: a branch stops vectorising
-    tension = like(h, opt.use_art & (has_tension[i] | has_tension[j]))
-    return pair_acceleration_g(i, j, dx, dy, dz, gx, gy, gz, fn * tension, n_fluid, v, rho, p,
-                               s, R, ker, mat, opt)
+    # f^n only where a particle has tension (a branch: the full-list momentum loop gathers a
+    # boolean per pair and is not vectorised on the CPU anyway, docs/performance.md)
+    fn = z
+    if opt.use_art and (has_tension[i] or has_tension[j]):
+        fn = artificial_stress_factor(kernel_w(r, h), ker.w_dx, ker.n_exp)
+    return pair_acceleration_g(i, j, dx, dy, dz, gx, gy, gz, fn, n_fluid, v, rho, p, s, R, ker,
+                               mat, opt)
 
 
 @pair_body

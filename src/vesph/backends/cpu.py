@@ -16,7 +16,7 @@ from ..neighbours import build_neighbour_list, build_point_list, half_pair_list
 from ..params import Neighbours
 from ..branchless import select
 from ..fastpow import pow_pos
-from ..physics import (add9, density_diffusion_pair, hydrostatic_density_step, kernel_dwdr,
+from ..physics import (add9, artificial_stress_factor, density_diffusion_pair, hydrostatic_density_step, kernel_dwdr,
                        kernel_w, like, separation, velocity_gradient_pair)
 
 # The full-list pair passes are compiled so that LLVM vectorises their neighbour loops (the rows
@@ -273,7 +273,7 @@ def stress_factor_row(kfn, lo, hi, w_dx, n_exp):
 def pair_cache_pass(hl, x, period, ker, use_art, kgf, kfn):
     """The pair cache of :func:`momentum_pass_cached` for the positions x, entry k of the half
     list hl: kgf[k] = dW/dr / r (1/m^5; 0 beyond 2h) and, with use_art, kfn[k] = f_ij^n of eq. 13
-    (1 beyond 2h: never used). One straight loop per row, which LLVM vectorises (f^n by
+    (1 beyond 2h: never used). Straight loops over each row, which LLVM vectorises (f^n by
     vesph.fastpow): the kernel once per pair and step, without the half-pair gradient pass."""
     hstart, hnbr, bounds = hl[0], hl[1], hl[2]
     h = ker.h
@@ -285,19 +285,20 @@ def pair_cache_pass(hl, x, period, ker, use_art, kgf, kfn):
     for ch in nb.prange(bounds.shape[0] - 1):
         for i in range(bounds[ch], bounds[ch + 1]):
             # row i's slices, indexed from 0; the distances first (a gather), then the kernel
-            # in a loop over contiguous slices only: LLVM vectorises that one (a store in a loop
-            # with gathers is not, it cannot bound the gathered addresses to rule out aliasing)
+            # in loops over contiguous slices only: LLVM vectorises those (a store in a loop with
+            # gathers is not, it cannot bound the gathered addresses to rule out aliasing)
             lo, hi = hstart[i], hstart[i + 1]
             nbr, gf, fn = hnbr[lo:hi], kgf[lo:hi], kfn[lo:hi]
             for k in range(gf.shape[0]):
                 gf[k] = separation(x, i, nbr[k], period)[3]
+            # one loop for both with use_art (a third pass over the slice measured 10% slower)
             if use_art:
                 for k in range(gf.shape[0]):
                     r = gf[k]
                     inside = r < support
                     gf[k] = select(inside, kernel_dwdr(r, h) / r, z)
-                    fn[k] = select(inside, rows.artificial_stress_factor(kernel_w(r, h), w_dx,
-                                                                         n_exp), one)
+                    fn[k] = select(inside, artificial_stress_factor(kernel_w(r, h), w_dx, n_exp),
+                                   one)
             else:
                 for k in range(gf.shape[0]):
                     r = gf[k]
@@ -307,7 +308,8 @@ def pair_cache_pass(hl, x, period, ker, use_art, kgf, kfn):
 @nb.njit(**PASS_OPTIONS)
 def momentum_pass_cached(n_fluid, hl, st, rt, geo, ker, mat, opt, kgf, kfn):
     """:func:`momentum_pass_half` with the kernel of each pair taken from the cache that
-    :func:`gradient_pass_half` filled for these positions in this rate evaluation (grad W =
+    :func:`pair_cache_pass` (or, with half_pairs = "all", :func:`gradient_pass_half`) filled for
+    these positions in this rate evaluation (grad W =
     kgf x_ij, the same bits; f_ij^n = kfn, vesph.fastpow's): no sqrt, kernel or pow per pair.
     The same dv and dtau up to round-off (f^n's)."""
     hstart, hnbr, bounds, band_off, band_end, buf = hl

@@ -10,8 +10,8 @@ plot show them all, so that cases of different cost can run at different resolut
 (``--cases --results FILE --markdown ...`` alone runs nothing and reports what FILE holds).
 
 A drop of radius R = 1 mm (rho0 = 1000 kg/m^3, sigma = 0.07 N/m, Newtonian), no gravity,
-c = 5 m/s (the Laplace case 10 m/s: its spurious current is the weak compressibility's,
-v ~ dp / (rho0 c), halved from c = 5 to 10), dt = 0.2 dx / c (a third of the acoustic bound
+c = 5 m/s (the Laplace case 12.5 m/s: its spurious current is the weak compressibility's,
+v ~ dp / (rho0 c), halved from c = 5 to 10, under 1e-3 of sigma / eta at 12.5), dt = 0.2 dx / c (a third of the acoustic bound
 0.4 h / c: at 0.83 of it the static drop at R / dx = 20 rang up), R / dx particles per radius:
 
 * ``laplace``: at rest, far above a small wall, eta = 0.05 Pa s, 4 ms. The mean pressure inside
