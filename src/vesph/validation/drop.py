@@ -39,6 +39,21 @@ def extrema(T, w, t_impact=1.3):
     return Ta[imax], wa[imax], Ta[imax + imin], tail[imin]
 
 
+def fitted_minimum_time(T, w, window):
+    """T of the vertex of a quadratic least-squares fit of w(T) over ``window`` = (T_lo, T_hi).
+
+    The contraction minimum is a flat trough: the digitised reference has one point in it (its
+    neighbours 0.17 and 0.28 T away), so the lowest sample places the reference's minimum only to
+    within its spacing. Fitting the same parabola to both curves over the same window compares like
+    with like. None if fewer than 4 samples fall in the window or the fit does not open upwards.
+    """
+    sel = (T >= window[0]) & (T <= window[1])
+    if sel.sum() < 4:
+        return None
+    a, b, _ = np.polyfit(T[sel], w[sel], 2)
+    return float(-b / (2 * a)) if a > 0 else None
+
+
 def wall_label(numerics) -> str:
     """'paper wall', 'consistent wall' (numerics.wall_velocity = "mirror" and wall_polymer_stress =
     "constitutive", docs/walls.md) or the two keys' values; the artificial stress's components
@@ -67,12 +82,16 @@ def compare(run_dir, diameter=0.02, dx=None, window=(1.5, 5.0)):
     T = h["T"]
     out = {"dx": dx, "T_end": float(T[-1]), "wall": wall_label(num)}
     Tr, wr = reference_width()
+    ref_ex = extrema(Tr, wr)
+    fit_window = (ref_ex[2] - 0.6, ref_ex[2] + 0.6)
     continuum, out["continuum_definition"] = continuum_width(h, dx)
     for label, w in (("centre", h["width_x"] / diameter), ("continuum", continuum / diameter)):
         ex = extrema(T, w)
         sel = (T >= window[0]) & (T <= min(window[1], T[-1], Tr[-1]))
         err = w[sel] - np.interp(T[sel], Tr, wr)
         out[label] = {"extrema": ex, "max_abs_error": float(np.abs(err).max()),
-                      "rms_error": float(np.sqrt((err ** 2).mean())), "window": (window[0], float(T[sel][-1]))}
-    out["reference"] = {"extrema": extrema(Tr, wr)}
+                      "rms_error": float(np.sqrt((err ** 2).mean())), "window": (window[0], float(T[sel][-1])),
+                      "T_min_fit": fitted_minimum_time(T, w, fit_window) if T[-1] >= fit_window[1] else None}
+    out["reference"] = {"extrema": ref_ex, "T_min_fit": fitted_minimum_time(Tr, wr, fit_window),
+                        "fit_window": fit_window}
     return out

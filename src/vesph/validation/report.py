@@ -228,6 +228,10 @@ def _drop_section(img, run_dirs):
     fig.savefig(img / "drop_width.png", dpi=110)
     plt.close(fig)
     ref = dp.extrema(Tr, wr)
+    ref_fit = rows[0]["reference"] if rows else {"T_min_fit": None, "fit_window": (0, 0)}
+
+    def tfit(t):
+        return "-" if t is None else f"{t:.2f}"
 
     def fmt(ex):
         if ex is None:
@@ -240,16 +244,20 @@ def _drop_section(img, run_dirs):
              f"then `{COMMAND} --drop-runs RUN_DIR ...`. The width compared is the continuum width of",
              "vesph.widths (history.csv's `width_continuum`: the fluid's outer extent averaged over 24 azimuthal",
              "windows, plus half a spacing on each side; `width_x + dx` for runs older than that column);",
-             "the particle-centre width_x is given too. History rows every 1e-3 s, i.e. every 0.05 in T.", "",
+             "the particle-centre width_x is given too. History rows every 1e-3 s, i.e. every 0.05 in T.",
+             "The trough is flat and the digitised reference has one point in it (its neighbours 0.17 and",
+             "0.28 T away): 'T of min, fitted' is the vertex of a parabola fitted to each curve over the same",
+             f"window, {ref_fit['fit_window'][0]:.2f} <= T <= {ref_fit['fit_window'][1]:.2f} "
+             "(the reference's lowest point +- 0.6; vesph.validation.drop.fitted_minimum_time).", "",
              "![drop](validation/drop_width.png)", "",
-             "| run | width measure | max width/D | T of max | min width/D | T of min | max error 1.5 <= T <= 5 | RMS error |",
-             "|---|---|---|---|---|---|---|---|",
-             f"| reference | continuum | {fmt(ref)} | - | - |"]
+             "| run | width measure | max width/D | T of max | min width/D | T of min | T of min, fitted | max error 1.5 <= T <= 5 | RMS error |",
+             "|---|---|---|---|---|---|---|---|---|",
+             f"| reference | continuum | {fmt(ref)} | {tfit(ref_fit['T_min_fit'])} | - | - |"]
     for r in rows:
         for label in ("continuum", "centre"):
             m = r[label]
             lines.append(f"| dx = {r['dx']:g} m, {r['wall']} (to T = {r['T_end']:.2f}) | {label} | "
-                         f"{fmt(m['extrema'])} | {m['max_abs_error']:.3f} | {m['rms_error']:.3f} |")
+                         f"{fmt(m['extrema'])} | {tfit(m['T_min_fit'])} | {m['max_abs_error']:.3f} | {m['rms_error']:.3f} |")
     return lines
 
 
