@@ -230,6 +230,7 @@ class Simulation:
             if stage == "rates":
                 self.compute_rates()
             elif stage == "shift":
+                self.update_neighbours()        # the drifted particles' list, timed as such
                 self._run("shift")
             else:
                 self._run(stage, fraction * self.dt)

@@ -748,9 +748,9 @@ class CpuBackend:
         drift_pass(s.n_fluid, s.typed(dt), s.st, s.geo, s.periodic)
 
     def shift(self):
-        """numerics.shifting: the neighbour list, then every fluid particle shifted (shift_pass)."""
+        """numerics.shifting: every fluid particle shifted (shift_pass), on the list that
+        Simulation.step has brought up to date after the drift."""
         s = self.sim
-        self.neighbours()
         field = s.tau
         if s.shift_field.shape[0]:          # log-conformation: the shift corrects psi = log c
             field = s.shift_field

@@ -552,10 +552,10 @@ class CudaBackend:
                                    self.rt, s.mat, s.opt)
 
     def shift(self):
-        """numerics.shifting: the neighbour list, every shift from the unshifted state, then x,
-        rho, tau moved (two kernels: the sync point between them)."""
+        """numerics.shifting: every shift from the unshifted state, then x, rho, tau moved (two
+        kernels: the sync point between them), on the list that Simulation.step has brought up
+        to date after the drift."""
         s = self.sim
-        self.neighbours()
         nf = s.n_fluid
         field = self.st.tau
         if s.shift_field.shape[0]:          # log-conformation: the shift corrects psi = log c
