@@ -3,6 +3,7 @@
     vesph study studies/fig1-artificial-stress.toml --workers 2 --out runs/fig1-artificial-stress
     vesph study studies/fig4-convergence.toml --workers 2 --out runs/fig4-convergence
     vesph study studies/fig6-epsilon.toml --workers 2 --out runs/fig6-epsilon
+    vesph study studies/epsilon-sweep-5e-4.toml --workers 1 --out runs/epsilon-sweep-5e-4
     python benchmarks/table1_walls.py --out runs/table1            (Table 1)
     python docs/paper_report.py --runs runs > paper_tables.md
 
@@ -174,6 +175,55 @@ def fig567_finer(study_dir):
     print()
 
 
+def fig6_default(study_dir):
+    """Fig. 6 with the default scheme at dx = 5e-4 (studies/epsilon-sweep-5e-4.toml, issue 13):
+    the continuum width against T for every completed case, S against epsilon; the histories
+    kept in docs/paper/data/epsilon-sweep-5e-4/."""
+    from vesph.study import load_study, run_metrics
+
+    study = load_study(Path(__file__).resolve().parent.parent / "studies" / "epsilon-sweep-5e-4.toml")
+    target = OUT / "data" / "epsilon-sweep-5e-4"
+    target.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for case, params in zip(study.cases, study.parameters):
+        folder = study_dir / case.name
+        try:
+            done = json.loads((folder / "run.json").read_text())["status"] == "completed"
+        except (OSError, ValueError, KeyError):
+            done = False
+        if not done:
+            continue
+        shutil.copyfile(folder / "history.csv", target / f"{case.name}.csv")
+        h = read_history(folder)
+        rows.append((params["fluid.epsilon"], run_metrics(folder, case), h["T"],
+                     continuum_width_D(h, case)))
+    rows.sort(key=lambda r: r[0])
+    print("## Fig. 6 with the default scheme, dx = 5e-4 (continuum width)\n")
+    print("| epsilon | max width/D (T) | min width/D (T) | S |")
+    print("|---|---|---|---|")
+    for eps, r, _, _ in rows:
+        print(f"| {eps:g} | {_fmt(r['max_width_D'])} ({_fmt(r['T_max'], '.2f')}) | "
+              f"{_fmt(r['min_width_D'])} ({_fmt(r['T_min'], '.2f')}) | {_fmt(r['S'])} |")
+    print()
+    if not rows:
+        return
+    plt = _pyplot()
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    for eps, _, T, w in rows:
+        ax[0].plot(T, w, label=f"epsilon = {eps:g}")
+    ax[0].set(xlabel="T = t V / D", ylabel="continuum width / D",
+              title="PTT drop, default scheme, dx = 5e-4 m")
+    ax[0].legend(fontsize=8)
+    eps = [r[0] for r in rows]
+    ax[1].semilogx(eps, [r[1]["S"] for r in rows], "o-")
+    ax[1].set(xlabel="epsilon", ylabel="S = (d_max - d_min) / d_max (eq. 17)",
+              title="contraction against epsilon")
+    fig.tight_layout()
+    fig.savefig(OUT / "fig6_default_dx5e-4.png", dpi=110)
+    plt.close(fig)
+    print("- paper/fig6_default_dx5e-4.png\n")
+
+
 def table1(path):
     print("## Table 1\n")
     data = json.loads(path.read_text())
@@ -194,6 +244,8 @@ def main(argv=None):
             print(f"<!-- {d}: no summary.json, skipped -->\n", file=sys.stderr)
     if (args.runs / "fig6-epsilon").is_dir():
         fig567_finer(args.runs / "fig6-epsilon")
+    if (args.runs / "epsilon-sweep-5e-4").is_dir():
+        fig6_default(args.runs / "epsilon-sweep-5e-4")
     t1 = args.runs / "table1" / "table1.json"
     if t1.is_file():
         table1(t1)

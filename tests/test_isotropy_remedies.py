@@ -267,6 +267,37 @@ def test_the_scheme_applies_the_remedies_to_the_drop_only():
     assert _channel(shifting=2.0, shifting_speed=1e-3).numerics.shifting == 2.0
 
 
+def test_the_scheme_gives_a_channel_the_confined_flow_numerics():
+    # no free surface: the Laplacian solvent, no artificial viscosity, eq. 14 on the normal
+    # components (vesph.case.CONFINED_FLOW, docs/validation.md case 3); not the drop, not the
+    # paper's scheme, and a key the case gives wins
+    from vesph.case import CONFINED_FLOW
+
+    n = _channel().numerics
+    assert {k: getattr(n, k) for k in CONFINED_FLOW} == CONFINED_FLOW
+    n = load_case("drop-oldroyd-b", DROP).numerics
+    assert (n.solvent_viscosity, n.artificial_viscosity, n.artificial_stress_components) == \
+        ("stress", 0.2, "all")
+    n = _channel(scheme="paper").numerics
+    assert (n.solvent_viscosity, n.artificial_viscosity, n.artificial_stress_components) == \
+        ("stress", 0.0, "all")
+    n = _channel(artificial_viscosity=0.2, solvent_viscosity="stress").numerics
+    assert (n.solvent_viscosity, n.artificial_viscosity, n.artificial_stress_components) == \
+        ("stress", 0.2, "normal")
+
+
+def test_a_resolved_channel_case_without_the_solvent_key_resumes_in_stress_form(tmp_path):
+    from vesph.case import case_to_toml
+
+    text = case_to_toml(_channel())
+    old = "\n".join(line for line in text.splitlines()
+                    if line.split("=")[0].strip() != "solvent_viscosity") + "\n"
+    path = tmp_path / "case.toml"
+    path.write_text(old)
+    n = load_case(path).numerics
+    assert n.solvent_viscosity == "stress" and n.artificial_viscosity == 0.0   # as it ran
+
+
 @pytest.mark.parametrize("numerics, words", [
     ({"packing": "shells"}, ("packing", "shells", "lattice")),
     ({"shifting": 2.0}, ("shifting_speed", "m/s")),

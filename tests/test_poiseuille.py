@@ -63,10 +63,11 @@ def test_series_limits():
 
 
 def test_newtonian_channel_follows_the_series_at_coarse_dx():
-    # H / dx = 10, to t = 0.1 s (167 steps, 576 fluid particles). Early on the core accelerates
-    # at g and only the wall layers feel the walls; the improved wall lets the fluid slip
-    # (docs/validation.md, case 3: 44% too fast when steady at this dx), which by t = 0.1 s
-    # costs 0.008 U0 (L2 over time) and 0.020 U0 at most (measured); the bounds are 5x and 3x that.
+    # H / dx = 10, to t = 0.1 s (576 fluid particles), the default scheme (in a channel the
+    # Laplacian solvent and no artificial viscosity, vesph.case.CONFINED_FLOW). Early on the core
+    # accelerates at g and only the wall layers feel the walls. Measured: 0.0024 U0 (L2 over
+    # time), 0.0033 U0 at most, |w| <= 0.0009 U0; with the stress form and alpha = 0.2 (the
+    # drop's) it was 0.008, 0.020 and 0.028 U0, which the bounds (5x, 3x, 2x those) still admit.
     case = P.channel_case("newtonian", 10, 0.1, {"artificial_stress_b": 0.0})
     r = P.run_channel(case, samples=10)
     e = P.errors(r, "newtonian")
@@ -76,8 +77,6 @@ def test_newtonian_channel_follows_the_series_at_coarse_dx():
     u = r["u"][-1]
     assert np.abs(u - u[::-1]).max() < 1e-9 * P.U0
     assert u[len(u) // 2] > 0.5 * P.U0          # it did move: 0.62 U0 by the series
-    # artificial viscosity (alpha = 0.2) acts on approaching pairs only, so in shear it pushes the
-    # layers apart a little: vertical speeds of 0.028 U0 measured
     assert r["n_below_wall"] == 0 and r["max_abs_w"] < 0.05 * P.U0
 
 

@@ -287,6 +287,15 @@ CONSISTENT_WALL_OFF = {"wall_velocity": "zero", "wall_polymer_stress": "shepard"
 ISOTROPY_OFF_WITHOUT_DROP = {"packing": "lattice", "artificial_stress_frame": "components",
                              "shifting": 0.0}
 PRINCIPAL_OFF_FOR_NORMAL = {"artificial_stress_frame": "components"}
+# a flow with no free surface (geometry.kind = "channel": walls on both sides, periodic in x and
+# y) under scheme = "vesph": the solvent as the Laplacian pair term of Morris, Fox & Zhu (1997),
+# which damps the 2 dx velocity mode that the divergence of 2 eta_s d does not see and is
+# consistent where the kernel is complete (it is not at a free surface, where the drop keeps the
+# stress form); no artificial viscosity (there is no impact to stabilise, and alpha = 0.2 was most
+# of the channel's 3.8% error); the artificial stress on the normal components (on all of them it
+# acts on the shear stress of a shear flow itself). Measured, docs/validation.md case 3.
+CONFINED_FLOW = {"solvent_viscosity": "laplacian", "artificial_viscosity": 0.0,
+                 "artificial_stress_components": "normal"}
 # a fully resolved case (a run folder's case.toml, a checkpoint's case) written before the
 # isotropy remedies existed lists every [numerics] key of then and none of theirs: it ran the
 # lattice, components and no shifting, and `vesph resume` must go on so
@@ -530,7 +539,9 @@ class Case(_Model):
         """The scheme's consistent-wall defaults only where the wall can take them (see
         CONSISTENT_WALL_OFF), its isotropy remedies only where they apply
         (ISOTROPY_OFF_WITHOUT_DROP, PRINCIPAL_OFF_FOR_NORMAL; a resolved case of before them:
-        ISOTROPY_BEFORE); keys the case gives are left as they are."""
+        ISOTROPY_BEFORE), the confined flow's solvent, artificial viscosity and artificial
+        stress in a channel (CONFINED_FLOW; a resolved case without solvent_viscosity ran the
+        stress form); keys the case gives are left as they are."""
         if not isinstance(data, dict):
             return data
         wall = data.get("wall") if isinstance(data.get("wall"), dict) else {}
@@ -544,6 +555,14 @@ class Case(_Model):
         geometry = data.get("geometry") if isinstance(data.get("geometry"), dict) else {}
         if geometry.get("kind", "drop") != "drop":
             off.update(ISOTROPY_OFF_WITHOUT_DROP)
+        resolved = RESOLVED_NUMERICS_BEFORE_ISOTROPY.issubset(num)
+        if geometry.get("kind") == "channel" and num.get("scheme", "vesph") == "vesph":
+            if resolved:        # a run folder's case.toml: it ran the solvent in stress form
+                off["solvent_viscosity"] = "stress"
+            else:
+                off.update(CONFINED_FLOW)
+                if num.get("artificial_stress_frame") == "principal":   # asked for: all components
+                    del off["artificial_stress_components"]
         if num.get("artificial_stress_components") == "normal":
             off.update(PRINCIPAL_OFF_FOR_NORMAL)
         filled = {k: v for k, v in off.items() if k not in num}

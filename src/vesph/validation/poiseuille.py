@@ -196,30 +196,38 @@ def errors(result: dict, model: str) -> dict:
 # --- the production runs, plots and tables -----------------------------------------------------
 
 COMMAND = "python -m vesph.validation.poiseuille"
-# [numerics] of the channel runs: the simplified artificial stress is component-wise, so in a
+# [numerics] of the older set-ups: the simplified artificial stress is component-wise, so in a
 # parallel shear flow it acts on the shear stress itself: b = 0 (measured, docs/validation.md, case 3).
 CHANNEL_NUMERICS = {"artificial_stress_b": 0.0}
-# the set-ups of the runs (further [numerics] keys on top of CHANNEL_NUMERICS):
+# the set-ups of the runs ([numerics] keys on top of the case's defaults):
+# "default": nothing: the default scheme, which in a channel (no free surface) takes the Laplacian
+# solvent, no artificial viscosity and the artificial stress on the normal components
+# (vesph.case.CONFINED_FLOW);
 # "consistent": the improved wall with the two options that make it consistent in shear
-# (docs/walls.md, tests/test_wall_mirror.py) and the artificial stress on the normal components
-# only (b = 0.5): without it the runs go unstable near the walls after about 1.2 s, and eq. 14 on
-# all components acts on the shear stress itself (docs/validation.md, case 3);
+# (docs/walls.md, tests/test_wall_mirror.py), the solvent in stress form and the artificial
+# stress on the normal components only (b = 0.5): without it the runs go unstable near the walls
+# after about 1.2 s, and eq. 14 on all components acts on the shear stress itself
+# (docs/validation.md, case 3); the set-up before the default took the Laplacian solvent;
 # "paper-wall": the paper's wall (v = 0 on every wall particle, Shepard tau on the wall-on layer)
-# with b = 0, the set-up of the first runs.
-SETUPS = {"consistent": {"wall_velocity": "mirror", "wall_polymer_stress": "constitutive",
-                         "artificial_stress_b": 0.5, "artificial_stress_components": "normal"},
-          "paper-wall": {"wall_velocity": "zero", "wall_polymer_stress": "shepard"}}
+# with b = 0 and the stress form, the set-up of the first runs.
+SETUPS = {"default": {},
+          "consistent": {"wall_velocity": "mirror", "wall_polymer_stress": "constitutive",
+                         "artificial_stress_b": 0.5, "artificial_stress_components": "normal",
+                         "solvent_viscosity": "stress"},
+          "paper-wall": {**CHANNEL_NUMERICS, "wall_velocity": "zero", "wall_polymer_stress": "shepard",
+                         "solvent_viscosity": "stress"}}
 T_END = {"newtonian": 0.6, "oldroyd-b": 2.0}     # s: Newtonian steady within 0.3% by 0.6 s;
                                                   # Oldroyd-B: the overshoot and the first minimum
 
 
 def _label(model, n_cells, alpha, extra):
-    return f"{model}-n{n_cells}-av{alpha:g}-cfl{ACOUSTIC_CFL:g}" + "".join(f"-{k}{v}" for k, v in sorted(extra.items()))
+    av = "scheme" if alpha is None else f"{alpha:g}"
+    return f"{model}-n{n_cells}-av{av}-cfl{ACOUSTIC_CFL:g}" + "".join(f"-{k}{v}" for k, v in sorted(extra.items()))
 
 
-def run_config(model: str, n_cells: int, alpha: float, cache=None, extra: dict | None = None) -> dict:
-    """One channel run with CHANNEL_NUMERICS, artificial viscosity ``alpha`` and the [numerics]
-    keys ``extra`` (cached as npz in the folder ``cache`` when given)."""
+def run_config(model: str, n_cells: int, alpha: float | None, cache=None, extra: dict | None = None) -> dict:
+    """One channel run with artificial viscosity ``alpha`` (None: the scheme's) and the [numerics]
+    keys ``extra`` (a set-up of SETUPS; cached as npz in the folder ``cache`` when given)."""
     from pathlib import Path
 
     extra = dict(extra or {})
@@ -228,7 +236,7 @@ def run_config(model: str, n_cells: int, alpha: float, cache=None, extra: dict |
     if path is not None and path.is_file():
         with np.load(path) as f:
             return {k: (f[k] if f[k].ndim else f[k].item()) for k in f.files}
-    numerics = {**CHANNEL_NUMERICS, "artificial_viscosity": alpha, **extra}
+    numerics = {**({} if alpha is None else {"artificial_viscosity": alpha}), **extra}
     result = run_channel(channel_case(model, n_cells, T_END[model], numerics), samples=150)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -262,10 +270,10 @@ def _plots(results: dict, out, suffix: str = "") -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for ax, model in zip(axes, ("newtonian", "oldroyd-b")):
-        runs = {k: r for k, r in results.items() if k[0] == model and k[2] > 0}
+        runs = {k: r for k, r in results.items() if k[0] == model}
         if not runs:
             continue
-        key = max(runs)                                   # the finest resolution
+        key = max(runs, key=lambda k: (k[1], k[2]))       # the finest resolution
         r = runs[key]
         zz = np.linspace(0.0, H, 200)
         for frac in (0.05, 0.15, 0.3, 0.6, 1.0):
@@ -309,13 +317,14 @@ def main(argv=None) -> None:
     ap.add_argument("--cache", default=None, help="folder for the runs' npz (reused if present)")
     ap.add_argument("--models", nargs="+", default=["newtonian", "oldroyd-b"])
     ap.add_argument("--resolutions", nargs="+", type=int, default=[10, 20, 40], help="H / dx")
-    ap.add_argument("--alphas", nargs="+", type=float, default=[0.2, 0.0],
-                    help="artificial viscosity values")
-    ap.add_argument("--setup", choices=sorted(SETUPS), default="consistent",
-                    help="'consistent' (default): the improved wall with numerics.wall_velocity = "
-                    "'mirror', wall_polymer_stress = 'constitutive' and the artificial stress on "
-                    "the normal components; 'paper-wall': the paper's wall, b = 0 (plots named "
-                    "poiseuille_*_paper-wall.png)")
+    ap.add_argument("--alphas", nargs="+", default=["scheme"],
+                    help="artificial viscosity values ('scheme': the case's default, 0 in a channel)")
+    ap.add_argument("--setup", choices=sorted(SETUPS), default="default",
+                    help="'default': the default scheme (in a channel the Laplacian solvent, no "
+                    "artificial viscosity, the artificial stress on the normal components); "
+                    "'consistent': the consistent wall with the stress-form solvent and the "
+                    "artificial stress on the normal components (plots poiseuille_*_consistent.png); "
+                    "'paper-wall': the paper's wall, b = 0 (plots poiseuille_*_paper-wall.png)")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="further [numerics] keys of the runs, e.g. density=summation")
     ap.add_argument("--cached-only", action="store_true",
@@ -326,17 +335,21 @@ def main(argv=None) -> None:
         key, _, value = item.partition("=")
         extra[key] = float(value) if value[:1].isdigit() else value
     results = {}
+    alphas = [None if v == "scheme" else float(v) for v in a.alphas]
     for model in a.models:
-        for alpha in a.alphas:
+        for alpha in alphas:
             for n in a.resolutions:
                 cached = Path(a.cache or ".") / f"{_label(model, n, alpha, extra)}.npz"
                 if a.cached_only and not cached.is_file():
                     continue
-                results[(model, n, alpha)] = run_config(model, n, alpha, a.cache, extra)
-                print(f"done {model} H/dx = {n} alpha = {alpha:g} {extra}", flush=True)
+                used = channel_case(model, n, T_END[model], {**({} if alpha is None else
+                                    {"artificial_viscosity": alpha}), **extra}).numerics
+                results[(model, n, used.artificial_viscosity)] = run_config(model, n, alpha,
+                                                                            a.cache, extra)
+                print(f"done {model} H/dx = {n} alpha = {alpha} {extra}", flush=True)
     out = Path(a.out) / "validation"
     out.mkdir(parents=True, exist_ok=True)
-    _plots(results, out, "" if a.setup == "consistent" else f"_{a.setup}")
+    _plots(results, out, "" if a.setup == "default" else f"_{a.setup}")
     print(table(results))
 
 
