@@ -32,7 +32,7 @@ def _channel():
     from vesph.validation import poiseuille as P
 
     num = {"artificial_viscosity": 0.0, "artificial_stress_b": 0.0,
-           "artificial_stress_components": "all", "solvent_viscosity": "stress",
+           "artificial_stress_components": "all", "solvent_viscosity": "stress", "h_factor": 1.5,
            "wall_velocity": "mirror", "wall_polymer_stress": "constitutive",
            "dt": 0.1 * 1.5 * P.H / 10 / P.SOUND_SPEED}
     return P.channel_case("oldroyd-b", 10, 0.01, num)

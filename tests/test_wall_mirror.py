@@ -20,7 +20,7 @@ def _steady(model, numerics, n=10):
     state (u, and for Oldroyd-B tau_xz = eta_p u', tau_xx = 2 lambda1 eta_p u'^2), its rates
     evaluated; returns (sim, dv_x / g averaged per fluid layer 1.., exact du/dz at z = 0)."""
     num = {"artificial_viscosity": 0.0, "artificial_stress_b": 0.0, "solvent_viscosity": "stress",
-           "dt": 0.1 * 1.5 * P.H / n / P.SOUND_SPEED, **numerics}
+           "h_factor": 1.5, "dt": 0.1 * 1.5 * P.H / n / P.SOUND_SPEED, **numerics}
     sim = Simulation(P.channel_case(model, n, 0.01, num))
     par, nu0 = P.parameters(model), P.ETA0 / P.RHO
     nf, nr = sim.n_fluid, sim.n_rows

@@ -293,9 +293,12 @@ PRINCIPAL_OFF_FOR_NORMAL = {"artificial_stress_frame": "components"}
 # consistent where the kernel is complete (it is not at a free surface, where the drop keeps the
 # stress form); no artificial viscosity (there is no impact to stabilise, and alpha = 0.2 was most
 # of the channel's 3.8% error); the artificial stress on the normal components (on all of them it
-# acts on the shear stress of a shear flow itself). Measured, docs/validation.md case 3.
+# acts on the shear stress of a shear flow itself); and h = 1.6 dx, where the cubic lattice's
+# moment sum_j V_j x_ji (x) grad_i W_ij is I to 0.07% (1.0101 I at the paper's 1.5 dx: every
+# divergence of the momentum equation and the Laplacian 1% too strong on the lattice that a
+# parallel flow keeps). Measured, docs/validation.md case 3.
 CONFINED_FLOW = {"solvent_viscosity": "laplacian", "artificial_viscosity": 0.0,
-                 "artificial_stress_components": "normal"}
+                 "artificial_stress_components": "normal", "h_factor": 1.6}
 # a fully resolved case (a run folder's case.toml, a checkpoint's case) written before the
 # isotropy remedies existed lists every [numerics] key of then and none of theirs: it ran the
 # lattice, components and no shifting, and `vesph resume` must go on so
@@ -558,7 +561,7 @@ class Case(_Model):
         resolved = RESOLVED_NUMERICS_BEFORE_ISOTROPY.issubset(num)
         if geometry.get("kind") == "channel" and num.get("scheme", "vesph") == "vesph":
             if resolved:        # a run folder's case.toml: it ran the solvent in stress form
-                off["solvent_viscosity"] = "stress"
+                off["solvent_viscosity"] = "stress"     # (h_factor, in every resolved case, stays)
             else:
                 off.update(CONFINED_FLOW)
                 if num.get("artificial_stress_frame") == "principal":   # asked for: all components

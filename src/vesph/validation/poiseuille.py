@@ -83,7 +83,7 @@ U0 = RE * ETA0 / (RHO * H)                  # m/s, 1e-3
 G = 8.0 * ETA0 * U0 / (RHO * H * H)         # m/s^2, body force per unit mass: 8e-3
 LAMBDA1 = WI * H / U0                       # s, 0.5
 SOUND_SPEED = 0.025   # m/s: 11x the overshoot 2.2 U0 (density errors ~ (u / c)^2 < 1%)
-PERIOD_CELLS = 8      # box length in x and y, in dx: >= 2 (2h + skin) = 6.6 dx at h = 1.5 dx
+PERIOD_CELLS = 8      # box length in x and y, in dx: >= 2 (2h + skin) = 6.7 dx at h = 1.6 dx
 ACOUSTIC_CFL = 0.1    # dt <= 0.1 h / c: at dt = "auto" (the bound 0.4 h / c) the layer and the
                       # Oldroyd-B channel go unstable (docs/validation.md, case 3)
 
@@ -201,21 +201,22 @@ COMMAND = "python -m vesph.validation.poiseuille"
 CHANNEL_NUMERICS = {"artificial_stress_b": 0.0}
 # the set-ups of the runs ([numerics] keys on top of the case's defaults):
 # "default": nothing: the default scheme, which in a channel (no free surface) takes the Laplacian
-# solvent, no artificial viscosity and the artificial stress on the normal components
-# (vesph.case.CONFINED_FLOW);
+# solvent, no artificial viscosity, the artificial stress on the normal components and
+# h = 1.6 dx (vesph.case.CONFINED_FLOW);
 # "consistent": the improved wall with the two options that make it consistent in shear
 # (docs/walls.md, tests/test_wall_mirror.py), the solvent in stress form and the artificial
 # stress on the normal components only (b = 0.5): without it the runs go unstable near the walls
 # after about 1.2 s, and eq. 14 on all components acts on the shear stress itself
-# (docs/validation.md, case 3); the set-up before the default took the Laplacian solvent;
+# (docs/validation.md, case 3), at h = 1.5 dx; the set-up before the default took the Laplacian
+# solvent and h = 1.6 dx;
 # "paper-wall": the paper's wall (v = 0 on every wall particle, Shepard tau on the wall-on layer)
 # with b = 0 and the stress form, the set-up of the first runs.
 SETUPS = {"default": {},
           "consistent": {"wall_velocity": "mirror", "wall_polymer_stress": "constitutive",
                          "artificial_stress_b": 0.5, "artificial_stress_components": "normal",
-                         "solvent_viscosity": "stress"},
+                         "solvent_viscosity": "stress", "h_factor": 1.5},
           "paper-wall": {**CHANNEL_NUMERICS, "wall_velocity": "zero", "wall_polymer_stress": "shepard",
-                         "solvent_viscosity": "stress"}}
+                         "solvent_viscosity": "stress", "h_factor": 1.5}}
 T_END = {"newtonian": 0.6, "oldroyd-b": 2.0}     # s: Newtonian steady within 0.3% by 0.6 s;
                                                   # Oldroyd-B: the overshoot and the first minimum
 
