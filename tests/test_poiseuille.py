@@ -107,6 +107,33 @@ def test_oldroyd_b_startup_at_the_finest_resolution():
 
 
 @pytest.mark.slow
+def test_oldroyd_b_startup_with_the_default_scheme():
+    """Issue 13: the default scheme within 2% at H / dx = 30 (centreline L2 over 0-2 s, of U0):
+    measured 0.0096 (0.0085 at 20); the confined-flow numerics of vesph.case.CONFINED_FLOW."""
+    r = P.run_config("oldroyd-b", 30, None, extra=P.SETUPS["default"])
+    assert P.errors(r, "oldroyd-b")["centre_l2"] < 0.02
+
+
+def test_lattice_moment_of_the_kernel_is_one_at_the_channels_smoothing_length():
+    # sum_j V_j x_ji (x) grad_i W_ij over a cubic lattice (V = dx^3), which the stress divergence
+    # and the Laplacian take to be I: 1.0101 I at the paper's h = 1.5 dx, I to 1e-3 at 1.6 dx
+    # (vesph.case.CONFINED_FLOW's h_factor; docs/validation.md, case 3)
+    from vesph.physics import kernel_gradient
+
+    g = np.arange(-5, 6, dtype=float)
+    x = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    r = np.linalg.norm(x, axis=1)
+    x, r = x[r > 0], r[r > 0]
+    for h, want, tol in ((1.5, 1.0101, 1e-4), (1.6, 1.0, 1e-3)):
+        m = np.zeros((3, 3))
+        for xi, ri in zip(x, r):           # x_ij = -x_j for particle i at the origin
+            gr = np.array(kernel_gradient(-xi[0], -xi[1], -xi[2], ri, h))
+            m += np.outer(xi, gr)
+        assert np.allclose(np.diag(m), want, atol=tol), (h, np.diag(m))
+        assert np.abs(m - np.diag(np.diag(m))).max() < 1e-12
+
+
+@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured 0.072 U0 at H/dx = 30 (filtered): the improved "
                    "wall lets the fluid slip (docs/validation.md, case 3)")
 def test_newtonian_startup_at_the_finest_resolution():
