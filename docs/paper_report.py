@@ -177,8 +177,8 @@ def fig567_finer(study_dir):
 
 def fig6_default(study_dir):
     """Fig. 6 with the default scheme at dx = 5e-4 (studies/epsilon-sweep-5e-4.toml, issue 13):
-    the continuum width against T for every completed case, S against epsilon; the histories
-    kept in docs/paper/data/epsilon-sweep-5e-4/."""
+    the continuum width against T for every completed case, S against epsilon; each history
+    copied into the paper's data folder under the study's name."""
     from vesph.study import load_study, run_metrics
 
     study = load_study(Path(__file__).resolve().parent.parent / "studies" / "epsilon-sweep-5e-4.toml")
