@@ -49,7 +49,8 @@ CASES = {
                                                        "numerics.wall_polymer_stress=constitutive"]),
     # log-conformation (numerics.stress_formulation): the kicks integrate log c, both backends
     "fene-p-log": ("drop-fene-p", TINIER + ["numerics.stress_formulation=log-conformation"]),
-    # the periodic channel of validation case 3 (H/dx = 4, 7 x 7 dx periodic), driven by a body force
+    # the periodic channel of validation case 3 (H/dx = 4, 8 x 8 dx periodic), driven by a body force,
+    # with the scheme's confined-flow numerics (the Laplacian solvent, h = 1.6 dx)
     "channel-consistent": (None, []),
     # the isotropy remedies, the vesph scheme's defaults for a drop, given explicitly: the shell
     # packing, eq. 14 in principal axes, particle shifting with the rho and tau corrections
@@ -97,7 +98,7 @@ def _case(preset, extra, device):
         dx = 2.5e-4
         return case_from_dict({
             "geometry": {"kind": "channel", "depth": 4 * dx},
-            "domain": {"periodic": [True, True, False], "length": [7 * dx, 7 * dx, 0.0]},
+            "domain": {"periodic": [True, True, False], "length": [8 * dx, 8 * dx, 0.0]},
             "fluid": {"model": "oldroyd-b"}, "wall": {"layers": 2},
             "numerics": {"dx": dx, "gravity": [10.0, 0.0, 0.0], "dt": 1e-6,
                          "wall_velocity": "mirror", "wall_polymer_stress": "constitutive",

@@ -517,8 +517,10 @@ class Case(_Model):
             if length < shortest * (1 - _RTOL):
                 _fail("domain", "length", dom.length,
                       f"length along {name} = {length:g} m must be >= 2 (2h + skin) = "
-                      f"{shortest:g} m (h = {n.h:g} m), so that one periodic image at most is "
-                      f"within the neighbour search radius")
+                      f"{shortest:g} m (h = numerics.h_factor {n.h_factor:g} x dx = {n.h:g} m), "
+                      f"so that one periodic image at most is within the neighbour search "
+                      f"radius: lengthen the box to {math.ceil(shortest / n.dx * (1 - _RTOL)):d} dx "
+                      f"or more")
         if kind != "drop" and self.wall.boundary != "improved":
             _fail("wall", "boundary", self.wall.boundary,
                   f"geometry.kind = '{kind}' (periodic) runs with wall.boundary = 'improved' only: "
