@@ -313,3 +313,32 @@ def test_density_diffusion_leaves_the_hydrostatic_state_alone():
         fixed = density_diffusion_pair(0.1, 1.5e-3, c, rho_i, rho_j, dh, 1e-9, r, -1e6)
         assert abs(fixed) <= 1e-12 * max(abs(plain), 1e-300) or abs(fixed) < 1e-15
         assert abs(plain) > 0.0 or abs(d[2]) < 1e-12
+
+
+def test_principal_stress_of_a_particle_at_rest_is_finite_in_float32():
+    # a particle at rest has sigma / rho^2 of order 1e-30 (numbers of a float32 drop at
+    # dx = 5e-4, step 3): the closed form's squares underflow in float32, which gave wrong
+    # eigenvalues (three times the mean) and NaN in the stress pass, which blew the drop up;
+    # sym3_eigenvalues scales such a matrix first. Compiled as the CPU passes are.
+    import numba
+
+    from vesph import physics
+    from vesph.backends import cpu
+
+    s = np.array([-7.0392302e-31, 5.0835583e-29, 0.0, 1.1386384e-30, 7.1755523e-31, -7.3670040e-30])
+    flags = {k: v for k, v in cpu.PASS_OPTIONS.items() if k not in ("parallel", "cache")}
+
+    @numba.njit(**flags)
+    def eig_and_r(a, b, c, d, e, f, rho, bb):
+        return (physics.sym3_eigenvalues(a, b, c, d, e, f),
+                physics.principal_artificial_stress(a, b, c, d, e, f, rho, bb))
+
+    f32 = [np.float32(v) for v in s]
+    lam, r = eig_and_r(*f32, np.float32(1000.0), np.float32(0.5))
+    assert all(np.isfinite(lam)) and all(np.isfinite(r))
+    m = np.array([[s[0], s[3], s[4]], [s[3], s[1], s[5]], [s[4], s[5], s[2]]])
+    want = np.linalg.eigvalsh(m)
+    assert np.allclose(lam, want, rtol=1e-5, atol=1e-6 * np.abs(want).max())
+    # in float64 the same (unscaled numbers of order 1 are left as they were)
+    lam64, _ = eig_and_r(*s, 1000.0, 0.5)
+    assert np.allclose(lam64, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())

@@ -836,7 +836,22 @@ def separation_to(points, k, x, j, period):
 @register_jitable
 def sym3_eigenvalues(a, b, c, d, e, f):
     """Eigenvalues l0 <= l1 <= l2 of the symmetric [[a, d, e], [d, b, f], [e, f, c]]
-    (trigonometric closed form, Smith 1961)."""
+    (trigonometric closed form, Smith 1961). A matrix whose largest component lies outside
+    [1e-12, 1e12] is scaled by it first: its squares would underflow (or overflow) in float32,
+    where a particle at rest has sigma / rho^2 of 1e-30 and 0 / 0 in the closed form gave NaN."""
+    m = max(max(max(abs(a), abs(b)), max(abs(c), abs(d))), max(abs(e), abs(f)))
+    if m == like(a, 0.0):
+        return m, m, m
+    if m < like(a, 1e-12) or m > like(a, 1e12):
+        inv = like(a, 1.0) / m
+        l0, l1, l2 = _sym3_eigenvalues(a * inv, b * inv, c * inv, d * inv, e * inv, f * inv)
+        return l0 * m, l1 * m, l2 * m
+    return _sym3_eigenvalues(a, b, c, d, e, f)
+
+
+@register_jitable
+def _sym3_eigenvalues(a, b, c, d, e, f):
+    """:func:`sym3_eigenvalues` of a matrix whose components are of order 1e-12 .. 1e12."""
     p1 = d * d + e * e + f * f
     q = (a + b + c) / like(a, 3.0)
     p2 = (a - q) * (a - q) + (b - q) * (b - q) + (c - q) * (c - q) + like(a, 2.0) * p1
