@@ -149,14 +149,14 @@ def fig567(study_dir):
     _keep_histories(study_dir, "fig567")
 
 
-def fig567_finer(study_dir):
-    """The cases of the dx = 1e-3 sweep that completed (its summary need not exist yet)."""
+def _completed(study_file, study_dir, data_name):
+    """(case, parameters, run_metrics row, history) of each case of studies/``study_file`` that
+    completed in ``study_dir`` (its summary need not exist yet); each history.csv copied into
+    docs/paper/data/``data_name``/."""
     from vesph.study import load_study, run_metrics
 
-    study = load_study(Path(__file__).resolve().parent.parent / "studies" / "fig6-epsilon.toml")
-    print("\n| epsilon (dx = 1e-3) | max width/D (T) | min width/D (T) | S | width/D at T = 10 | height/D at T = 10 |")
-    print("|---|---|---|---|---|---|")
-    target = OUT / "data" / "fig567-dx1e-3"
+    study = load_study(Path(__file__).resolve().parent.parent / "studies" / study_file)
+    target = OUT / "data" / data_name
     target.mkdir(parents=True, exist_ok=True)
     for case, params in zip(study.cases, study.parameters):
         folder = study_dir / case.name
@@ -164,11 +164,16 @@ def fig567_finer(study_dir):
             done = json.loads((folder / "run.json").read_text())["status"] == "completed"
         except (OSError, ValueError, KeyError):
             done = False
-        if not done:
-            continue
-        r = run_metrics(folder, case)
-        h = read_history(folder)
-        shutil.copyfile(folder / "history.csv", target / f"{case.name}.csv")
+        if done:
+            shutil.copyfile(folder / "history.csv", target / f"{case.name}.csv")
+            yield case, params, run_metrics(folder, case), read_history(folder)
+
+
+def fig567_finer(study_dir):
+    """The cases of the dx = 1e-3 sweep that completed (its summary need not exist yet)."""
+    print("\n| epsilon (dx = 1e-3) | max width/D (T) | min width/D (T) | S | width/D at T = 10 | height/D at T = 10 |")
+    print("|---|---|---|---|---|---|")
+    for case, params, r, h in _completed("fig6-epsilon.toml", study_dir, "fig567-dx1e-3"):
         print(f"| {params['fluid.epsilon']} | {_fmt(r['max_width_D'])} ({_fmt(r['T_max'], '.2f')}) | "
               f"{_fmt(r['min_width_D'])} ({_fmt(r['T_min'], '.2f')}) | {_fmt(r['S'])} | "
               f"{h['width_x'][-1] / 0.02:.3f} | {h['height'][-1] / 0.02:.3f} |")
@@ -179,25 +184,10 @@ def fig6_default(study_dir):
     """Fig. 6 with the default scheme at dx = 5e-4 (studies/epsilon-sweep-5e-4.toml, issue 13):
     the continuum width against T for every completed case, S against epsilon; each history
     copied into the paper's data folder under the study's name."""
-    from vesph.study import load_study, run_metrics
-
-    study = load_study(Path(__file__).resolve().parent.parent / "studies" / "epsilon-sweep-5e-4.toml")
-    target = OUT / "data" / "epsilon-sweep-5e-4"
-    target.mkdir(parents=True, exist_ok=True)
-    rows = []
-    for case, params in zip(study.cases, study.parameters):
-        folder = study_dir / case.name
-        try:
-            done = json.loads((folder / "run.json").read_text())["status"] == "completed"
-        except (OSError, ValueError, KeyError):
-            done = False
-        if not done:
-            continue
-        shutil.copyfile(folder / "history.csv", target / f"{case.name}.csv")
-        h = read_history(folder)
-        rows.append((params["fluid.epsilon"], run_metrics(folder, case), h["T"],
-                     continuum_width_D(h, case)))
-    rows.sort(key=lambda r: r[0])
+    rows = sorted(((params["fluid.epsilon"], r, h["T"], continuum_width_D(h, case))
+                   for case, params, r, h in _completed("epsilon-sweep-5e-4.toml", study_dir,
+                                                        "epsilon-sweep-5e-4")),
+                  key=lambda row: row[0])
     print("## Fig. 6 with the default scheme, dx = 5e-4 (continuum width)\n")
     print("| epsilon | max width/D (T) | min width/D (T) | S |")
     print("|---|---|---|---|")
