@@ -552,7 +552,8 @@ class Case(_Model):
         wall = data.get("wall") if isinstance(data.get("wall"), dict) else {}
         num = data.get("numerics") if isinstance(data.get("numerics"), dict) else {}
         off = {}
-        if RESOLVED_NUMERICS_BEFORE_ISOTROPY.issubset(num) and not any(
+        resolved = RESOLVED_NUMERICS_BEFORE_ISOTROPY.issubset(num)   # a run folder's case.toml
+        if resolved and not any(
                 k in num for k in (*ISOTROPY_BEFORE, "shifting_speed", "shifting_correct")):
             off.update(ISOTROPY_BEFORE)          # a resolved case of before (see above)
         if wall.get("boundary") == "fang2006" or num.get("wall_viscous") == "zero":
@@ -560,7 +561,6 @@ class Case(_Model):
         geometry = data.get("geometry") if isinstance(data.get("geometry"), dict) else {}
         if geometry.get("kind", "drop") != "drop":
             off.update(ISOTROPY_OFF_WITHOUT_DROP)
-        resolved = RESOLVED_NUMERICS_BEFORE_ISOTROPY.issubset(num)
         if geometry.get("kind") == "channel" and num.get("scheme", "vesph") == "vesph":
             if resolved:        # a run folder's case.toml: it ran the solvent in stress form
                 off["solvent_viscosity"] = "stress"     # (h_factor, in every resolved case, stays)

@@ -54,6 +54,15 @@ def fitted_minimum_time(T, w, window):
     return float(-b / (2 * a)) if a > 0 else None
 
 
+def reference_minimum_fit():
+    """((T_lo, T_hi), T): the window of :func:`fitted_minimum_time`, the reference's lowest point
+    +- 0.6, and the reference's fitted minimum in it."""
+    Tr, wr = reference_width()
+    t_min = extrema(Tr, wr)[2]
+    window = (t_min - 0.6, t_min + 0.6)
+    return window, fitted_minimum_time(Tr, wr, window)
+
+
 def wall_label(numerics) -> str:
     """'paper wall', 'consistent wall' (numerics.wall_velocity = "mirror" and wall_polymer_stress =
     "constitutive", docs/walls.md) or the two keys' values; the artificial stress's components
@@ -82,8 +91,7 @@ def compare(run_dir, diameter=0.02, dx=None, window=(1.5, 5.0)):
     T = h["T"]
     out = {"dx": dx, "T_end": float(T[-1]), "wall": wall_label(num)}
     Tr, wr = reference_width()
-    ref_ex = extrema(Tr, wr)
-    fit_window = (ref_ex[2] - 0.6, ref_ex[2] + 0.6)
+    fit_window, ref_fit = reference_minimum_fit()
     continuum, out["continuum_definition"] = continuum_width(h, dx)
     for label, w in (("centre", h["width_x"] / diameter), ("continuum", continuum / diameter)):
         ex = extrema(T, w)
@@ -92,6 +100,5 @@ def compare(run_dir, diameter=0.02, dx=None, window=(1.5, 5.0)):
         out[label] = {"extrema": ex, "max_abs_error": float(np.abs(err).max()),
                       "rms_error": float(np.sqrt((err ** 2).mean())), "window": (window[0], float(T[sel][-1])),
                       "T_min_fit": fitted_minimum_time(T, w, fit_window) if T[-1] >= fit_window[1] else None}
-    out["reference"] = {"extrema": ref_ex, "T_min_fit": fitted_minimum_time(Tr, wr, fit_window),
-                        "fit_window": fit_window}
+    out["reference"] = {"extrema": extrema(Tr, wr), "T_min_fit": ref_fit, "fit_window": fit_window}
     return out

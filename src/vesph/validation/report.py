@@ -228,7 +228,7 @@ def _drop_section(img, run_dirs):
     fig.savefig(img / "drop_width.png", dpi=110)
     plt.close(fig)
     ref = dp.extrema(Tr, wr)
-    ref_fit = rows[0]["reference"] if rows else {"T_min_fit": None, "fit_window": (0, 0)}
+    fit_window, ref_fit = dp.reference_minimum_fit()
 
     def tfit(t):
         return "-" if t is None else f"{t:.2f}"
@@ -247,12 +247,12 @@ def _drop_section(img, run_dirs):
              "the particle-centre width_x is given too. History rows every 1e-3 s, i.e. every 0.05 in T.",
              "The trough is flat and the digitised reference has one point in it (its neighbours 0.17 and",
              "0.28 T away): 'T of min, fitted' is the vertex of a parabola fitted to each curve over the same",
-             f"window, {ref_fit['fit_window'][0]:.2f} <= T <= {ref_fit['fit_window'][1]:.2f} "
+             f"window, {fit_window[0]:.2f} <= T <= {fit_window[1]:.2f} "
              "(the reference's lowest point +- 0.6; vesph.validation.drop.fitted_minimum_time).", "",
              "![drop](validation/drop_width.png)", "",
              "| run | width measure | max width/D | T of max | min width/D | T of min | T of min, fitted | max error 1.5 <= T <= 5 | RMS error |",
              "|---|---|---|---|---|---|---|---|---|",
-             f"| reference | continuum | {fmt(ref)} | {tfit(ref_fit['T_min_fit'])} | - | - |"]
+             f"| reference | continuum | {fmt(ref)} | {tfit(ref_fit)} | - | - |"]
     for r in rows:
         for label in ("continuum", "centre"):
             m = r[label]
