@@ -34,3 +34,28 @@ def test_fitted_minimum_time_finds_a_parabolas_vertex_from_sparse_samples():
     Tr, wr = reference_width()
     t = fitted_minimum_time(Tr, wr, (3.2951 - 0.6, 3.2951 + 0.6))
     assert 3.295 < t < 3.58   # between the reference's lowest point and its next
+
+
+def test_self_convergence_reads_the_stored_oldroyd_b_study(tmp_path):
+    """The resolution study of docs/validation/data/drop-convergence (the default Oldroyd-B drop at
+    dx = 1e-3 ... 4e-4): coarsest first, the largest width difference to the next finer run
+    shrinking (0.060, 0.023, 0.0077 D), the 4e-4 maximum as in docs/validation.md's table (1.726 at
+    T = 2.10: stored histories, so to its 3 digits), and the report section renders a row per run."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from vesph.validation.drop import self_convergence
+    from vesph.validation.report import _self_convergence_section
+
+    runs = sorted((Path(__file__).parents[1] / "docs/validation/data/drop-convergence").iterdir())
+    rows = self_convergence(runs)
+    assert [r["dx"] for r in rows] == [1e-3, 7e-4, 5e-4, 4e-4]
+    steps = [r["step"] for r in rows[:-1]]
+    assert steps[0] > steps[1] > steps[2] and rows[-1]["step"] is None
+    assert np.isclose(steps[2], 0.0077, atol=5e-5)
+    assert rows[-1]["max"][0] == 2.10 and round(rows[-1]["max"][1], 3) == 1.726
+    assert all(max(r["anisotropy"]) < 0.02 and max(r["paired"]) == 0 and r["below"] == 0 for r in rows)
+    lines = _self_convergence_section(tmp_path, runs)
+    assert (tmp_path / "drop_convergence_oldroyd-b.png").is_file()
+    assert sum(line.startswith("| 0.0") for line in lines) == 4

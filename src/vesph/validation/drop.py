@@ -102,3 +102,51 @@ def compare(run_dir, diameter=0.02, dx=None, window=(1.5, 5.0)):
                       "T_min_fit": fitted_minimum_time(T, w, fit_window) if T[-1] >= fit_window[1] else None}
     out["reference"] = {"extrema": extrema(Tr, wr), "T_min_fit": ref_fit, "fit_window": fit_window}
     return out
+
+
+def self_convergence(run_dirs, at=(1.0, 2.0, 3.0, 4.0)):
+    """A resolution study of one drop case without a reference curve (the Newtonian drop).
+
+    run_dirs: run folders of the same case at several ``numerics.dx``. Returns one dict per run,
+    coarsest first: dx (m), fluid (particle count), T_end, width (continuum width / D at each T of
+    ``at``, NaN past the run's end), T, w, H (the rows' T, continuum width / D and height / D), height_end (height / D at the common last T), max (T, width/D)
+    of the largest continuum width, anisotropy and paired (history.csv's at T = 2.5 and 4, NaN if
+    absent or past the end), below (the most fluid particles below the wall in any row), and
+    step: the largest |width/D| difference to the next finer run over their common rows (None for
+    the finest). The differences shrinking from coarse to fine is the study's convergence check.
+    """
+    from pathlib import Path
+
+    from ..case import load_case
+    from ..widths import continuum_width_D
+
+    runs = []
+    for d in run_dirs:
+        case = load_case(Path(d) / "case.toml")
+        runs.append((case, read_history(d), Path(d)))
+    runs.sort(key=lambda r: -r[0].numerics.dx)
+    T_common = min(float(h["T"][-1]) for _, h, _ in runs)
+
+    def at_T(T, y, t):
+        return float(np.interp(t, T, y)) if T[0] <= t <= T[-1] else float("nan")
+
+    rows = []
+    for case, h, d in runs:
+        T = h["T"]
+        w = continuum_width_D(h, case)
+        k = int(np.argmax(w))
+        rows.append({
+            "run": d.name, "dx": case.numerics.dx, "T_end": float(T[-1]), "T": T, "w": w,
+            "H": h["height"] / case.drop.diameter,
+            "width": [at_T(T, w, t) for t in at],
+            "height_end": at_T(T, h["height"] / case.drop.diameter, T_common),
+            "max": (float(T[k]), float(w[k])),
+            "anisotropy": [at_T(T, h[c], t) if c in h else float("nan") for c in ("anisotropy",) for t in (2.5, 4.0)],
+            "paired": [at_T(T, h[c], t) if c in h else float("nan") for c in ("paired_fraction",) for t in (2.5, 4.0)],
+            "below": int(np.max(h["n_below_wall"])),
+            "T_common": T_common})
+    for coarse, fine in zip(rows, rows[1:]):
+        sel = coarse["T"] <= min(coarse["T_end"], fine["T_end"])
+        coarse["step"] = float(np.abs(coarse["w"][sel] - np.interp(coarse["T"][sel], fine["T"], fine["w"])).max())
+    rows[-1]["step"] = None
+    return rows

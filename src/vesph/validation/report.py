@@ -1,10 +1,12 @@
 """Regenerate the generated parts of docs/validation.md and their plots.
 
-    python -m vesph.validation.report [--out docs] [--drop-runs RUN_DIR ...]
+    python -m vesph.validation.report [--out docs] [--drop-runs RUN_DIR ...] [--convergence-runs RUN_DIR ...]
 
 Cases 1 (constitutive model) and 2 (SPH operators) run here in about a minute; with
 ``--drop-runs`` the plot and table of case 5 (the Oldroyd-B drop against Figueiredo et al. 2016)
-are made from those run folders. Each generated part replaces the text between its markers
+are made from those run folders; with ``--convergence-runs`` (one case at several dx, e.g.
+``studies/convergence-newtonian.toml``) the table and plot of a resolution study without a reference
+curve (:func:`vesph.validation.drop.self_convergence`). Each generated part replaces the text between its markers
 ``<!-- BEGIN generated: NAME -->`` and ``<!-- END generated: NAME -->`` in validation.md; the rest
 of the file (cases 3, 4, 6 and the discussion, with their own commands) is left as it is.
 """
@@ -261,7 +263,45 @@ def _drop_section(img, run_dirs):
     return lines
 
 
-def write_report(out: Path, drop_runs=()):
+def _self_convergence_section(img, run_dirs):
+    """A resolution study without a reference (vesph.validation.drop.self_convergence): the plot
+    ``drop_convergence_<model>.png`` and markdown lines."""
+    from ..case import load_case
+
+    model = load_case(Path(run_dirs[0]) / "case.toml").fluid.model
+    rows = dp.self_convergence(run_dirs)
+    at = (1.0, 2.0, 3.0, 4.0)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    for r in rows:
+        a1.plot(r["T"], r["w"], label=f"dx = {r['dx']:g} m")
+        a2.plot(r["T"], r["H"], label=f"dx = {r['dx']:g} m")
+    a1.set(xlabel="T = t V / D", ylabel="continuum width / D", title=f"{model} drop, default scheme")
+    a2.set(xlabel="T = t V / D", ylabel="height / D")
+    a1.legend()
+    fig.tight_layout()
+    name = f"drop_convergence_{model}.png"
+    fig.savefig(img / name, dpi=110)
+    plt.close(fig)
+
+    def pct(v):
+        return "-" if not np.isfinite(v) else f"{100 * v:.1f}%"
+
+    lines = [f"![{model} drop at {len(rows)} resolutions](validation/{name})", "",
+             "| dx | to T | " + " | ".join(f"width/D at T = {t:g}" for t in at) +
+             f" | largest width/D (T) | height/D at T = {rows[0]['T_common']:.2f} | "
+             "largest width difference to the next finer dx | anisotropy T = 2.5 / 4 | paired T = 2.5 / 4 | below the wall |",
+             "|---|---|" + "---|" * len(at) + "---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['dx']:g} | {r['T_end']:.2f} | " +
+                     " | ".join("-" if not np.isfinite(v) else f"{v:.3f}" for v in r["width"]) +
+                     f" | {r['max'][1]:.3f} ({r['max'][0]:.2f}) | {r['height_end']:.3f} | " +
+                     ("-" if r["step"] is None else f"{r['step']:.4f}") + " | " +
+                     " / ".join(pct(v) for v in r["anisotropy"]) + " | " +
+                     " / ".join(pct(v) for v in r["paired"]) + f" | {r['below']} |")
+    return lines
+
+
+def write_report(out: Path, drop_runs=(), convergence_runs=()):
     img = out / "validation"
     img.mkdir(parents=True, exist_ok=True)
     _shear_plot(img / "constitutive_startup.png")
@@ -317,6 +357,11 @@ def write_report(out: Path, drop_runs=()):
     parts = {"cases 1-2": lines}
     if drop_runs:
         parts["case 5"] = _drop_section(img, drop_runs)
+    if convergence_runs:
+        from ..case import load_case
+
+        model = load_case(Path(convergence_runs[0]) / "case.toml").fluid.model
+        parts[f"drop self-convergence: {model}"] = _self_convergence_section(img, convergence_runs)
     path = out / "validation.md"
     text = path.read_text() if path.is_file() else ""
     for name, body in parts.items():
@@ -341,8 +386,11 @@ def main():
     ap.add_argument("--out", default="docs", type=Path)
     ap.add_argument("--drop-runs", nargs="*", default=(), type=Path,
                     help="run folders of drop-oldroyd-b to compare with Figueiredo et al. (2016)")
+    ap.add_argument("--convergence-runs", nargs="*", default=(), type=Path,
+                    help="run folders of one drop case at several numerics.dx (a resolution study "
+                         "without a reference, e.g. studies/convergence-newtonian.toml)")
     a = ap.parse_args()
-    write_report(a.out, a.drop_runs)
+    write_report(a.out, a.drop_runs, a.convergence_runs)
 
 
 if __name__ == "__main__":
