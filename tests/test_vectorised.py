@@ -86,3 +86,21 @@ def test_a_loop_that_cannot_vectorise_is_caught():
         ir[fn.__name__] = "".join(f.inspect_llvm().values())
     assert VECTOR.search(ir["straight"])
     assert not VECTOR.search(ir["early_exit"])
+
+
+@pytest.mark.skipif("+avx512f" not in __import__("llvmlite.binding").binding.get_host_cpu_features().flatten().split(","),
+                    reason="the CPU has no AVX-512")
+def test_gradient_loop_uses_512_bit_vectors_on_avx512(sim):
+    """vesph._wide_vectors lifts LLVM's preference for 256-bit vectors: on an AVX-512 CPU the
+    gradient loop computes 8 doubles per instruction (docs/performance.md, "512-bit vectors")."""
+    import os
+
+    if os.environ.get("NUMBA_CPU_FEATURES") or os.environ.get("VESPH_VECTOR_BITS") == "256":
+        pytest.skip("the vector width was set by the environment")
+    s, b = sim, sim.backend
+    ir = _ir_of(cpu.gradient_pass, s.n_fluid, s.list_rows, b.nl, s.st, s.rt, s.geo, s.wl, s.ker,
+                s.mat, s.opt)
+    assert "<8 x double>" in ir
+    from vesph.output import machine_info
+
+    assert machine_info()["numba_vectors"] == "512-bit"

@@ -59,6 +59,30 @@ def _source_keyed_cache_dir() -> None:
 
 _source_keyed_cache_dir()
 
+
+def _wide_vectors() -> None:
+    """Let LLVM vectorise numba's loops with 512-bit registers on a CPU that has AVX-512.
+
+    LLVM's tuning for recent Intel CPUs prefers 256-bit vectors (its "prefer-256-bit" feature), so
+    a vectorised pair loop gathers and computes 4 doubles per instruction although the CPU holds 8.
+    Without that preference the vectorised gradient and shift passes take 1.3x less time at
+    dx = 5e-4 and a step of drop-ptt 1.15x less (docs/performance.md, "512-bit vectors"); results
+    change at round-off only (the order of a vector sum). Set before numba's CPU target starts
+    (its first compilation in the process); a NUMBA_CPU_FEATURES of the user's wins, and
+    VESPH_VECTOR_BITS=256 keeps LLVM's default. The machine code's features are in the numba
+    cache's key, so code compiled either way is never mixed."""
+    if os.environ.get("NUMBA_CPU_FEATURES") or os.environ.get("VESPH_VECTOR_BITS") == "256":
+        return
+    import llvmlite.binding as llvm
+    import numba
+
+    features = llvm.get_host_cpu_features().flatten()
+    if "+avx512f" in features.split(","):
+        numba.config.CPU_FEATURES = features + ",-prefer-256-bit"
+
+
+_wide_vectors()
+
 from .case import Case, CaseError, case_to_toml, load_case, preset_names
 from .checkpoint import CheckpointError
 from .output import OutputError, read_history

@@ -509,7 +509,7 @@ def git_commit(directory: str | os.PathLike | None = None) -> str | None:
 
 
 def machine_info() -> dict:
-    """Platform, Python, CPU (count, usable, model), hostname and package versions."""
+    """Platform, Python, CPU (count, usable, model), hostname, package versions and numba's vector width."""
     try:
         usable = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
@@ -523,4 +523,13 @@ def machine_info() -> dict:
         "cpu_model": _cpu_model(),
         "hostname": socket.gethostname(),
         "versions": {d: _version(d) for d in ("vesph", "numpy", "numba", "pyevtk")},
+        "numba_vectors": _numba_vectors(),
     }
+
+
+def _numba_vectors() -> str:
+    """How numba's loops were vectorised: "512-bit" (vesph._wide_vectors on an AVX-512 CPU) or
+    "LLVM default" (round-off differs between the two)."""
+    import numba
+
+    return "512-bit" if "-prefer-256-bit" in (numba.config.CPU_FEATURES or "") else "LLVM default"
