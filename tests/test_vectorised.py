@@ -37,11 +37,31 @@ def _ir_of(fn, *args):
     return "".join(f.inspect_llvm().values())
 
 
+def _wide_vectors_asked():
+    """True where vesph._wide_vectors lifted LLVM's preference for 256-bit vectors: an AVX-512 CPU
+    and neither NUMBA_CPU_FEATURES nor VESPH_VECTOR_BITS=256 in the environment."""
+    import os
+
+    import llvmlite.binding as llvm
+
+    avx512 = "+avx512f" in llvm.get_host_cpu_features().flatten().split(",")
+    return (avx512 and not os.environ.get("NUMBA_CPU_FEATURES")
+            and os.environ.get("VESPH_VECTOR_BITS") != "256")
+
+
 def test_gradient_loop_vectorises(sim):
+    """The gradient loop vectorises, with 8 doubles per instruction on an AVX-512 CPU
+    (vesph._wide_vectors; docs/performance.md, "512-bit vectors"; with LLVM's default tuning the
+    IR holds only <4 x double>), which run.json's machine.numba_vectors then says."""
+    from vesph.output import machine_info
+
     s, b = sim, sim.backend
     ir = _ir_of(cpu.gradient_pass, s.n_fluid, s.list_rows, b.nl, s.st, s.rt, s.geo, s.wl, s.ker,
                 s.mat, s.opt)
     assert VECTOR.search(ir)
+    if _wide_vectors_asked():
+        assert "<8 x double>" in ir
+        assert machine_info()["numba_vectors"] == "512-bit"
 
 
 def test_shift_loop_vectorises(sim):
@@ -87,20 +107,3 @@ def test_a_loop_that_cannot_vectorise_is_caught():
     assert VECTOR.search(ir["straight"])
     assert not VECTOR.search(ir["early_exit"])
 
-
-@pytest.mark.skipif("+avx512f" not in __import__("llvmlite.binding").binding.get_host_cpu_features().flatten().split(","),
-                    reason="the CPU has no AVX-512")
-def test_gradient_loop_uses_512_bit_vectors_on_avx512(sim):
-    """vesph._wide_vectors lifts LLVM's preference for 256-bit vectors: on an AVX-512 CPU the
-    gradient loop computes 8 doubles per instruction (docs/performance.md, "512-bit vectors")."""
-    import os
-
-    if os.environ.get("NUMBA_CPU_FEATURES") or os.environ.get("VESPH_VECTOR_BITS") == "256":
-        pytest.skip("the vector width was set by the environment")
-    s, b = sim, sim.backend
-    ir = _ir_of(cpu.gradient_pass, s.n_fluid, s.list_rows, b.nl, s.st, s.rt, s.geo, s.wl, s.ker,
-                s.mat, s.opt)
-    assert "<8 x double>" in ir
-    from vesph.output import machine_info
-
-    assert machine_info()["numba_vectors"] == "512-bit"

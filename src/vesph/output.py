@@ -509,7 +509,8 @@ def git_commit(directory: str | os.PathLike | None = None) -> str | None:
 
 
 def machine_info() -> dict:
-    """Platform, Python, CPU (count, usable, model), hostname, package versions and numba's vector width."""
+    """Platform, Python, CPU (count, usable, model), hostname, package versions and numba's
+    vector width."""
     try:
         usable = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):

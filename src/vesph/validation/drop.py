@@ -108,12 +108,12 @@ def self_convergence(run_dirs, at=(1.0, 2.0, 3.0, 4.0)):
     """A resolution study of one drop case without a reference curve (the Newtonian drop).
 
     run_dirs: run folders of the same case at several ``numerics.dx``. Returns one dict per run,
-    coarsest first: dx (m), fluid (particle count), T_end, width (continuum width / D at each T of
-    ``at``, NaN past the run's end), T, w, H (the rows' T, continuum width / D and height / D), height_end (height / D at the common last T), max (T, width/D)
-    of the largest continuum width, anisotropy and paired (history.csv's at T = 2.5 and 4, NaN if
-    absent or past the end), below (the most fluid particles below the wall in any row), and
-    step: the largest |width/D| difference to the next finer run over their common rows (None for
-    the finest). The differences shrinking from coarse to fine is the study's convergence check.
+    coarsest first: dx (m), T_end, T, w, H (the history rows' T, continuum width / D and height /
+    D), width (w at each T of ``at``, NaN past the run's end), height_end (height / D at the runs'
+    common last T), max (T, width/D) of the largest w, anisotropy and paired (history.csv's at
+    T = 2.5 and 4, NaN if absent or past the end), below (the most fluid particles below the wall
+    in any row), and step: the largest |w| difference to the next finer run over their common
+    rows (None for the finest). The steps shrinking from coarse to fine is the convergence check.
     """
     from pathlib import Path
 
@@ -127,8 +127,10 @@ def self_convergence(run_dirs, at=(1.0, 2.0, 3.0, 4.0)):
     runs.sort(key=lambda r: -r[0].numerics.dx)
     T_common = min(float(h["T"][-1]) for _, h, _ in runs)
 
+    nan = float("nan")
+
     def at_T(T, y, t):
-        return float(np.interp(t, T, y)) if T[0] <= t <= T[-1] else float("nan")
+        return float(np.interp(t, T, y)) if T[0] <= t <= T[-1] else nan
 
     rows = []
     for case, h, d in runs:
@@ -141,8 +143,9 @@ def self_convergence(run_dirs, at=(1.0, 2.0, 3.0, 4.0)):
             "width": [at_T(T, w, t) for t in at],
             "height_end": at_T(T, h["height"] / case.drop.diameter, T_common),
             "max": (float(T[k]), float(w[k])),
-            "anisotropy": [at_T(T, h[c], t) if c in h else float("nan") for c in ("anisotropy",) for t in (2.5, 4.0)],
-            "paired": [at_T(T, h[c], t) if c in h else float("nan") for c in ("paired_fraction",) for t in (2.5, 4.0)],
+            "anisotropy": [at_T(T, h["anisotropy"], t) if "anisotropy" in h else nan for t in (2.5, 4.0)],
+            "paired": [at_T(T, h["paired_fraction"], t) if "paired_fraction" in h else nan
+                       for t in (2.5, 4.0)],
             "below": int(np.max(h["n_below_wall"])),
             "T_common": T_common})
     for coarse, fine in zip(rows, rows[1:]):
