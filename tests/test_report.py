@@ -56,6 +56,6 @@ def test_self_convergence_reads_the_stored_oldroyd_b_study(tmp_path):
     assert np.isclose(steps[2], 0.0077, atol=5e-5)
     assert rows[-1]["max"][0] == 2.10 and round(rows[-1]["max"][1], 3) == 1.726
     assert all(max(r["anisotropy"]) < 0.02 and max(r["paired"]) == 0 and r["below"] == 0 for r in rows)
-    lines = _self_convergence_section(tmp_path, runs)
+    lines = _self_convergence_section(tmp_path, rows)
     assert (tmp_path / "drop_convergence_oldroyd-b.png").is_file()
     assert sum(line.startswith("| 0.0") for line in lines) == 4

@@ -60,6 +60,9 @@ def _source_keyed_cache_dir() -> None:
 _source_keyed_cache_dir()
 
 
+WIDE_VECTORS_FEATURE = "-prefer-256-bit"   # LLVM's tuning feature that _wide_vectors turns off
+
+
 def _wide_vectors() -> None:
     """Let LLVM vectorise numba's loops with 512-bit registers on a CPU that has AVX-512.
 
@@ -78,7 +81,7 @@ def _wide_vectors() -> None:
 
     features = llvm.get_host_cpu_features().flatten()
     if "+avx512f" in features.split(","):
-        numba.config.CPU_FEATURES = features + ",-prefer-256-bit"
+        numba.config.CPU_FEATURES = features + "," + WIDE_VECTORS_FEATURE
 
 
 _wide_vectors()

@@ -533,4 +533,6 @@ def _numba_vectors() -> str:
     "LLVM default" (round-off differs between the two)."""
     import numba
 
-    return "512-bit" if "-prefer-256-bit" in (numba.config.CPU_FEATURES or "") else "LLVM default"
+    from . import WIDE_VECTORS_FEATURE
+
+    return "512-bit" if WIDE_VECTORS_FEATURE in (numba.config.CPU_FEATURES or "") else "LLVM default"

@@ -104,11 +104,14 @@ def compare(run_dir, diameter=0.02, dx=None, window=(1.5, 5.0)):
     return out
 
 
-def self_convergence(run_dirs, at=(1.0, 2.0, 3.0, 4.0)):
+SELF_CONVERGENCE_T = (1.0, 2.0, 3.0, 4.0)   # the T at which self_convergence reports the width
+
+
+def self_convergence(run_dirs, at=SELF_CONVERGENCE_T):
     """A resolution study of one drop case without a reference curve (the Newtonian drop).
 
     run_dirs: run folders of the same case at several ``numerics.dx``. Returns one dict per run,
-    coarsest first: dx (m), T_end, T, w, H (the history rows' T, continuum width / D and height /
+    coarsest first: model (fluid.model), dx (m), T_end, T, w, H (the history rows' T, continuum width / D and height /
     D), width (w at each T of ``at``, NaN past the run's end), height_end (height / D at the runs'
     common last T), max (T, width/D) of the largest w, anisotropy and paired (history.csv's at
     T = 2.5 and 4, NaN if absent or past the end), below (the most fluid particles below the wall
@@ -136,12 +139,13 @@ def self_convergence(run_dirs, at=(1.0, 2.0, 3.0, 4.0)):
     for case, h, d in runs:
         T = h["T"]
         w = continuum_width_D(h, case)
+        height = h["height"] / case.drop.diameter
         k = int(np.argmax(w))
         rows.append({
-            "run": d.name, "dx": case.numerics.dx, "T_end": float(T[-1]), "T": T, "w": w,
-            "H": h["height"] / case.drop.diameter,
+            "run": d.name, "model": case.fluid.model, "dx": case.numerics.dx, "T_end": float(T[-1]),
+            "T": T, "w": w, "H": height,
             "width": [at_T(T, w, t) for t in at],
-            "height_end": at_T(T, h["height"] / case.drop.diameter, T_common),
+            "height_end": at_T(T, height, T_common),
             "max": (float(T[k]), float(w[k])),
             "anisotropy": [at_T(T, h["anisotropy"], t) if "anisotropy" in h else nan for t in (2.5, 4.0)],
             "paired": [at_T(T, h["paired_fraction"], t) if "paired_fraction" in h else nan

@@ -263,14 +263,11 @@ def _drop_section(img, run_dirs):
     return lines
 
 
-def _self_convergence_section(img, run_dirs):
-    """A resolution study without a reference (vesph.validation.drop.self_convergence): the plot
-    ``drop_convergence_<model>.png`` and markdown lines."""
-    from ..case import load_case
-
-    model = load_case(Path(run_dirs[0]) / "case.toml").fluid.model
-    rows = dp.self_convergence(run_dirs)
-    at = (1.0, 2.0, 3.0, 4.0)
+def _self_convergence_section(img, rows):
+    """A resolution study without a reference, ``rows`` of vesph.validation.drop.self_convergence:
+    the plot ``drop_convergence_<model>.png`` and markdown lines."""
+    model = rows[0]["model"]
+    at = dp.SELF_CONVERGENCE_T
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     for r in rows:
         a1.plot(r["T"], r["w"], label=f"dx = {r['dx']:g} m")
@@ -358,10 +355,8 @@ def write_report(out: Path, drop_runs=(), convergence_runs=()):
     if drop_runs:
         parts["case 5"] = _drop_section(img, drop_runs)
     if convergence_runs:
-        from ..case import load_case
-
-        model = load_case(Path(convergence_runs[0]) / "case.toml").fluid.model
-        parts[f"drop self-convergence: {model}"] = _self_convergence_section(img, convergence_runs)
+        rows = dp.self_convergence(convergence_runs)
+        parts[f"drop self-convergence: {rows[0]['model']}"] = _self_convergence_section(img, rows)
     path = out / "validation.md"
     text = path.read_text() if path.is_file() else ""
     for name, body in parts.items():
