@@ -36,8 +36,10 @@ CASES = {
     "newtonian-paper-summation": ("drop-newtonian", TINIER + [
         "numerics.scheme=paper", "numerics.density=summation", "numerics.negative_pressure=clip",
         "numerics.artificial_stress_n=4.0"]),
-    # the fang2006 wall with every vesph remedy (wall gradient, correction, compression)
-    "oldroyd-b-fang-vesph": ("drop-oldroyd-b", TINIER + ["wall.boundary=fang2006"]),
+    # the fang2006 wall with every vesph remedy (wall gradient, correction, compression), and the
+    # advanced pressure (numerics.pressure_density; the fang_wall pass again after it)
+    "oldroyd-b-fang-vesph": ("drop-oldroyd-b", TINIER + ["wall.boundary=fang2006",
+                                                         "numerics.pressure_density=advanced"]),
     # the consistent wall: mirror wall-out velocity and the constitutive wall-on stress
     "ptt-consistent": ("drop-ptt", TINY + ["numerics.wall_velocity=mirror",
                                            "numerics.wall_polymer_stress=constitutive"]),
@@ -59,8 +61,10 @@ CASES = {
         "numerics.shifting=2.0", "numerics.shifting_correct=true"]),
     # surface tension (fluid.surface_tension; its three passes) with a contact angle: sigma so
     # large that the surface force is of the order of the other terms of dv, so that the
-    # comparison sees it; the drop one dx above the wall (the contact-angle normals)
-    "ptt-capillary": ("drop-ptt", TINY + ["fluid.surface_tension=50.0", "wall.contact_angle=60.0"]),
+    # comparison sees it; the drop one dx above the wall (the contact-angle normals); with the
+    # advanced pressure (numerics.pressure_density: its pass and the wall-on rows again)
+    "ptt-capillary": ("drop-ptt", TINY + ["fluid.surface_tension=50.0", "wall.contact_angle=60.0",
+                                          "numerics.pressure_density=advanced"]),
 }
 # (case, precision) pairs: every option in float64; the full vesph scheme and the fang2006 wall
 # also in float32

@@ -381,6 +381,9 @@ class Numerics(_Model):
     density: Literal["continuity", "summation"] = Field(
         "continuity", description="'continuity' (paper, eq. 9) or 'summation': rho = sum m W over fluid and wall, scaled so a lattice has rho0"
     )
+    pressure_density: Literal["kicked", "advanced"] = Field(
+        "kicked", description="the density of the pressure in the forces (eq. 8, 15): 'kicked' (the density the kicks carry, half a step behind the drifted positions: density and velocity then advance each other by a forward Euler step, whose sound waves grow at omega^2 dt / 2 where nothing damps them) or 'advanced' (rho + dt drho/dt, the density the next kick reaches: a symplectic Euler step, neutral for sound waves; density = 'continuity' only; docs/numerics.md, 'Time integration')"
+    )
     artificial_viscosity: float = Field(
         0.2, ge=0, le=1, description="Monaghan artificial viscosity alpha, 0 = off (paper)"
     )
@@ -599,6 +602,10 @@ class Case(_Model):
             _fail("numerics", "artificial_stress_frame", "principal",
                   "acts on every principal stress; artificial_stress_components = 'normal' is a "
                   "component-by-component form: set artificial_stress_frame = 'components'")
+        if n.pressure_density == "advanced" and n.density != "continuity":
+            _fail("numerics", "pressure_density", "advanced",
+                  "advances the continuity density by its rate; numerics.density = 'summation' "
+                  "has none: set pressure_density = 'kicked'")
         if n.packing == "shells" and self.geometry.kind != "drop":
             _fail("numerics", "packing", "shells",
                   f"packs the drop; geometry.kind = '{self.geometry.kind}' starts on its lattice: "

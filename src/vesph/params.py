@@ -112,7 +112,9 @@ class Options(NamedTuple):
     neighbours enter continuity and the artificial viscosity with v = 0
     (numerics.wall_velocity_continuity = "wall"); solvent_laplacian: the solvent's viscous force
     in Morris et al. (1997)'s pair form, not in sigma (numerics.solvent_viscosity = "laplacian");
-    log_conformation: stress_formulation = "log-conformation" (the kicks integrate log c).
+    log_conformation: stress_formulation = "log-conformation" (the kicks integrate log c);
+    pressure_dt: s, dt with numerics.pressure_density = "advanced" (the forces' pressure is that of
+    rho + pressure_dt drho/dt, rows.advanced_pressure_row), else 0.
     """
     delta: float
     alpha: float
@@ -135,6 +137,7 @@ class Options(NamedTuple):
     wall_own_velocity: bool = False
     solvent_laplacian: bool = False
     log_conformation: bool = False
+    pressure_dt: float = 0.0
 
 
 class Surface(NamedTuple):
@@ -225,8 +228,9 @@ class Neighbours(NamedTuple):
 CORRECTION_DET_MIN = 0.05   # below this det M a particle has too few neighbours for the correction
 
 
-def options_of(case) -> dict:
-    """The :class:`Options` of a case as a dict of Python values (the float type is applied by the caller)."""
+def options_of(case, dt: float = 0.0) -> dict:
+    """The :class:`Options` of a case at time step dt (s) as a dict of Python values (the float
+    type is applied by the caller)."""
     n = case.numerics
     polymer = case.fluid.model != "newtonian"
     return dict(
@@ -245,7 +249,8 @@ def options_of(case) -> dict:
         principal=n.artificial_stress_frame == "principal",
         wall_own_velocity=n.wall_velocity_continuity == "wall",
         solvent_laplacian=n.solvent_viscosity == "laplacian",
-        log_conformation=polymer and n.stress_formulation == "log-conformation")
+        log_conformation=polymer and n.stress_formulation == "log-conformation",
+        pressure_dt=dt if n.pressure_density == "advanced" else 0.0)
 
 
 def shift_of(case, dt) -> dict:

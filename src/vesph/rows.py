@@ -74,11 +74,30 @@ def _store_gradient(i, lsum, msum, correct, det_min, L):
 
 
 @register_jitable
+def _pressure_of(rho, mat, opt):
+    """EOS(rho) (eq. 8), Pa; max(EOS, 0) with numerics.negative_pressure = "clip"."""
+    p = eos_pressure(rho, mat.rho0, mat.c)
+    if opt.clip_negative and p < like(mat.rho0, 0.0):
+        p = like(mat.rho0, 0.0)
+    return p
+
+
+@register_jitable
 def pressure_row(i, st, mat, opt):
     """p_i = EOS(rho_i) (eq. 8), Pa; max(EOS, 0) with numerics.negative_pressure = "clip"."""
-    st.p[i] = eos_pressure(st.rho[i], mat.rho0, mat.c)
-    if opt.clip_negative and st.p[i] < like(mat.rho0, 0.0):
-        st.p[i] = like(mat.rho0, 0.0)
+    st.p[i] = _pressure_of(st.rho[i], mat, opt)
+
+
+@register_jitable
+def advanced_pressure_row(i, st, rt, mat, opt):
+    """numerics.pressure_density = "advanced", after the gradient pass: p_i = EOS(rho_i + dt
+    drho_i/dt) (eq. 8; dt = opt.pressure_dt), Pa, the pressure of the density that the next kick
+    reaches. In the kick-drift-kick step rho is kicked with v, so the rates at x^(n+1) see
+    rho^(n+1/2), and rho and v then advance each other from the same old values: a forward Euler
+    step for sound waves (amplification sqrt(1 + (omega dt)^2) a step). With the advanced
+    pressure, rho advances first and v then takes its new pressure: a symplectic Euler step,
+    amplification 1 for omega dt < 2 (docs/numerics.md, "Time integration")."""
+    st.p[i] = _pressure_of(st.rho[i] + opt.pressure_dt * rt.drho[i], mat, opt)
 
 
 @register_jitable

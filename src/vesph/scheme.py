@@ -13,6 +13,10 @@ pressure            p = EOS(rho) of the fluid (eq. 8)
 fang_wall           wall.boundary = "fang2006": every wall particle from its mirror point
 mirror_velocity     numerics.wall_velocity = "mirror": wall-out v, the no-slip image
 gradient            fluid: L (eq. 11), d rho/dt (eq. 9); wall-on: p, tau (eq. 16), L
+advanced_pressure   numerics.pressure_density = "advanced": fluid p = EOS(rho + dt d rho/dt)
+wall_on             after advanced_pressure, improved wall: the wall-on rows of the gradient pass
+                    again, so that the wall's p is that of the advanced fluid pressure (the
+                    fang2006 wall: fang_wall again)
 copy_wall_out       improved wall: wall-out p, tau, L from the linked wall-on particle
 surface_normal      fluid.surface_tension > 0: the surface normal n = -sum V grad W, its unit
 curvature           fluid.surface_tension > 0: kappa = div of the unit normal
@@ -55,6 +59,8 @@ def rate_passes(case) -> tuple[str, ...]:
     if n.wall_velocity == "mirror":
         passes.append("mirror_velocity")     # before the fluid's L, which sums over the wall-out v
     passes.append("gradient")
+    if n.pressure_density == "advanced":
+        passes += ["advanced_pressure", "fang_wall" if fang else "wall_on"]
     if not fang:
         passes.append("copy_wall_out")
     capillary = case.fluid.surface_tension > 0.0

@@ -167,7 +167,7 @@ class Simulation:
         self.mat64 = material_of(f, n.sound_speed, self.eta_solvent, np.float64)
         self.ker = Kernel(t(self.h), t(self.mass), t(self.w_dx), t(self.n_exp),
                           t(self.summation_scale))
-        self.opt = typed_tuple(Options, ft, **options_of(case))
+        self.opt = typed_tuple(Options, ft, **options_of(case, self.dt))
         # numerics.shifting: D = A h U dt (m^2); dr (nf, 3) and dphi (nf, 7) the shift's scratch
         self.shift = typed_tuple(Shift, ft, **shift_of(case, self.dt))
         self.dr = np.zeros((nf, 3), ft)

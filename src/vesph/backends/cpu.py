@@ -80,6 +80,20 @@ def gradient_pass(n_fluid, n_rows, nl, st, rt, geo, wl, ker, mat, opt):
 
 
 @nb.njit(**PASS_OPTIONS)
+def advanced_pressure_pass(n_fluid, st, rt, mat, opt):
+    """rows.advanced_pressure_row for the fluid (numerics.pressure_density = "advanced")."""
+    for i in nb.prange(n_fluid):
+        rows.advanced_pressure_row(i, st, rt, mat, opt)
+
+
+@nb.njit(**PASS_OPTIONS)
+def wall_on_pass(n_fluid, n_rows, nl, st, geo, wl, ker, mat, opt):
+    """rows.wall_on_row for rows n_fluid .. n_rows-1 (the gradient pass's wall loop)."""
+    for i in nb.prange(n_fluid, n_rows):
+        rows.wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt)
+
+
+@nb.njit(**PASS_OPTIONS)
 def copy_wall_out_pass(first_out, link, st):
     """rows.copy_wall_out_row for every wall-out particle."""
     for k in nb.prange(link.shape[0]):
@@ -700,6 +714,14 @@ class CpuBackend:
         else:
             gradient_pass(s.n_fluid, s.list_rows, self.nl, s.st, s.rt, s.geo, s.wl, s.ker, s.mat,
                           s.opt)
+
+    def advanced_pressure(self):
+        s = self.sim
+        advanced_pressure_pass(s.n_fluid, s.st, s.rt, s.mat, s.opt)
+
+    def wall_on(self):
+        s = self.sim
+        wall_on_pass(s.n_fluid, s.list_rows, self.nl, s.st, s.geo, s.wl, s.ker, s.mat, s.opt)
 
     def copy_wall_out(self):
         s = self.sim

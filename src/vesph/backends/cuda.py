@@ -207,6 +207,18 @@ if cuda is not None:
             rows.wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt)
 
     @cuda.jit
+    def _advanced_pressure(n_fluid, st, rt, mat, opt):
+        i = cuda.grid(1)
+        if i < n_fluid:
+            rows.advanced_pressure_row(i, st, rt, mat, opt)
+
+    @cuda.jit
+    def _wall_on(n_fluid, n_rows, nl, st, geo, wl, ker, mat, opt):
+        i = n_fluid + cuda.grid(1)
+        if i < n_rows:
+            rows.wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt)
+
+    @cuda.jit
     def _copy_wall_out(n_out, first_out, link, st):
         k = cuda.grid(1)
         if k < n_out:
@@ -508,6 +520,17 @@ class CudaBackend:
         nr = s.list_rows
         _gradient[_blocks(nr), THREADS](s.n_fluid, nr, self.nl, self.st, self.rt, self.geo,
                                         self.wl, s.ker, s.mat, s.opt)
+
+    def advanced_pressure(self):
+        s = self.sim
+        _advanced_pressure[_blocks(s.n_fluid), THREADS](s.n_fluid, self.st, self.rt, s.mat, s.opt)
+
+    def wall_on(self):
+        s = self.sim
+        n_wall = s.list_rows - s.n_fluid
+        if n_wall > 0:
+            _wall_on[_blocks(n_wall), THREADS](s.n_fluid, s.list_rows, self.nl, self.st, self.geo,
+                                               self.wl, s.ker, s.mat, s.opt)
 
     def copy_wall_out(self):
         s = self.sim
