@@ -117,3 +117,13 @@ def test_the_advanced_pressure_holds_a_capillary_drop_at_the_acoustic_bound():
     advanced, p = capillary_drop_speed("advanced", 200)
     assert advanced < 5e-3 and 0.9 < p < 1.05
     assert kicked > 10 * advanced
+
+
+def test_a_blow_up_near_the_acoustic_bound_names_the_advanced_pressure():
+    from vesph.stability import likely_cause
+
+    case = breathing_drop("kicked")
+    bound = 0.4 * case.numerics.h / C
+    assert "pressure_density = 'advanced'" in likely_cause(case, bound)
+    assert "pressure_density" not in likely_cause(case, 0.2 * bound)
+    assert "pressure_density" not in likely_cause(breathing_drop("advanced"), bound)

@@ -55,5 +55,12 @@ def likely_cause(case, dt: float) -> str:
     if ratio > 1.0:
         return (f"dt = {dt:.3g} s exceeds the {worst.name} bound {worst.dt_max:.3g} s "
                 f"({worst.formula}) by {ratio:.2f}x: lower numerics.dt or set numerics.dt = \"auto\"")
+    advanced = ""
+    if (worst.name == "acoustic" and ratio > 0.5 and case.numerics.density == "continuity"
+            and case.numerics.pressure_density == "kicked"):
+        # the kicked density's forward Euler sound waves (docs/numerics.md, "Time integration")
+        advanced = ("; near the acoustic bound numerics.pressure_density = 'advanced' keeps sound "
+                    "waves from growing")
     return (f"dt = {dt:.3g} s is within every bound (closest: {worst.name}, {ratio:.0%} of "
-            f"{worst.dt_max:.3g} s); try a smaller dt, a finer dx, or numerics.density_filter_every")
+            f"{worst.dt_max:.3g} s); try a smaller dt, a finer dx, or numerics.density_filter_every"
+            + advanced)
