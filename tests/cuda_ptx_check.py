@@ -6,7 +6,7 @@ functions as device functions), not the simulator. Needs NVVM and NVRTC
 The kernel signatures are not written here: the check runs the CUDA backend's own call sites on
 host arrays (the launches are recorded, not run) for cases that take every pass (the vesph and
 paper schemes, summation density, the density filter, the fang2006 wall, the consistent wall, a
-periodic channel), types the recorded arguments with ``numba.typeof`` and compiles each kernel
+periodic channel, the advanced pressure), types the recorded arguments with ``numba.typeof`` and compiles each kernel
 with them. Every kernel of the module must be reached.
 
 ``python tests/cuda_ptx_check.py [float64|float32]`` (default float64) prints, per kernel, the
@@ -94,7 +94,8 @@ cases = [
     vesph.load_case("drop-newtonian", tiny + ["numerics.scheme=paper", "numerics.density=summation",
                                               "numerics.negative_pressure=clip"]),
     vesph.load_case("drop-oldroyd-b", tiny + ["wall.boundary=fang2006"]),
-    vesph.load_case("drop-ptt", tiny + ["fluid.surface_tension=50.0", "wall.contact_angle=60.0"]),
+    vesph.load_case("drop-ptt", tiny + ["fluid.surface_tension=50.0", "wall.contact_angle=60.0",
+                                        "numerics.pressure_density=advanced"]),
     vesph.load_case("drop-ptt", tiny + ["numerics.wall_velocity=mirror",
                                         "numerics.wall_polymer_stress=constitutive"]),
     case_from_dict({"geometry": {"kind": "channel", "depth": 6e-4},
