@@ -62,7 +62,7 @@ CASES = {
     # surface tension (fluid.surface_tension; its three passes) with a contact angle: sigma so
     # large that the surface force is of the order of the other terms of dv, so that the
     # comparison sees it; the drop one dx above the wall (the contact-angle normals); with the
-    # advanced pressure (numerics.pressure_density: its pass and the wall-on rows again)
+    # advanced pressure (numerics.pressure_density: its pass, then the wall-on rows)
     "ptt-capillary": ("drop-ptt", TINY + ["fluid.surface_tension=50.0", "wall.contact_angle=60.0",
                                           "numerics.pressure_density=advanced"]),
 }

@@ -14,9 +14,9 @@ fang_wall           wall.boundary = "fang2006": every wall particle from its mir
 mirror_velocity     numerics.wall_velocity = "mirror": wall-out v, the no-slip image
 gradient            fluid: L (eq. 11), d rho/dt (eq. 9); wall-on: p, tau (eq. 16), L
 advanced_pressure   numerics.pressure_density = "advanced": fluid p = EOS(rho + dt d rho/dt)
-wall_on             after advanced_pressure, improved wall: the wall-on rows of the gradient pass
-                    again, so that the wall's p is that of the advanced fluid pressure (the
-                    fang2006 wall: fang_wall again)
+wall_on             after advanced_pressure, improved wall: the wall-on rows, which the gradient
+                    pass then leaves out, so that the wall's p is that of the advanced fluid
+                    pressure (the fang2006 wall: fang_wall again)
 copy_wall_out       improved wall: wall-out p, tau, L from the linked wall-on particle
 surface_normal      fluid.surface_tension > 0: the surface normal n = -sum V grad W, its unit
 curvature           fluid.surface_tension > 0: kappa = div of the unit normal

@@ -182,6 +182,9 @@ class Simulation:
         self.wl = Walls(lay.link, normal, rho_static.astype(ft), wstart, wnbr, out_mirror,
                         fang_mirror, fang_rho)
         self.passes = scheme.rate_passes(case)
+        # the rows the gradient pass computes: with numerics.pressure_density = "advanced" its
+        # wall-on rows wait for the advanced fluid pressure (the wall_on pass), once
+        self.gradient_rows = nf if "wall_on" in self.passes else self.list_rows
         self.stages = scheme.step_stages(case)
         self.timings = {}
         self.backend = make_backend(self)

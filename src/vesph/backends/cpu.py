@@ -88,7 +88,8 @@ def advanced_pressure_pass(n_fluid, st, rt, mat, opt):
 
 @nb.njit(**PASS_OPTIONS)
 def wall_on_pass(n_fluid, n_rows, nl, st, geo, wl, ker, mat, opt):
-    """rows.wall_on_row for rows n_fluid .. n_rows-1 (the gradient pass's wall loop)."""
+    """rows.wall_on_row for rows n_fluid .. n_rows-1: the gradient pass's wall loop, on its own
+    after the advanced pressure (Simulation.gradient_rows)."""
     for i in nb.prange(n_fluid, n_rows):
         rows.wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt)
 
@@ -709,10 +710,10 @@ class CpuBackend:
     def gradient(self):
         s = self.sim
         if s.half_gradient:
-            gradient_pass_half(s.n_fluid, s.list_rows, self.nl, self.hl, self._gradient_scratch(),
+            gradient_pass_half(s.n_fluid, s.gradient_rows, self.nl, self.hl, self._gradient_scratch(),
                                s.st, s.rt, s.geo, s.wl, s.ker, s.mat, s.opt, *self._pair_cache())
         else:
-            gradient_pass(s.n_fluid, s.list_rows, self.nl, s.st, s.rt, s.geo, s.wl, s.ker, s.mat,
+            gradient_pass(s.n_fluid, s.gradient_rows, self.nl, s.st, s.rt, s.geo, s.wl, s.ker, s.mat,
                           s.opt)
 
     def advanced_pressure(self):

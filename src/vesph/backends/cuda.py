@@ -517,7 +517,7 @@ class CudaBackend:
 
     def gradient(self):
         s = self.sim
-        nr = s.list_rows
+        nr = s.gradient_rows
         _gradient[_blocks(nr), THREADS](s.n_fluid, nr, self.nl, self.st, self.rt, self.geo,
                                         self.wl, s.ker, s.mat, s.opt)
 
