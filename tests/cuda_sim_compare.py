@@ -61,10 +61,12 @@ CASES = {
         "numerics.shifting=2.0", "numerics.shifting_correct=true"]),
     # surface tension (fluid.surface_tension; its three passes) with a contact angle: sigma so
     # large that the surface force is of the order of the other terms of dv, so that the
-    # comparison sees it; the drop one dx above the wall (the contact-angle normals); with the
-    # advanced pressure (numerics.pressure_density: its pass, then the wall-on rows)
+    # comparison sees it; the drop lowered to the wall (perturb: the contact-angle normals); with the
+    # advanced pressure (numerics.pressure_density: its pass, then the wall-on rows) and Kistler's
+    # dynamic contact angle (wall.contact_angle_model: the angle of each contact-line particle's speed)
     "ptt-capillary": ("drop-ptt", TINY + ["fluid.surface_tension=50.0", "wall.contact_angle=60.0",
-                                          "numerics.pressure_density=advanced"]),
+                                          "numerics.pressure_density=advanced",
+                                          "wall.contact_angle_model=kistler"]),
 }
 # (case, precision) pairs: every option in float64; the full vesph scheme and the fang2006 wall
 # also in float32
@@ -88,6 +90,11 @@ def perturb(sim):
         log = sim.case.numerics.stress_formulation == "log-conformation"
         sim.tau[:nf] = (10.0 if log else 50.0) * rng.standard_normal((nf, 6))
     sim.x[:nf] += 0.04 * sim.case.numerics.dx * rng.standard_normal((nf, 3))
+    if sim.case.fluid.surface_tension > 0.0:
+        # the shell-packed drop's lowest particles 1.3 dx above the wall-on layer, within
+        # params.CONTACT_REACH (1.6 dx): they take the contact angle (the case keys keep a drop's
+        # bottom at least dx above the wall, where its lowest shell lies 1.5 dx above it)
+        sim.x[:nf, 2] -= 0.2 * sim.case.numerics.dx
 
 
 def rel(a, b):

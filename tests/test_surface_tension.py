@@ -16,7 +16,9 @@ import pytest
 from vesph import load_case
 from vesph.case import CaseError
 from vesph.info import dimensionless_numbers
-from vesph.physics import contact_angle_normal, surface_curvature
+from vesph.params import hoffman_inverse
+from vesph.physics import (contact_angle_normal, contact_line_speed, dynamic_contact_angle,
+                           hoffman, surface_curvature)
 from vesph.scheme import rate_passes
 from vesph.simulation import Simulation
 from vesph.stability import stability_bounds
@@ -42,6 +44,35 @@ def test_contact_angle_normal_turns_the_normal_to_the_angle():
         assert np.allclose(u, (math.sin(t), 0.0, math.cos(t)), atol=1e-14)
     # no part along the wall: left alone
     assert np.allclose(contact_angle_normal(0.0, 0.0, 2.0, 0.0, 0.0, 1.0, 0.5, 0.866), (0, 0, 1))
+
+
+def test_kistler_dynamic_angle():
+    # Hoffman's function: 0 at 0, rising to pi; hoffman_inverse is its inverse
+    assert hoffman(0.0) == 0.0 and hoffman(1e6) > math.radians(178.0)
+    xs = np.linspace(0.0, 5.0, 200)
+    assert np.all(np.diff([hoffman(x) for x in xs]) > 0)
+    for theta in (30.0, 60.0, 90.0, 120.0, 150.0):
+        t = math.radians(theta)
+        xa, xr = hoffman_inverse(t), hoffman_inverse(math.pi - t)
+        assert hoffman(xa) == pytest.approx(t, abs=1e-12)
+        # at rest the static angle; advancing larger, receding smaller, both monotone in Ca
+        assert dynamic_contact_angle(0.0, xa, xr) == pytest.approx(t, abs=1e-12)
+        cas = np.linspace(-1.0, 1.0, 101)
+        angles = np.array([dynamic_contact_angle(ca, xa, xr) for ca in cas])
+        assert np.all(np.diff(angles) > 0) and 0.0 < angles.min() and angles.max() < math.pi
+    # Kistler's value for a 90 degree liquid advancing at Ca = 0.33 (the Laan et al. impacts):
+    # x = 0.3744, y = x / (1 + 1.31 x^0.99) = 0.2504, arccos(1 - 2 tanh(5.16 y^0.706)) = 156.8 deg
+    assert math.degrees(dynamic_contact_angle(0.33, hoffman_inverse(math.pi / 2),
+                                              hoffman_inverse(math.pi / 2))) == pytest.approx(156.8, abs=0.05)
+
+
+def test_contact_line_speed_is_the_velocity_along_the_wall():
+    # normal out of the drop's side (+x) and into the wall; fluid moving outward: advancing
+    assert contact_line_speed(1.0, 0.0, -0.2, 0.0, 0.0, 3.0, 0.5, 0.3, -7.0) == pytest.approx(0.5)
+    assert contact_line_speed(1.0, 0.0, -0.2, 0.0, 0.0, 3.0, -0.5, 0.0, 0.0) == pytest.approx(-0.5)
+    # no part of the normal along the wall, or no wall: no contact line
+    assert contact_line_speed(0.0, 0.0, 2.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0) == 0.0
+    assert contact_line_speed(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0) == 0.0
 
 
 def test_surface_curvature_follows_a_sphere_outward():

@@ -147,7 +147,10 @@ class Surface(NamedTuple):
     unit (nf, 3): its unit vector, turned to the contact angle next to the wall, 0 where
     |n| < n_min; kappa (nf,) 1/m: div of the unit normal; sigma N/m; cos_theta, sin_theta of
     wall.contact_angle; n_min 1/m = NORMAL_MIN / h; depth m = CURVATURE_DEPTH h; wall_reach m =
-    CONTACT_REACH dx: a fluid particle with a wall particle closer than this takes the contact angle."""
+    CONTACT_REACH dx: a fluid particle with a wall particle closer than this takes the contact angle;
+    dynamic: wall.contact_angle_model = "kistler" (the angle of physics.dynamic_contact_angle at
+    ca = ca_per_speed U, ca_per_speed = eta0 / sigma s/m, with x_advancing, x_receding of
+    hoffman_inverse) instead of the static cos_theta, sin_theta."""
     normal: np.ndarray
     unit: np.ndarray
     kappa: np.ndarray
@@ -157,6 +160,23 @@ class Surface(NamedTuple):
     n_min: float
     depth: float
     wall_reach: float
+    dynamic: bool
+    ca_per_speed: float
+    x_advancing: float
+    x_receding: float
+
+
+def hoffman_inverse(theta):
+    """x >= 0 with physics.hoffman(x) = theta (rad; 0 < theta < pi), by bisection (scipy brentq);
+    theta within 1e-9 of 0 or pi gives 0 or 1e12."""
+    from scipy.optimize import brentq
+
+    from .physics import hoffman
+    if theta <= 1e-9:
+        return 0.0
+    if theta >= math.pi - 1e-9:
+        return 1e12
+    return brentq(lambda x: hoffman(x) - theta, 0.0, 1e12, xtol=1e-14, rtol=1e-14)
 
 
 # a particle has a surface normal where |n| h > NORMAL_MIN: a flat surface of the cubic spline
@@ -178,10 +198,15 @@ def surface_of(case, n_fluid, h, dtype) -> Surface:
     on = case.fluid.surface_tension > 0.0
     n = n_fluid if on else 0
     theta = math.radians(case.wall.contact_angle)
+    dynamic = on and case.wall.contact_angle_model == "kistler"
+    sigma = case.fluid.surface_tension
     return Surface(np.zeros((n, 3), dtype), np.zeros((n, 3), dtype), np.zeros(n, dtype),
-                   dtype(case.fluid.surface_tension), dtype(math.cos(theta)),
+                   dtype(sigma), dtype(math.cos(theta)),
                    dtype(math.sin(theta)), dtype(NORMAL_MIN / h), dtype(CURVATURE_DEPTH * h),
-                   dtype(CONTACT_REACH * case.numerics.dx))
+                   dtype(CONTACT_REACH * case.numerics.dx), dynamic,
+                   dtype(case.fluid.eta_total / sigma if on else 0.0),
+                   dtype(hoffman_inverse(theta) if dynamic else 0.0),
+                   dtype(hoffman_inverse(math.pi - theta) if dynamic else 0.0))
 
 
 class Shift(NamedTuple):

@@ -763,6 +763,51 @@ def contact_angle_normal(nx, ny, nz, wx, wy, wz, cos_theta, sin_theta):
 
 
 @register_jitable
+def hoffman(x):
+    """Hoffman's function, rad: the dynamic contact angle of x >= 0 in Kistler's (1993) fit of
+    Hoffman's (1975) data, arccos(1 - 2 tanh(5.16 (x / (1 + 1.31 x^0.99))^0.706)); 0 at x = 0,
+    increasing to pi."""
+    z = like(x, 0.0)
+    x = max(x, z)
+    y = x / (like(x, 1.0) + like(x, 1.31) * x ** like(x, 0.99))
+    return math.acos(like(x, 1.0) - like(x, 2.0) * math.tanh(like(x, 5.16) * y ** like(x, 0.706)))
+
+
+@register_jitable
+def contact_line_speed(nx, ny, nz, wx, wy, wz, vx, vy, vz):
+    """The speed (m/s) of fluid velocity v along t, the unit part of the surface normal n along the
+    wall (w: the wall's normal into the fluid, any length): > 0 where the contact line advances
+    (the fluid moves towards the gas), < 0 where it recedes; 0 where n has no part along the wall."""
+    z = like(nx, 0.0)
+    w = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if not w > z:
+        return z
+    wx = wx / w
+    wy = wy / w
+    wz = wz / w
+    nw = nx * wx + ny * wy + nz * wz
+    tx = nx - nw * wx
+    ty = ny - nw * wy
+    tz = nz - nw * wz
+    t = math.sqrt(tx * tx + ty * ty + tz * tz)
+    if not t > like(t, 1e-3) * math.sqrt(nx * nx + ny * ny + nz * nz):
+        return z
+    return (vx * tx + vy * ty + vz * tz) / t
+
+
+@register_jitable
+def dynamic_contact_angle(ca, x_advancing, x_receding):
+    """Kistler's (1993) dynamic contact angle, rad, at the capillary number ca = eta U / sigma of
+    the contact line (U > 0 advancing): hoffman(ca + x_advancing) where it advances and
+    pi - hoffman(-ca + x_receding) where it recedes, with x_advancing = hoffman^-1(theta_e) and
+    x_receding = hoffman^-1(pi - theta_e) (params.hoffman_inverse); theta_e at ca = 0."""
+    z = like(ca, 0.0)
+    advancing = hoffman(max(ca, z) + x_advancing)
+    receding = like(ca, math.pi) - hoffman(max(-ca, z) + x_receding)
+    return select(ca >= z, advancing, receding)
+
+
+@register_jitable
 def surface_curvature(kappa, depth):
     """The curvature at the surface, 1/m, of a curvature kappa (1/m) estimated depth (m) inside
     it: kappa / (1 + depth kappa / 2), the mean curvature 2 / r of a sphere followed outward from

@@ -27,7 +27,8 @@ from .physics import (laplacian_viscosity_pair, add9, artificial_stress, artific
                       principal_artificial_stress, separation, separation_to,
                       shepard_weight, shifting_weight, surface_shift, sym3_eigenvalues,
                       total_stress, velocity_gradient_pair, wall_shepard_pressure, hydrostatic_density_step,
-                      contact_angle_normal, surface_curvature, surface_tension_acceleration,
+                      contact_angle_normal, contact_line_speed, dynamic_contact_angle,
+                      surface_curvature, surface_tension_acceleration,
                       unit_vector)
 from .physics import (fene_cr_conformation, fene_cr_log_source, fene_cr_stress_rate,
                       fene_p_conformation, fene_p_log_source, fene_p_stress_rate,
@@ -874,7 +875,9 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, sf):
     """Fluid row i: sf.normal[i] = n_i = -sum_j V_j grad_i W_ij over every neighbour, fluid and
     wall (1/m; the wall fills the kernel like fluid, so a wetted wall is no free surface), and
     sf.unit[i], its unit vector (0 where |n_i| < sf.n_min), turned to the contact angle
-    (physics.contact_angle_normal) if a wall particle is within sf.wall_reach."""
+    (physics.contact_angle_normal) if a wall particle is within sf.wall_reach: the static angle, or
+    with sf.dynamic Kistler's angle at the capillary number of v_i along the wall
+    (physics.contact_line_speed, physics.dynamic_contact_angle)."""
     h = ker.h
     z = like(h, 0.0)
     support = like(h, 2.0) * h
@@ -912,7 +915,14 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, sf):
     uz = z
     if nx * nx + ny * ny + nz * nz > sf.n_min * sf.n_min:
         if near_wall:
-            ux, uy, uz = contact_angle_normal(nx, ny, nz, wx, wy, wz, sf.cos_theta, sf.sin_theta)
+            cos_theta = sf.cos_theta
+            sin_theta = sf.sin_theta
+            if sf.dynamic:
+                u_cl = contact_line_speed(nx, ny, nz, wx, wy, wz, st.v[i, 0], st.v[i, 1], st.v[i, 2])
+                theta = dynamic_contact_angle(sf.ca_per_speed * u_cl, sf.x_advancing, sf.x_receding)
+                cos_theta = math.cos(theta)
+                sin_theta = math.sin(theta)
+            ux, uy, uz = contact_angle_normal(nx, ny, nz, wx, wy, wz, cos_theta, sin_theta)
         else:
             ux, uy, uz = unit_vector(nx, ny, nz)
     sf.unit[i, 0] = ux
