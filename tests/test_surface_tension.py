@@ -114,6 +114,39 @@ def test_static_drop_holds_the_laplace_pressure():
     assert np.isfinite(sim.v[:nf]).all()
 
 
+@pytest.mark.parametrize("layers, low, high", [(5, 0.92, 1.02), (6, 0.97, 1.07), (8, 1.0, 1.1)])
+def test_a_sheets_rim_pulls_with_taylor_culick_force(monkeypatch, layers, low, high):
+    """A flat disk sheet at rest (radius 2 mm, ``layers`` lattice layers of dx = 0.1 mm, p = 0): the
+    surface force summed along the radius is the Taylor-Culick pull of its rim, 2 sigma per unit
+    length of the rim (times 1 + e / (2 R) for the rim's own curvature in the sheet's plane), the
+    same for any shape of the rim. Measured 0.972, 1.024, 1.058 at 5, 6, 8 layers (the corners of
+    the lattice's square edge, 1.089 at 12); thinner sheets fall short (0.395, 0.654, 0.905 at 2,
+    3, 4 layers: the kernel's support spans both surfaces; docs/validation.md case 8)."""
+    import vesph.geometry as geometry
+    dx, rd, zc = 1e-4, 2e-3, 3e-3
+    i = (np.arange(-22, 22) + 0.5) * dx
+    gx, gy, gz = np.meshgrid(i, i, (np.arange(layers) - (layers - 1) / 2) * dx + zc, indexing="ij")
+    x = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+    x = x[np.hypot(x[:, 0], x[:, 1]) < rd]
+    monkeypatch.setattr(geometry, "_drop", lambda case: x)
+    case = load_case("drop-newtonian", [
+        f"numerics.dx={dx}", "fluid.eta_p=0.0", f"fluid.surface_tension={SIGMA}",
+        "numerics.packing=lattice", "drop.diameter=2e-3", f"drop.center=[0.0, 0.0, {zc}]",
+        "drop.velocity=[0.0, 0.0, 0.0]", "wall.half_width=1.1e-3",
+        "numerics.gravity=[0.0, 0.0, 0.0]", "numerics.threads=1"])
+    sim = Simulation(case)
+    nf = sim.n_fluid
+    sim.rho[:nf] = case.fluid.rho0
+    sim.compute_rates()
+    r = np.hypot(x[:, 0], x[:, 1])
+    pull = -sim.mass * ((sim.dv[:nf, 0] * x[:, 0] + sim.dv[:nf, 1] * x[:, 1]) / r).sum()
+    e = layers * dx
+    ratio = pull / (2 * SIGMA * 2 * math.pi * rd * (1 + e / (2 * rd)))
+    assert low < ratio < high
+    # and no net force on the sheet
+    assert np.abs(sim.mass * sim.dv[:nf].sum(axis=0)).max() < 1e-12 * pull
+
+
 def test_a_drop_starts_with_its_laplace_pressure():
     sim = Simulation(static_drop(6))
     assert np.allclose(sim.p[:sim.n_fluid], 4 * SIGMA / (2 * R), rtol=1e-9)
@@ -159,9 +192,11 @@ def test_bad_surface_keys_are_one_line(key, value, words):
 def test_laan_fit_of_the_maximum_spread():
     """Laan et al. (2014): beta Re^(-1/5) = P^(1/2) / (1.24 + P^(1/2)), P = We Re^(-2/5); at
     We = Re = 100, P = 15.85 and beta = 2.512 * 3.981 / 5.221 = 1.915."""
-    from vesph.validation.capillary import cap_angle, laan_beta
+    from vesph.validation.capillary import cap_angle, laan_beta, roisman_beta
 
     assert laan_beta(100.0, 100.0) == pytest.approx(1.9153, abs=1e-4)
+    # Roisman (2009): 0.87 Re^(1/5) - 0.40 Re^(2/5) We^(-1/2) = 2.1853 - 0.2524 at We = Re = 100
+    assert roisman_beta(100.0, 100.0) == pytest.approx(1.9330, abs=1e-4)
     # a hemisphere of radius a: H = a, V = 2/3 pi a^3: 90 degrees
     assert cap_angle(1e-3, 2.0 / 3.0 * math.pi * 1e-9) == pytest.approx(90.0, abs=1e-9)
 

@@ -28,9 +28,11 @@ v ~ dp / (rho0 c), halved from c = 5 to 10, under 1e-3 of sigma / eta at 12.5), 
   40 ms (at R / dx = 8 the 60 degree cap was still settling at 32 ms); the contact angle of
   the spherical cap of the drop's height H and volume V, tan(theta / 2) = H / a with
   V = pi H (3 a^2 + H^2) / 6, over the last 2 ms, against wall.contact_angle.
-* ``--laan RUN_DIR ...``: the run folders of studies/laan-impacts.toml (Newtonian impacts with
-  surface tension): the maximum of the continuum width (vesph.widths) against the universal fit of
-  Laan et al. (2014): beta_max Re^(-1/5) = P^(1/2) / (1.24 + P^(1/2)), P = We Re^(-2/5).
+* ``--laan RUN_DIR ...``: the run folders of studies/laan-impacts.toml or
+  studies/laan-impacts-kistler.toml (Newtonian impacts with surface tension): the maximum of the
+  continuum width (vesph.widths) against the universal fit of Laan et al. (2014):
+  beta_max Re^(-1/5) = P^(1/2) / (1.24 + P^(1/2)), P = We Re^(-2/5), and against Roisman (2009)'s
+  0.87 Re^(1/5) - 0.40 Re^(2/5) We^(-1/2).
 
 Each of the first three is a run of :class:`vesph.Simulation` through the Python API (the oscillation needs its
 initial velocity field, which no case key gives); the cases are those of :func:`case_of`.
@@ -195,6 +197,12 @@ def laan_beta(we, re):
     return re ** 0.2 * math.sqrt(p) / (1.24 + math.sqrt(p))
 
 
+def roisman_beta(we, re):
+    """Roisman (2009)'s maximum spread D_max / D, 0.87 Re^(1/5) - 0.40 Re^(2/5) We^(-1/2): a second
+    fit beside Laan et al.'s (for the same drops within about 10%, wider apart at low We)."""
+    return 0.87 * re ** 0.2 - 0.40 * re ** 0.4 / math.sqrt(we)
+
+
 def laan(run_dirs):
     """Rows (dicts) of the impacts: We, Re, the measured and Laan's maximum spread."""
     from ..info import dimensionless_numbers
@@ -212,16 +220,21 @@ def laan(run_dirs):
         beta = laan_beta(num["We"], num["Re"])
         out.append({"case": "laan", "run": d.name, "We": num["We"], "Re": num["Re"],
                     "beta": float(w[k]), "T": float(h["T"][k]), "beta_laan": beta,
+                    "beta_roisman": roisman_beta(num["We"], num["Re"]),
+                    "contact_angle_model": case.wall.contact_angle_model,
                     "T_end": float(h["T"][-1])})
     return out
 
 
 def laan_table(rows):
-    lines = ["| run | We | Re | beta_max (T) | Laan et al. (2014) | error |", "|---|---|---|---|---|---|"]
+    lines = ["| run | contact line | We | Re | beta_max (T) | Laan et al. (2014) | error | Roisman (2009) | error |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         note = " (still rising at the run's end)" if r["T"] >= r["T_end"] - 1e-9 else ""
-        lines.append(f"| {r['run']} | {r['We']:.0f} | {r['Re']:.0f} | {r['beta']:.3f} ({r['T']:.2f}){note} "
-                     f"| {r['beta_laan']:.3f} | {100 * (r['beta'] / r['beta_laan'] - 1):+.1f}% |")
+        lines.append(f"| {r['run']} | {r['contact_angle_model']} | {r['We']:.0f} | {r['Re']:.0f} "
+                     f"| {r['beta']:.3f} ({r['T']:.2f}){note} "
+                     f"| {r['beta_laan']:.3f} | {100 * (r['beta'] / r['beta_laan'] - 1):+.1f}% "
+                     f"| {r['beta_roisman']:.3f} | {100 * (r['beta'] / r['beta_roisman'] - 1):+.1f}% |")
     return "\n".join(lines)
 
 
