@@ -127,3 +127,22 @@ def test_a_blow_up_near_the_acoustic_bound_names_the_advanced_pressure():
     assert "pressure_density = 'advanced'" in likely_cause(case, bound)
     assert "pressure_density" not in likely_cause(case, 0.2 * bound)
     assert "pressure_density" not in likely_cause(breathing_drop("advanced"), bound)
+
+
+def test_auto_dt_keeps_the_kicked_density_below_the_acoustic_bound():
+    """dt = "auto" takes a quarter of the acoustic bound 0.4 h / c with the kicked density (its
+    sound waves grow: the default drop blew up at the bound) and the bound itself with the
+    advanced one (tests above: neutral there)."""
+    from vesph.stability import choose_dt
+
+    kicked = load_case("drop-oldroyd-b", ["numerics.dt=auto", "numerics.dx=1e-3"])
+    advanced = load_case("drop-oldroyd-b", ["numerics.dt=auto", "numerics.dx=1e-3",
+                                            "numerics.pressure_density=advanced"])
+    bound = 0.4 * kicked.numerics.h / kicked.numerics.sound_speed
+    assert choose_dt(kicked) == pytest.approx(0.25 * bound, rel=1e-12)
+    assert choose_dt(advanced) == pytest.approx(bound, rel=1e-12)
+    # the other bounds are taken as they are: a viscous bound below the acoustic one wins
+    viscous = load_case("drop-newtonian", ["numerics.dt=auto", "numerics.dx=2.5e-4",
+                                           "numerics.pressure_density=advanced"])
+    h = viscous.numerics.h
+    assert choose_dt(viscous) == pytest.approx(0.125 * h * h * 1000.0 / viscous.fluid.eta_total, rel=1e-12)

@@ -35,10 +35,30 @@ def stability_bounds(case) -> list[Bound]:
     return bounds
 
 
+# dt = "auto" with the kicked density (numerics.pressure_density = "kicked" and density =
+# "continuity") takes this fraction of the acoustic bound, 0.1 h / c: its sound waves grow as a
+# forward Euler step's (docs/numerics.md, "Time integration"), so the bound itself is not safe.
+# Measured: the default drop blew up at the bound (dx = 1e-3, T = 0.84) and ran at 0.21-0.42 of it
+# (dx = 1e-3, 5e-4); the static capillary drop rang up at 0.83 of it; the Oldroyd-B channel and
+# the hydrostatic layer needed 0.1 h / c (validation case 3, poiseuille.ACOUSTIC_CFL).
+KICKED_ACOUSTIC_FRACTION = 0.25
+
+
+def kicked_density(case) -> bool:
+    """Whether the forces take the kicked density (the continuity density, pressure_density =
+    "kicked"), whose sound waves grow by the time step."""
+    n = case.numerics
+    return n.density == "continuity" and n.pressure_density == "kicked"
+
+
 def choose_dt(case) -> float:
-    """The case's dt: its number, or the smallest bound for dt = "auto" (s)."""
+    """The case's dt (s): its number, or for dt = "auto" the smallest bound, the acoustic one
+    taken at KICKED_ACOUSTIC_FRACTION with the kicked density (the bound itself with
+    numerics.pressure_density = "advanced")."""
     if case.numerics.dt == "auto":
-        return min(b.dt_max for b in stability_bounds(case))
+        fraction = KICKED_ACOUSTIC_FRACTION if kicked_density(case) else 1.0
+        return min(b.dt_max * (fraction if b.name == "acoustic" else 1.0)
+                   for b in stability_bounds(case))
     return float(case.numerics.dt)
 
 
@@ -56,8 +76,7 @@ def likely_cause(case, dt: float) -> str:
         return (f"dt = {dt:.3g} s exceeds the {worst.name} bound {worst.dt_max:.3g} s "
                 f"({worst.formula}) by {ratio:.2f}x: lower numerics.dt or set numerics.dt = \"auto\"")
     advanced = ""
-    if (worst.name == "acoustic" and ratio > 0.5 and case.numerics.density == "continuity"
-            and case.numerics.pressure_density == "kicked"):
+    if worst.name == "acoustic" and ratio > 0.5 and kicked_density(case):
         # the kicked density's forward Euler sound waves (docs/numerics.md, "Time integration")
         advanced = ("; near the acoustic bound numerics.pressure_density = 'advanced' keeps sound "
                     "waves from growing")
