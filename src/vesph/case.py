@@ -213,7 +213,7 @@ class Wall(_Model):
         90.0, gt=0, le=180, description="static contact angle of the fluid on the wall, degrees (with fluid.surface_tension > 0)"
     )
     contact_angle_model: Literal["static", "kistler"] = Field(
-        "static", description="'static': the contact line takes contact_angle at any speed; 'kistler': the dynamic angle of Kistler (1993), Hoffman's function of Ca = eta0 U / sigma at the contact line's speed U (contact_angle at rest)"
+        "kistler", description="'kistler': the dynamic angle of Kistler (1993), Hoffman's function of Ca = eta0 U / sigma at the contact line's speed U (contact_angle at rest; docs/validation.md case 8: closer to Laan et al. 2014's impacts); 'static': contact_angle at any speed"
     )
 
 
