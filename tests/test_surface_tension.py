@@ -66,6 +66,23 @@ def test_kistler_dynamic_angle():
                                               hoffman_inverse(math.pi / 2))) == pytest.approx(156.8, abs=0.05)
 
 
+def test_contact_angle_model_default_and_a_run_folder_of_before(tmp_path):
+    """The default is Kistler's dynamic angle; a run folder's case.toml written before the key
+    existed ran the static angle, and resumes so (the stored Laan impacts' case.toml)."""
+    from pathlib import Path
+
+    from vesph.case import case_to_toml
+
+    assert load_case("drop-ptt-capillary").wall.contact_angle_model == "kistler"
+    stored = (Path(__file__).parent.parent / "docs" / "validation" / "data" / "laan-impacts"
+              / "laan-impacts-we10-re30" / "case.toml")
+    assert load_case(stored).wall.contact_angle_model == "static"
+    text = case_to_toml(load_case("drop-ptt-capillary"))
+    path = tmp_path / "case.toml"
+    path.write_text(text)                               # a resolved case of now: as it says
+    assert load_case(path).wall.contact_angle_model == "kistler"
+
+
 def test_contact_line_speed_is_the_velocity_along_the_wall():
     # normal out of the drop's side (+x) and into the wall; fluid moving outward: advancing
     assert contact_line_speed(1.0, 0.0, -0.2, 0.0, 0.0, 3.0, 0.5, 0.3, -7.0) == pytest.approx(0.5)

@@ -552,7 +552,8 @@ class Case(_Model):
         (ISOTROPY_OFF_WITHOUT_DROP, PRINCIPAL_OFF_FOR_NORMAL; a resolved case of before them:
         ISOTROPY_BEFORE), the confined flow's solvent, artificial viscosity and artificial
         stress in a channel (CONFINED_FLOW; a resolved case without solvent_viscosity ran the
-        stress form); keys the case gives are left as they are."""
+        stress form); a resolved case without wall.contact_angle_model ran the static angle; keys
+        the case gives are left as they are."""
         if not isinstance(data, dict):
             return data
         wall = data.get("wall") if isinstance(data.get("wall"), dict) else {}
@@ -579,6 +580,9 @@ class Case(_Model):
         filled = {k: v for k, v in off.items() if k not in num}
         if filled:
             data = {**data, "numerics": {**num, **filled}}
+        if resolved and "contact_angle_model" not in wall:
+            # a run folder's case.toml from before wall.contact_angle_model: it ran the static angle
+            data = {**data, "wall": {**wall, "contact_angle_model": "static"}}
         return data
 
     @model_validator(mode="after")
