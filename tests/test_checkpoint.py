@@ -161,6 +161,7 @@ def test_killed_run_resumed_equals_uninterrupted(tmp_path, reference):
 KILLS = [(45, 40), (100, 80), (101, 100), (230, 220), (299, 280)]
 
 
+@pytest.mark.slow
 def test_sigkill_at_chosen_steps_then_resume(tmp_path, reference):
     """`vesph run` SIGKILLed after step 45, then each `vesph resume` SIGKILLed at the next step
     of KILLS, then a resume to the end: every kill leaves a valid folder, and the end is bit for

@@ -41,15 +41,16 @@ pytest.importorskip("numba.cuda")
 
 HERE = Path(__file__).parent
 RTOL = {"float64": 1e-10, "float32": 1e-3}
-# the default suite: every pass and stage at least once in float64 (the remedies' shift stage and
-# principal axes, the consistent wall, the fang2006 wall, periodic walls, log-conformation) and
-# float32 once (about 12 s of the simulator each)
-RUNS = ("ptt-vesph-filter@float64", "ptt-vesph-filter@float32", "oldroyd-b-fang-vesph@float64",
-        "channel-consistent@float64", "oldroyd-b-remedies@float64", "fene-p-log@float64",
-        "ptt-capillary@float64")
-# the rest (pytest -m slow, about a minute and a half more): the other models in the direct
+# the default suite: the default scheme of a drop (the remedies' shift stage and principal axes,
+# the consistent wall) and with surface tension and the dynamic contact angle, in float64, about
+# 20 s of the simulator each on the project's 2-core machine
+RUNS = ("oldroyd-b-remedies@float64", "ptt-capillary@float64")
+# the rest (pytest -m slow, about four minutes more): the paper scheme with the filter, in both
+# precisions, the fang2006 wall, periodic walls, log-conformation, the other models in the direct
 # formulation with the consistent wall, the paper scheme's summation density, more float32
-SLOW_RUNS = ("fene-p-consistent@float64", "giesekus-consistent@float64",
+SLOW_RUNS = ("ptt-vesph-filter@float64", "ptt-vesph-filter@float32",
+             "oldroyd-b-fang-vesph@float64", "channel-consistent@float64", "fene-p-log@float64",
+             "fene-p-consistent@float64", "giesekus-consistent@float64",
              "newtonian-paper-summation@float64", "oldroyd-b-fang-vesph@float32",
              "ptt-consistent@float64", "oldroyd-b-remedies@float32")
 
@@ -251,6 +252,7 @@ def test_gpu_bench_runs_end_to_end_under_the_simulator():
     assert "[compare]   width_x" in out and "non-finite 0" in out
 
 
+@pytest.mark.slow
 def test_vesph_run_cuda_consistent_wall_matches_cpu(tmp_path):
     """`vesph run drop-ptt --device cuda` with the consistent wall (mirror wall-out velocity,
     constitutive wall-on stress, float64), a tiny drop touching the wall, against the same run on

@@ -89,6 +89,7 @@ def test_tiny_fit_writes_fit_json_and_plots(full_fit):
     assert (out / "summary.csv").is_file()     # the study runner's summary of the evaluations
 
 
+@pytest.mark.slow
 def test_stopped_fit_resumes_without_rerunning(full_fit, tmp_path):
     """Stopped after its first batch (as a kill between batches would), the fit run again skips
     the two completed evaluations and proposes the very points of an uninterrupted fit."""
@@ -293,6 +294,7 @@ def test_proposals_are_reproducible_and_within_bounds(tmp_path, method):
         assert 0.005 <= x[0] <= 0.08 and 0.01 <= x[1] <= 1.0
 
 
+@pytest.mark.slow
 def test_kill_9_after_first_batch_then_rerun_on_the_command_line(full_fit, tmp_path):
     """A real SIGKILL of the fit's process right after its first batch (no clean-up runs), then
     `vesph fit` again: the two completed runs are skipped, the fit ends as an unstopped one."""

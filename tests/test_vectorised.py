@@ -21,6 +21,22 @@ from vesph.simulation import Simulation
 VECTOR = re.compile(r"<\d+ x double>")
 
 
+def _avx512_host():
+    import llvmlite.binding as llvm
+
+    return "+avx512f" in llvm.get_host_cpu_features().flatten().split(",")
+
+
+# LLVM vectorises a loop of gathers only where its cost model for the host takes them: on an
+# AVX-512 CPU (the machine of docs/performance.md) it does; for an AVX2 AMD EPYC (znver3) it keeps
+# the gradient and shift loops scalar, and for skylake (AVX2) the shift loop (measured 23
+# December); the pair cache's loop vectorises on each
+avx512_only = pytest.mark.skipif(
+    not _avx512_host(),
+    reason="the gradient and shift loops vectorise on AVX-512 CPUs; LLVM's cost model keeps "
+           "their gathers scalar on this host")
+
+
 @pytest.fixture(scope="module")
 def sim():
     n = numba.get_num_threads()
@@ -42,13 +58,11 @@ def _wide_vectors_asked():
     and neither NUMBA_CPU_FEATURES nor VESPH_VECTOR_BITS=256 in the environment."""
     import os
 
-    import llvmlite.binding as llvm
-
-    avx512 = "+avx512f" in llvm.get_host_cpu_features().flatten().split(",")
-    return (avx512 and not os.environ.get("NUMBA_CPU_FEATURES")
+    return (_avx512_host() and not os.environ.get("NUMBA_CPU_FEATURES")
             and os.environ.get("VESPH_VECTOR_BITS") != "256")
 
 
+@avx512_only
 def test_gradient_loop_vectorises(sim):
     """The gradient loop vectorises, with 8 doubles per instruction on an AVX-512 CPU
     (vesph._wide_vectors; docs/performance.md, "512-bit vectors"; with LLVM's default tuning the
@@ -64,6 +78,7 @@ def test_gradient_loop_vectorises(sim):
         assert machine_info()["numba_vectors"] == "512-bit"
 
 
+@avx512_only
 def test_shift_loop_vectorises(sim):
     s, b = sim, sim.backend
     field = s.tau if not s.shift_field.shape[0] else s.shift_field
