@@ -104,7 +104,8 @@ def _wait_for(pred, timeout=60.0, proc=None):
 # 1. bitwise continuation
 # --------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("precision, extra", [("float64", []), ("float32", []),
+@pytest.mark.parametrize("precision, extra", [("float64", []),
+                                              pytest.param("float32", [], marks=pytest.mark.slow),
                                               ("float64", ["fluid.surface_tension=5.0"])])
 def test_checkpoint_restore_is_bitwise(tmp_path, precision, extra):
     """N steps, checkpoint to HDF5, restore in a new Simulation, N more == 2N steps straight;
@@ -185,7 +186,8 @@ def test_sigkill_at_chosen_steps_then_resume(tmp_path, reference):
 # 3. SIGINT / SIGTERM
 # --------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.parametrize("sig, code", [pytest.param(signal.SIGINT, 130, marks=pytest.mark.slow),
+                                       (signal.SIGTERM, 143)])
 def test_signal_checkpoints_and_exits(tmp_path, reference, sig, code):
     out = tmp_path / "run"
     proc = subprocess.Popen(_cli_run_cmd(out), env=ENV, stdout=subprocess.PIPE,

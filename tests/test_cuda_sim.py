@@ -41,14 +41,14 @@ pytest.importorskip("numba.cuda")
 
 HERE = Path(__file__).parent
 RTOL = {"float64": 1e-10, "float32": 1e-3}
-# the default suite: the default scheme of a drop (the remedies' shift stage and principal axes,
-# the consistent wall) and with surface tension and the dynamic contact angle, in float64, about
-# 20 s of the simulator each on the project's 2-core machine
-RUNS = ("oldroyd-b-remedies@float64", "ptt-capillary@float64")
+# the default suite: the default scheme of a drop (drop-ptt's: the shell packing, the shift stage,
+# eq. 14 in principal axes, the consistent wall) with surface tension, the dynamic contact angle
+# and the advanced pressure, in float64, about 20 s of the simulator on the project's machine
+RUNS = ("ptt-capillary@float64",)
 # the rest (pytest -m slow, about four minutes more): the paper scheme with the filter, in both
 # precisions, the fang2006 wall, periodic walls, log-conformation, the other models in the direct
 # formulation with the consistent wall, the paper scheme's summation density, more float32
-SLOW_RUNS = ("ptt-vesph-filter@float64", "ptt-vesph-filter@float32",
+SLOW_RUNS = ("oldroyd-b-remedies@float64", "ptt-vesph-filter@float64", "ptt-vesph-filter@float32",
              "oldroyd-b-fang-vesph@float64", "channel-consistent@float64", "fene-p-log@float64",
              "fene-p-consistent@float64", "giesekus-consistent@float64",
              "newtonian-paper-summation@float64", "oldroyd-b-fang-vesph@float32",
@@ -137,7 +137,7 @@ def test_device_key_is_validated():
         load_case("drop-ptt", ["numerics.device=gpu"])
 
 
-@pytest.mark.parametrize("precision", ["float64", "float32"])
+@pytest.mark.parametrize("precision", ["float64", pytest.param("float32", marks=pytest.mark.slow)])
 def test_cuda_kernels_compile_to_ptx(precision):
     """The real CUDA path (not the simulator): every kernel, with the physics functions as device
     functions, compiles to PTX for sm_90; in float32 without a single float64 instruction (a bare

@@ -300,6 +300,7 @@ def test_vtu_reader_round_trip(tmp_path):
     np.testing.assert_array_equal(got["kind"], fields["kind"])
 
 
+@pytest.mark.slow
 def test_killed_study_resumes_the_interrupted_case(tmp_path):
     """`vesph study` killed (SIGKILL) mid-case, then run again: the completed case is skipped, the
     interrupted one continues from its checkpoint (action "resumed") and ends bit for bit like an
