@@ -739,27 +739,37 @@ def unit_vector(nx, ny, nz):
 
 
 @register_jitable
+def wall_frame(nx, ny, nz, wx, wy, wz):
+    """(ex, ey, ez, tx, ty, tz, |t|) for a vector n at a particle next to the wall: e = w / |w|,
+    the wall's unit normal into the fluid (w of any length), and t = n - (n . e) e, the part of n
+    along the wall; all 0 where |w| = 0."""
+    z = like(nx, 0.0)
+    w = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if not w > z:
+        return z, z, z, z, z, z, z
+    ex = wx / w
+    ey = wy / w
+    ez = wz / w
+    nw = nx * ex + ny * ey + nz * ez
+    tx = nx - nw * ex
+    ty = ny - nw * ey
+    tz = nz - nw * ez
+    return ex, ey, ez, tx, ty, tz, math.sqrt(tx * tx + ty * ty + tz * tz)
+
+
+@register_jitable
 def contact_angle_normal(nx, ny, nz, wx, wy, wz, cos_theta, sin_theta):
     """The unit outward normal of the free surface (n / |n|, |n| > 0) at a particle next to the
     wall, turned to the static contact angle theta (Brackbill et al. 1992): t sin theta +
     n_w cos theta, with n_w = w / |w| the wall's normal into the fluid and t the unit part of
-    n / |n| along the wall. Where n has no part along the wall (|t| < 1e-3) it stays n / |n|."""
+    n / |n| along the wall (:func:`wall_frame`). Where n has no part along the wall (|t| < 1e-3)
+    or there is no wall (w = 0) it stays n / |n|."""
     ux, uy, uz = unit_vector(nx, ny, nz)
-    w = math.sqrt(wx * wx + wy * wy + wz * wz)
-    if not w > like(w, 0.0):
-        return ux, uy, uz
-    wx = wx / w
-    wy = wy / w
-    wz = wz / w
-    un = ux * wx + uy * wy + uz * wz
-    tx = ux - un * wx
-    ty = uy - un * wy
-    tz = uz - un * wz
-    t = math.sqrt(tx * tx + ty * ty + tz * tz)
+    ex, ey, ez, tx, ty, tz, t = wall_frame(ux, uy, uz, wx, wy, wz)
     if not t > like(t, 1e-3):
         return ux, uy, uz
     s = sin_theta / t
-    return tx * s + wx * cos_theta, ty * s + wy * cos_theta, tz * s + wz * cos_theta
+    return tx * s + ex * cos_theta, ty * s + ey * cos_theta, tz * s + ez * cos_theta
 
 
 @register_jitable
@@ -776,22 +786,12 @@ def hoffman(x):
 @register_jitable
 def contact_line_speed(nx, ny, nz, wx, wy, wz, vx, vy, vz):
     """The speed (m/s) of fluid velocity v along t, the unit part of the surface normal n along the
-    wall (w: the wall's normal into the fluid, any length): > 0 where the contact line advances
-    (the fluid moves towards the gas), < 0 where it recedes; 0 where n has no part along the wall."""
-    z = like(nx, 0.0)
-    w = math.sqrt(wx * wx + wy * wy + wz * wz)
-    if not w > z:
-        return z
-    wx = wx / w
-    wy = wy / w
-    wz = wz / w
-    nw = nx * wx + ny * wy + nz * wz
-    tx = nx - nw * wx
-    ty = ny - nw * wy
-    tz = nz - nw * wz
-    t = math.sqrt(tx * tx + ty * ty + tz * tz)
+    wall (w: the wall's normal into the fluid, any length; :func:`wall_frame`): > 0 where the
+    contact line advances (the fluid moves towards the gas), < 0 where it recedes; 0 where n has
+    no part along the wall."""
+    ex, ey, ez, tx, ty, tz, t = wall_frame(nx, ny, nz, wx, wy, wz)
     if not t > like(t, 1e-3) * math.sqrt(nx * nx + ny * ny + nz * nz):
-        return z
+        return like(nx, 0.0)
     return (vx * tx + vy * ty + vz * tz) / t
 
 
