@@ -30,9 +30,17 @@ def _avx512_host():
 # LLVM vectorises a loop of gathers only where its cost model for the host takes them: on an
 # AVX-512 CPU (the machine of docs/performance.md) it does; for an AVX2 AMD EPYC (znver3) it keeps
 # the gradient and shift loops scalar, and for skylake (AVX2) the shift loop (measured 23
-# December); the pair cache's loop vectorises on each
+# December), unless vesph forces the vector width (vesph._forced_vector_width); the pair cache's
+# loop vectorises on each
+def _vectorising_host():
+    """An AVX-512 CPU, or one whose vector width vesph forces (vesph.FORCED_VECTOR_WIDTH)."""
+    import vesph
+
+    return _avx512_host() or bool(vesph.FORCED_VECTOR_WIDTH)
+
+
 avx512_only = pytest.mark.skipif(
-    not _avx512_host(),
+    not _vectorising_host(),
     reason="the gradient and shift loops vectorise on AVX-512 CPUs; LLVM's cost model keeps "
            "their gathers scalar on this host")
 

@@ -41,6 +41,27 @@ def _compiled_source_digest() -> str:
 COMPILED_SOURCE_DIGEST = _compiled_source_digest()
 
 
+def _forced_vector_width() -> int:
+    """The vector width (doubles) LLVM is made to vectorise loops with on a CPU with AVX2 and
+    without AVX-512, 0 elsewhere (LLVM's own choice).
+
+    LLVM's cost model for such CPUs (measured on an AMD EPYC, znver3) prices the pair loops'
+    gathers too dear and keeps the gradient and shift loops scalar; forced to 4 doubles they take
+    1.3x less time and a step of drop-ptt at dx = 5e-4 1.22x less (docs/performance.md, "Another
+    CPU"). Only the cost model is overruled: a loop that cannot be vectorised stays scalar, and
+    results change at round-off only (the order of a vector sum). NUMBA_CPU_FEATURES of the
+    user's, or VESPH_VECTOR_BITS=256 or =llvm, keeps LLVM's choice."""
+    if os.environ.get("NUMBA_CPU_FEATURES") or os.environ.get("VESPH_VECTOR_BITS") in ("256", "llvm"):
+        return 0
+    import llvmlite.binding as llvm
+
+    features = llvm.get_host_cpu_features().flatten().split(",")
+    return 4 if "+avx2" in features and "+avx512f" not in features else 0
+
+
+FORCED_VECTOR_WIDTH = _forced_vector_width()
+
+
 def _source_keyed_cache_dir() -> None:
     """numba's cache of a compiled pass is checked against its own file only, not against the files
     of the row bodies it inlines (rows.py, physics.py): an edit of those alone would keep running
@@ -54,7 +75,9 @@ def _source_keyed_cache_dir() -> None:
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     import numba
 
-    numba.config.CACHE_DIR = str(base / "vesph" / f"numba-{COMPILED_SOURCE_DIGEST}")
+    # LLVM's options are not in numba's cache key: code compiled with a forced width has its own
+    forced = f"-vf{FORCED_VECTOR_WIDTH}" if FORCED_VECTOR_WIDTH else ""
+    numba.config.CACHE_DIR = str(base / "vesph" / f"numba-{COMPILED_SOURCE_DIGEST}{forced}")
 
 
 _source_keyed_cache_dir()
@@ -73,10 +96,14 @@ def _wide_vectors() -> None:
     change at round-off only (the order of a vector sum). Set before numba's CPU target starts
     (its first compilation in the process); a NUMBA_CPU_FEATURES of the user's wins, and
     VESPH_VECTOR_BITS=256 keeps LLVM's default. The machine code's features are in the numba
-    cache's key, so code compiled either way is never mixed."""
+    cache's key, so code compiled either way is never mixed. On an AVX2 CPU without AVX-512 it
+    forces the vector width instead (:func:`_forced_vector_width`)."""
+    import llvmlite.binding as llvm
+
+    if FORCED_VECTOR_WIDTH:
+        llvm.set_option("", f"-force-vector-width={FORCED_VECTOR_WIDTH}")
     if os.environ.get("NUMBA_CPU_FEATURES") or os.environ.get("VESPH_VECTOR_BITS") == "256":
         return
-    import llvmlite.binding as llvm
     import numba
 
     features = llvm.get_host_cpu_features().flatten()
