@@ -22,27 +22,27 @@ VECTOR = re.compile(r"<\d+ x double>")
 
 
 def _avx512_host():
-    import llvmlite.binding as llvm
+    from vesph import _host_cpu_features
 
-    return "+avx512f" in llvm.get_host_cpu_features().flatten().split(",")
+    return "+avx512f" in _host_cpu_features()
 
 
 # LLVM vectorises a loop of gathers only where its cost model for the host takes them: on an
 # AVX-512 CPU (the machine of docs/performance.md) it does; for an AVX2 AMD EPYC (znver3) it keeps
 # the gradient and shift loops scalar, and for skylake (AVX2) the shift loop (measured 23
-# December), unless vesph forces the vector width (vesph._forced_vector_width); the pair cache's
+# December), unless vesph forces the vector width (vesph.FORCED_VECTOR_WIDTH); the pair cache's
 # loop vectorises on each
-def _vectorising_host():
-    """An AVX-512 CPU, or one whose vector width vesph forces (vesph.FORCED_VECTOR_WIDTH)."""
+def _gathers_vectorise():
+    """An AVX-512 CPU, or one whose vector width vesph forces."""
     import vesph
 
     return _avx512_host() or bool(vesph.FORCED_VECTOR_WIDTH)
 
 
-avx512_only = pytest.mark.skipif(
-    not _vectorising_host(),
-    reason="the gradient and shift loops vectorise on AVX-512 CPUs; LLVM's cost model keeps "
-           "their gathers scalar on this host")
+gathers_vectorise = pytest.mark.skipif(
+    not _gathers_vectorise(),
+    reason="the gradient and shift loops vectorise on AVX-512 CPUs and where vesph forces the "
+           "vector width; LLVM's cost model keeps their gathers scalar on this host")
 
 
 @pytest.fixture(scope="module")
@@ -63,14 +63,13 @@ def _ir_of(fn, *args):
 
 def _wide_vectors_asked():
     """True where vesph._wide_vectors lifted LLVM's preference for 256-bit vectors: an AVX-512 CPU
-    and neither NUMBA_CPU_FEATURES nor VESPH_VECTOR_BITS=256 in the environment."""
-    import os
+    and neither NUMBA_CPU_FEATURES nor VESPH_VECTOR_BITS=256 / =llvm in the environment."""
+    from vesph import _llvm_vectors_asked
 
-    return (_avx512_host() and not os.environ.get("NUMBA_CPU_FEATURES")
-            and os.environ.get("VESPH_VECTOR_BITS") != "256")
+    return _avx512_host() and not _llvm_vectors_asked()
 
 
-@avx512_only
+@gathers_vectorise
 def test_gradient_loop_vectorises(sim):
     """The gradient loop vectorises, with 8 doubles per instruction on an AVX-512 CPU
     (vesph._wide_vectors; docs/performance.md, "512-bit vectors"; with LLVM's default tuning the
@@ -86,7 +85,7 @@ def test_gradient_loop_vectorises(sim):
         assert machine_info()["numba_vectors"] == "512-bit"
 
 
-@avx512_only
+@gathers_vectorise
 def test_shift_loop_vectorises(sim):
     s, b = sim, sim.backend
     field = s.tau if not s.shift_field.shape[0] else s.shift_field

@@ -41,21 +41,32 @@ def _compiled_source_digest() -> str:
 COMPILED_SOURCE_DIGEST = _compiled_source_digest()
 
 
+def _host_cpu_features() -> list:
+    """LLVM's features of this CPU, e.g. ["+avx2", "-avx512f", ...]."""
+    import llvmlite.binding as llvm
+
+    return llvm.get_host_cpu_features().flatten().split(",")
+
+
+def _llvm_vectors_asked() -> bool:
+    """Whether the user keeps LLVM's own vectorisation: a NUMBA_CPU_FEATURES of theirs, or
+    VESPH_VECTOR_BITS=256 or =llvm."""
+    return bool(os.environ.get("NUMBA_CPU_FEATURES")) or \
+        os.environ.get("VESPH_VECTOR_BITS") in ("256", "llvm")
+
+
 def _forced_vector_width() -> int:
     """The vector width (doubles) LLVM is made to vectorise loops with on a CPU with AVX2 and
-    without AVX-512, 0 elsewhere (LLVM's own choice).
+    without AVX-512, 0 elsewhere (LLVM's own choice; :func:`_wide_vectors` applies it).
 
     LLVM's cost model for such CPUs (measured on an AMD EPYC, znver3) prices the pair loops'
     gathers too dear and keeps the gradient and shift loops scalar; forced to 4 doubles they take
     1.3x less time and a step of drop-ptt at dx = 5e-4 1.22x less (docs/performance.md, "Another
     CPU"). Only the cost model is overruled: a loop that cannot be vectorised stays scalar, and
-    results change at round-off only (the order of a vector sum). NUMBA_CPU_FEATURES of the
-    user's, or VESPH_VECTOR_BITS=256 or =llvm, keeps LLVM's choice."""
-    if os.environ.get("NUMBA_CPU_FEATURES") or os.environ.get("VESPH_VECTOR_BITS") in ("256", "llvm"):
+    results change at round-off only (the order of a vector sum)."""
+    if _llvm_vectors_asked():
         return 0
-    import llvmlite.binding as llvm
-
-    features = llvm.get_host_cpu_features().flatten().split(",")
+    features = _host_cpu_features()
     return 4 if "+avx2" in features and "+avx512f" not in features else 0
 
 
@@ -95,20 +106,21 @@ def _wide_vectors() -> None:
     dx = 5e-4 and a step of drop-ptt 1.15x less (docs/performance.md, "512-bit vectors"); results
     change at round-off only (the order of a vector sum). Set before numba's CPU target starts
     (its first compilation in the process); a NUMBA_CPU_FEATURES of the user's wins, and
-    VESPH_VECTOR_BITS=256 keeps LLVM's default. The machine code's features are in the numba
+    VESPH_VECTOR_BITS=256 or =llvm keeps LLVM's default. The machine code's features are in the numba
     cache's key, so code compiled either way is never mixed. On an AVX2 CPU without AVX-512 it
     forces the vector width instead (:func:`_forced_vector_width`)."""
-    import llvmlite.binding as llvm
-
-    if FORCED_VECTOR_WIDTH:
-        llvm.set_option("", f"-force-vector-width={FORCED_VECTOR_WIDTH}")
-    if os.environ.get("NUMBA_CPU_FEATURES") or os.environ.get("VESPH_VECTOR_BITS") == "256":
+    if _llvm_vectors_asked():
         return
-    import numba
+    if FORCED_VECTOR_WIDTH:
+        import llvmlite.binding as llvm
 
-    features = llvm.get_host_cpu_features().flatten()
-    if "+avx512f" in features.split(","):
-        numba.config.CPU_FEATURES = features + "," + WIDE_VECTORS_FEATURE
+        llvm.set_option("", f"-force-vector-width={FORCED_VECTOR_WIDTH}")
+        return
+    features = _host_cpu_features()
+    if "+avx512f" in features:
+        import numba
+
+        numba.config.CPU_FEATURES = ",".join(features) + "," + WIDE_VECTORS_FEATURE
 
 
 _wide_vectors()

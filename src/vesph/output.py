@@ -529,10 +529,13 @@ def machine_info() -> dict:
 
 
 def _numba_vectors() -> str:
-    """How numba's loops were vectorised: "512-bit" (vesph._wide_vectors on an AVX-512 CPU) or
-    "LLVM default" (round-off differs between the two)."""
+    """How numba's loops were vectorised: "512-bit" (vesph._wide_vectors on an AVX-512 CPU),
+    "forced 4 doubles" (vesph.FORCED_VECTOR_WIDTH on an AVX2 CPU without AVX-512) or "LLVM
+    default" (round-off differs between them)."""
     import numba
 
-    from . import WIDE_VECTORS_FEATURE
+    from . import FORCED_VECTOR_WIDTH, WIDE_VECTORS_FEATURE
 
+    if FORCED_VECTOR_WIDTH:
+        return f"forced {FORCED_VECTOR_WIDTH} doubles"
     return "512-bit" if WIDE_VECTORS_FEATURE in (numba.config.CPU_FEATURES or "") else "LLVM default"
