@@ -234,3 +234,46 @@ def test_capillary_results_file_keeps_every_call(tmp_path):
     assert out[0]["p_over_laplace"] == 0.99 and isinstance(out[0]["t"], np.ndarray)
     text = table(out)
     assert "0.9900 x 2 sigma / R" in text and "63.0 deg" in text and "+3.0 deg" in text
+
+
+def _cap_pull(monkeypatch, shape_angle, contact_angle, n_per_radius=8):
+    """A lattice spherical cap at rest on the wall (the hemisphere's volume, meeting the wall
+    surface z = dx / 2 at shape_angle, with its Laplace pressure 2 sigma / Rs) under
+    wall.contact_angle = contact_angle: the x force on its x > 0 half, in sigma pi Rs."""
+    import vesph.geometry as geometry
+    from vesph.physics import eos_density
+    from vesph.validation.capillary import case_of
+    dx = R / n_per_radius
+    th = math.radians(shape_angle)
+    rs = (2 * R ** 3 / (2 - 3 * math.cos(th) + math.cos(th) ** 3)) ** (1 / 3)
+    zc = 0.5 * dx - rs * math.cos(th)
+    m = int(rs / dx) + 2
+    i = np.arange(-m, m + 1) * dx
+    gx, gy, gz = np.meshgrid(i, i, np.arange(1, 2 * m + 2) * dx, indexing="ij")
+    x = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+    x = x[np.linalg.norm(x - [0.0, 0.0, zc], axis=1) <= rs * (1 + 1e-12)]
+    monkeypatch.setattr(geometry, "_drop", lambda case: x)
+    case = case_of("sessile", n_per_radius, contact_angle, threads=1,
+                   extra=["numerics.packing=lattice", "wall.contact_angle_model=static"])
+    sim = Simulation(case)
+    nf = sim.n_fluid
+    sim.rho[:nf] = eos_density(2 * SIGMA / rs, case.fluid.rho0, case.numerics.sound_speed)
+    sim.compute_rates()
+    right = x[:, 0] > 1e-12
+    return sim.mass * sim.dv[:nf][right, 0].sum() / (SIGMA * math.pi * rs)
+
+
+def test_contact_angle_pulls_a_hemisphere_towards_young(monkeypatch):
+    """A 90 degree lattice hemisphere (R / dx = 8) feels no net pull at wall.contact_angle = 90
+    and Young's unbalanced pull 2 sigma R cos(theta) on each half at 60 and 120 degrees,
+    +-0.318 sigma pi R. Measured -0.036, +0.229, -0.236: the pull 0.73 of Young's. With the
+    curvature's usual correction threshold at the contact line (det A = 0.01-0.04 there, below
+    0.05, so the raw sum, half the curvature) it was +0.039, +0.214, -0.110: 0.51 of Young's,
+    and biased to spread (docs/numerics.md, "Contact angle")."""
+    f90 = _cap_pull(monkeypatch, 90.0, 90.0)
+    f60 = _cap_pull(monkeypatch, 90.0, 60.0)
+    f120 = _cap_pull(monkeypatch, 90.0, 120.0)
+    young = 2 * math.cos(math.radians(60.0)) / math.pi
+    assert abs(f90) < 0.05
+    assert f60 > f90 > f120
+    assert (f60 - f120) / (2 * young) > 0.65

@@ -148,6 +148,7 @@ class Surface(NamedTuple):
     |n| < n_min; kappa (nf,) 1/m: div of the unit normal; sigma N/m; cos_theta, sin_theta of
     wall.contact_angle; n_min 1/m = NORMAL_MIN / h; depth m = CURVATURE_DEPTH h; wall_reach m =
     CONTACT_REACH dx: a fluid particle with a wall particle closer than this takes the contact angle;
+    det_min_contact: the curvature's correction threshold at such a particle (CONTACT_DET_MIN);
     dynamic: wall.contact_angle_model = "kistler" (the angle of physics.dynamic_contact_angle at
     ca = ca_per_speed U, ca_per_speed = eta0 / sigma s/m, with x_advancing, x_receding of
     hoffman_inverse) instead of the static cos_theta, sin_theta."""
@@ -160,6 +161,7 @@ class Surface(NamedTuple):
     n_min: float
     depth: float
     wall_reach: float
+    det_min_contact: float
     dynamic: bool
     ca_per_speed: float
     x_advancing: float
@@ -190,6 +192,12 @@ CURVATURE_DEPTH = 0.82
 # the fluid particles next to the wall: the first lattice layer (dx above the wall-on plane) and a
 # shell-packed drop's lowest particles (1.5 dx above it), not the second layer (2 dx)
 CONTACT_REACH = 1.6
+# the curvature's corrected gradient at a contact-line particle (one within CONTACT_REACH of the
+# wall) applies A^-1 down to det A = CONTACT_DET_MIN instead of Options.det_min (0.05): the
+# normal-bearing neighbours of the lowest layer lie on one side in two directions, det A = 0.002-
+# 0.06 on lattice caps at R / dx = 8, and the raw sum there gives half the curvature, which left
+# the equilibrium cap an outward pull of +0.04 sigma pi R at 90 degrees (docs/numerics.md)
+CONTACT_DET_MIN = 1e-3
 
 
 def surface_of(case, n_fluid, h, dtype) -> Surface:
@@ -203,7 +211,7 @@ def surface_of(case, n_fluid, h, dtype) -> Surface:
     return Surface(np.zeros((n, 3), dtype), np.zeros((n, 3), dtype), np.zeros(n, dtype),
                    dtype(sigma), dtype(math.cos(theta)),
                    dtype(math.sin(theta)), dtype(NORMAL_MIN / h), dtype(CURVATURE_DEPTH * h),
-                   dtype(CONTACT_REACH * case.numerics.dx), dynamic,
+                   dtype(CONTACT_REACH * case.numerics.dx), dtype(CONTACT_DET_MIN), dynamic,
                    dtype(case.fluid.eta_total / sigma if on else 0.0),
                    dtype(hoffman_inverse(theta) if dynamic else 0.0),
                    dtype(hoffman_inverse(math.pi - theta) if dynamic else 0.0))

@@ -936,7 +936,8 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
     gradient over the fluid neighbours that have one: grad u = G A^-1 with G = sum_j V_j
     (u_j - u_i) (x) grad_i W_ij and A = sum_j V_j (x_j - x_i) (x) grad_i W_ij (exact for a linear
     u on a one-sided support; physics.corrected_gradient, which falls back to G where
-    det A < opt.det_min). 0 without a normal."""
+    det A < opt.det_min, or < sf.det_min_contact at a contact-line row, one with a wall particle
+    within sf.wall_reach). 0 without a normal."""
     h = ker.h
     z = like(h, 0.0)
     ux = sf.unit[i, 0]
@@ -953,9 +954,14 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
     u = sf.unit
     gsum = _zero9(z)
     asum = gsum
+    det_min = opt.det_min
     for k in range(start[i], start[i + 1]):
         j = nbr[k]
         if j >= n_fluid:
+            if det_min != sf.det_min_contact:
+                dx, dy, dz, r = separation(x, i, j, period)
+                if r < sf.wall_reach:
+                    det_min = sf.det_min_contact
             continue
         if u[j, 0] == z and u[j, 1] == z and u[j, 2] == z:
             continue
@@ -969,7 +975,7 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
         asum = add9(asum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
     g = corrected_gradient(gsum[0], gsum[1], gsum[2], gsum[3], gsum[4], gsum[5], gsum[6],
                            gsum[7], gsum[8], asum[0], asum[1], asum[2], asum[3], asum[4],
-                           asum[5], asum[6], asum[7], asum[8], opt.det_min)
+                           asum[5], asum[6], asum[7], asum[8], det_min)
     sf.kappa[i] = g[0] + g[4] + g[8]
 
 

@@ -25,9 +25,10 @@ v ~ dp / (rho0 c), halved from c = 5 to 10, under 1e-3 of sigma / eta at 12.5), 
   cos(omega t + phi) (scipy.optimize.curve_fit) over the first 15 ms (1.7 periods): omega
   against Lamb's (1932) omega^2 = 8 sigma / (rho0 R^3), tau against Lamb's viscous 1 / tau = 5 nu / R^2.
 * ``sessile``: the drop set on the wall (centre R + dx above the wall-on plane), eta = 0.05 Pa s,
-  40 ms (at R / dx = 8 the 60 degree cap was still settling at 32 ms); the contact angle of
-  the spherical cap of the drop's height H and volume V, tan(theta / 2) = H / a with
-  V = pi H (3 a^2 + H^2) / 6, over the last 2 ms, against wall.contact_angle.
+  particle shifting at the capillary speed sqrt(sigma / (rho0 R)), 70 ms; the contact angle of
+  the spherical cap of the drop's height H (:func:`cap_height`, above the wall's surface
+  z = dx / 2) and volume V, tan(theta / 2) = H / a with V = pi H (3 a^2 + H^2) / 6, the mean
+  over the last 10 ms, against wall.contact_angle.
 * ``--laan RUN_DIR ...``: the run folders of studies/laan-impacts.toml or
   studies/laan-impacts-kistler.toml (Newtonian impacts with surface tension): the maximum of the
   continuum width (vesph.widths) against the universal fit of Laan et al. (2014):
@@ -63,12 +64,19 @@ C = {"laplace": 12.5, "oscillation": 5.0, "sessile": 5.0}
 # at the bound itself the drop rings up and blows up, at 0.83 of it it rang up at R / dx = 20)
 DT_FACTOR = 0.2
 ETA = {"laplace": 0.05, "oscillation": 0.005, "sessile": 0.05}
-T_END = {"laplace": 4e-3, "oscillation": 20e-3, "sessile": 40e-3}
+T_END = {"laplace": 4e-3, "oscillation": 20e-3, "sessile": 70e-3}
+SESSILE_MEAN = 10e-3   # s: the sessile angle is the mean over the last 10 ms (it rocks by +-1-2 deg)
+# m/s: the shifting speed of the sessile drop, its capillary speed sqrt(sigma / (rho0 R)); the
+# default ("drop") is |drop.velocity|, 0 for a drop at rest, and without shifting the contact
+# line's particles crowd into the wall's corner, pair and are thrown off (60 degrees: blown up
+# by 47 ms at R / dx = 8)
+SESSILE_SHIFTING_SPEED = math.sqrt(SIGMA / (RHO * R))
 STRAIN = 20.0       # 1/s: the oscillation's initial v = A (-x, -y, 2z)
 
 
-def case_of(kind, n_per_radius, angle=90.0, threads=0):
-    """The case of one run: ``kind`` one of ETA's keys, R / dx = n_per_radius."""
+def case_of(kind, n_per_radius, angle=90.0, threads=0, extra=()):
+    """The case of one run: ``kind`` one of ETA's keys, R / dx = n_per_radius; ``extra``: more
+    ``key=value`` overrides, applied last."""
     dx = R / n_per_radius
     on_wall = kind == "sessile"
     z = R + dx if on_wall else R + 10 * dx
@@ -80,7 +88,8 @@ def case_of(kind, n_per_radius, angle=90.0, threads=0):
         f"wall.half_width={half}", "numerics.gravity=[0.0, 0.0, 0.0]",
         f"numerics.sound_speed={C[kind]}", f"numerics.dt={DT_FACTOR * dx / C[kind]}",
         f"run.t_end={T_END[kind]}",
-        f"numerics.threads={threads}"])
+        *([f"numerics.shifting_speed={SESSILE_SHIFTING_SPEED}"] if on_wall else []),
+        f"numerics.threads={threads}", *extra])
 
 
 def _run(sim, t_end, sample, every=10):
@@ -173,6 +182,21 @@ def cap_angle(height, volume):
     return math.degrees(2 * math.atan(height / math.sqrt(a2)))
 
 
+def cap_height(x, dx):
+    """The height (m) of a drop on the wall of particle positions x (n, 3) m: its top, the highest
+    particle with at least 4 others within 1.5 dx (a particle thrown off is not the top), plus the
+    half spacing of the outer layer, above the wall's surface z = dx / 2 (midway between the
+    wall-on plane z = 0 and the lowest fluid layer z = dx, the plane a 90 degree drop mirrors in).
+    That is the top particle's z itself."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(x)
+    for k in np.argsort(-x[:, 2]):
+        if len(tree.query_ball_point(x[k], 1.5 * dx)) > 4:
+            return float(x[k, 2])
+    return float(x[:, 2].max())
+
+
 def sessile(n_per_radius, angle, threads=0):
     """The drop on the wall: dict of the measured contact angle."""
     sim = Simulation(case_of("sessile", n_per_radius, angle, threads=threads))
@@ -181,12 +205,11 @@ def sessile(n_per_radius, angle, threads=0):
     volume = 4.0 / 3.0 * math.pi * R ** 3
 
     def sample(s):
-        height = float(s.x[:nf, 2].max()) + 0.5 * dx       # the wall-on plane z = 0 as the wall
-        return cap_angle(height, volume)
+        return cap_angle(cap_height(s.x[:nf], dx), volume)
 
     t, th = _run(sim, T_END["sessile"], sample, every=max(1, int(round(5e-5 / sim.dt))))
     th = np.array(th)
-    last = t >= t[-1] - 2e-3
+    last = t >= t[-1] - SESSILE_MEAN
     return {"case": "sessile", "R/dx": n_per_radius, "particles": nf, "angle": angle,
             "measured": float(th[last].mean()), "t": t, "series": th}
 
