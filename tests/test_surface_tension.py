@@ -277,3 +277,17 @@ def test_contact_angle_pulls_a_hemisphere_towards_young(monkeypatch):
     assert abs(f90) < 0.05
     assert f60 > f90 > f120
     assert (f60 - f120) / (2 * young) > 0.65
+
+
+def test_cap_height_skips_a_particle_thrown_off():
+    """vesph.validation.capillary.cap_height: the top particle's z above the wall's surface
+    z = dx / 2 (lattice layers z = dx .. k dx are k dx high: their top surface is at k dx + dx / 2),
+    and a lone particle above the drop is not its top."""
+    from vesph.validation.capillary import cap_height
+    dx = 1e-4
+    g = np.arange(-4, 5) * dx
+    gx, gy, gz = np.meshgrid(g, g, np.arange(1, 7) * dx, indexing="ij")
+    x = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+    assert cap_height(x, dx) == pytest.approx(6 * dx, rel=1e-12)
+    thrown = np.vstack([x, [[0.0, 0.0, 20 * dx]]])
+    assert cap_height(thrown, dx) == pytest.approx(6 * dx, rel=1e-12)

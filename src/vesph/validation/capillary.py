@@ -37,8 +37,8 @@ v ~ dp / (rho0 c), halved from c = 5 to 10, under 1e-3 of sigma / eta at 12.5), 
 
 Each of the first three is a run of :class:`vesph.Simulation` through the Python API (the oscillation needs its
 initial velocity field, which no case key gives); the cases are those of :func:`case_of`.
-With ``--markdown`` the table replaces the part between ``<!-- BEGIN generated: case 8 -->`` and
-its END marker in that file.
+With ``--markdown`` the table replaces the part between ``<!-- BEGIN generated: case 8 -->`` (or
+``--marker``'s name) and its END marker in that file.
 """
 
 import argparse
@@ -341,6 +341,8 @@ def main(argv=None):
     ap.add_argument("--results", help="a JSON file that keeps the results of every call")
     ap.add_argument("--plot")
     ap.add_argument("--markdown")
+    ap.add_argument("--marker", default="case 8",
+                    help="the generated part of --markdown to replace: <!-- BEGIN generated: MARKER -->")
     a = ap.parse_args(argv)
     if a.laan:
         print(laan_table(laan(a.laan)))
@@ -371,9 +373,11 @@ def main(argv=None):
     if a.markdown:
         path = Path(a.markdown)
         doc = path.read_text()
-        pat = re.compile(r"(<!-- BEGIN generated: case 8 -->\n).*?(<!-- END generated: case 8 -->)", re.S)
+        m = re.escape(a.marker)
+        pat = re.compile(rf"(<!-- BEGIN generated: {m} -->\n).*?(<!-- END generated: {m} -->)", re.S)
         if not pat.search(doc):
-            raise SystemExit(f"{path}: no <!-- BEGIN generated: case 8 --> ... END marker")
+            raise SystemExit(f"{path}: no <!-- BEGIN generated: {a.marker} --> ... END marker; "
+                             f"add the pair where the table goes")
         path.write_text(pat.sub(lambda m: m.group(1) + text + "\n" + m.group(2), doc))
 
 
