@@ -291,3 +291,27 @@ def test_cap_height_skips_a_particle_thrown_off():
     assert cap_height(x, dx) == pytest.approx(6 * dx, rel=1e-12)
     thrown = np.vstack([x, [[0.0, 0.0, 20 * dx]]])
     assert cap_height(thrown, dx) == pytest.approx(6 * dx, rel=1e-12)
+
+
+def test_a_validation_run_that_blows_up_keeps_its_samples():
+    """vesph.validation.capillary._run with keep_blow_up: the samples up to a blow-up, and its
+    message on sim.blew_up; without it the error is raised."""
+    from vesph.simulation import BlowUpError
+    from vesph.validation.capillary import _run, table
+
+    class Sim:
+        dt, t, blew_up = 1.0, 0.0, None
+
+        def step(self):
+            if self.t >= 3.0:
+                raise BlowUpError("a particle left the domain")
+            self.t += 1.0
+
+    sim = Sim()
+    t, out = _run(sim, 10.0, lambda s: s.t, every=1, keep_blow_up=True)
+    assert list(t) == [0.0, 1.0, 2.0, 3.0] and sim.blew_up == "a particle left the domain"
+    with pytest.raises(BlowUpError):
+        _run(Sim(), 10.0, lambda s: s.t, every=1)
+    row = {"case": "sessile", "R/dx": 8, "particles": 2145, "angle": 60.0, "measured": 69.0,
+           "blew_up": 0.0623}
+    assert "blew up at 62.3 ms" in table([row])

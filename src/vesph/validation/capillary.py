@@ -51,7 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from ..case import load_case
-from ..simulation import Simulation
+from ..simulation import BlowUpError, Simulation
 
 R = 1e-3            # drop radius, m
 RHO = 1000.0        # kg/m^3
@@ -92,8 +92,10 @@ def case_of(kind, n_per_radius, angle=90.0, threads=0, extra=()):
         f"numerics.threads={threads}", *extra])
 
 
-def _run(sim, t_end, sample, every=10):
-    """Step sim to t_end; sample(sim) every ``every`` steps: (t array, list of samples)."""
+def _run(sim, t_end, sample, every=10, keep_blow_up=False):
+    """Step sim to t_end; sample(sim) every ``every`` steps: (t array, list of samples). With
+    keep_blow_up, a :class:`vesph.simulation.BlowUpError` ends the run instead of raising, and
+    sim.blew_up holds its message."""
     ts, out = [], []
     n = int(round(t_end / sim.dt))
     for k in range(n + 1):
@@ -101,7 +103,13 @@ def _run(sim, t_end, sample, every=10):
             ts.append(sim.t)
             out.append(sample(sim))
         if k < n:
-            sim.step()
+            try:
+                sim.step()
+            except BlowUpError as e:
+                if not keep_blow_up:
+                    raise
+                sim.blew_up = str(e)
+                break
     return np.array(ts), out
 
 
@@ -207,11 +215,16 @@ def sessile(n_per_radius, angle, threads=0):
     def sample(s):
         return cap_angle(cap_height(s.x[:nf], dx), volume)
 
-    t, th = _run(sim, T_END["sessile"], sample, every=max(1, int(round(5e-5 / sim.dt))))
+    sim.blew_up = None
+    t, th = _run(sim, T_END["sessile"], sample, every=max(1, int(round(5e-5 / sim.dt))),
+                 keep_blow_up=True)
     th = np.array(th)
     last = t >= t[-1] - SESSILE_MEAN
-    return {"case": "sessile", "R/dx": n_per_radius, "particles": nf, "angle": angle,
-            "measured": float(th[last].mean()), "t": t, "series": th}
+    out = {"case": "sessile", "R/dx": n_per_radius, "particles": nf, "angle": angle,
+           "measured": float(th[last].mean()), "t": t, "series": th}
+    if sim.blew_up:
+        out["blew_up"] = float(t[-1])     # s: the last sample's t; the mean is of the 10 ms before
+    return out
 
 
 def laan_beta(we, re):
@@ -279,8 +292,10 @@ def table(results):
                          + (f"; {r['ejected']} particles left the drop" if r.get("ejected") else "")
                          + " |")
         else:
+            note = (f" (blew up at {1e3 * r['blew_up']:.1f} ms: the mean of the 10 ms before)"
+                    if r.get("blew_up") else "")
             lines.append(f"| sessile drop | {r['R/dx']} | {r['particles']} | "
-                         f"{r['measured']:.1f} deg | {r['angle']:.0f} deg | "
+                         f"{r['measured']:.1f} deg{note} | {r['angle']:.0f} deg | "
                          f"{r['measured'] - r['angle']:+.1f} deg |")
     return "\n".join(lines)
 
