@@ -315,3 +315,16 @@ def test_a_validation_run_that_blows_up_keeps_its_samples():
     row = {"case": "sessile", "R/dx": 8, "particles": 2145, "angle": 60.0, "measured": 69.0,
            "blew_up": 0.0623}
     assert "blew up at 62.3 ms" in table([row])
+
+
+def test_shifting_without_a_speed_is_warned():
+    """A drop at rest (drop.velocity = 0) with the default shifting_speed = "drop" is shifted by
+    nothing: vesph.runner.warn_stability says so and names the capillary speed; the sessile
+    validation case (its own speed) and a falling drop are not warned."""
+    from vesph.runner import StabilityWarning, warn_stability
+    from vesph.validation.capillary import case_of
+    with pytest.warns(StabilityWarning, match=r"shifting_speed = 0\.265 \(the capillary speed"):
+        msgs = warn_stability(static_drop(6))
+    assert any("shifts nothing" in m for m in msgs)
+    for case in (case_of("sessile", 6, 90.0), load_case("drop-ptt-capillary")):
+        assert not any("shifts nothing" in m for m in warn_stability(case))

@@ -406,7 +406,7 @@ class Numerics(_Model):
         2.0, ge=0, description="particle shifting coefficient A, 0 = off: dr = -A h U dt sum_j V_j (1 + 0.2 (W_ij / W(dx))^4) grad W_ij each step (Sun et al. 2017), U = shifting_speed, the normal part removed near the free surface"
     )
     shifting_speed: Annotated[float | Literal["drop"], _number_or("drop")] = Field(
-        "drop", description="the speed U of the shift, m/s: 'drop' = |drop.velocity| (a drop case only)"
+        "drop", description="the speed U of the shift, m/s: 'drop' = |drop.velocity| (a drop case only; 0 for a drop at rest, which vesph run warns of: give such a drop a speed, e.g. the capillary speed sqrt(sigma / (rho0 R)))"
     )
     shifting_correct: bool = Field(
         True, description="after a shift, correct rho and tau by the Taylor term dr . grad phi"

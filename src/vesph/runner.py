@@ -48,12 +48,34 @@ def default_out_dir(case) -> Path:
     return Path("runs") / f"{case.name}-{stamp}"
 
 
+def shifting_note(case) -> list[str]:
+    """The message, if any, of a case whose particle shifting is on but shifts nothing: its speed
+    numerics.shifting_speed = "drop" is |drop.velocity|, 0 for a drop at rest (docs/validation.md
+    case 8: without it a sessile drop's contact line crowds into the wall and throws particles off)."""
+    n = case.numerics
+    if n.shifting <= 0.0 or n.shifting_speed != "drop" or any(case.drop.velocity):
+        return []
+    f = case.fluid
+    if f.surface_tension > 0.0:
+        speed = (2.0 * f.surface_tension / (f.rho0 * case.drop.diameter)) ** 0.5
+        hint = f"{speed:.3g} (the capillary speed sqrt(sigma / (rho0 R)))"
+    else:
+        hint = "a speed of the flow, m/s"
+    return [f"numerics.shifting = {n.shifting:g} shifts nothing: numerics.shifting_speed = \"drop\" "
+            f"is |drop.velocity| = 0; a drop at rest needs a speed (without one a drop on the wall "
+            f"crowds its contact line into the wall and throws particles off): set "
+            f"numerics.shifting_speed = {hint}"]
+
+
 def warn_stability(case) -> list[str]:
-    """Warn (StabilityWarning) for each bound that the case's dt exceeds; returns the messages."""
+    """Warn (StabilityWarning) for each bound that the case's dt exceeds, and for particle
+    shifting that shifts nothing (:func:`shifting_note`); returns the messages."""
     dt = choose_dt(case)
     msgs = [f"dt = {dt:.3g} s exceeds the {b.name} stability bound {b.dt_max:.3g} s ({b.formula}); "
             f"the run may blow up: lower numerics.dt or use numerics.dt = \"auto\""
             for b in violated_bounds(case, dt)]
+    if case.geometry.kind == "drop":
+        msgs += shifting_note(case)
     for m in msgs:
         warnings.warn(m, StabilityWarning, stacklevel=2)
     return msgs
