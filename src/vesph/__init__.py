@@ -10,6 +10,7 @@ Python API::
 or step by step: ``sim = vesph.Simulation(case); sim.step(); sim.diagnostics()``.
 """
 
+import functools
 import os
 from importlib.metadata import PackageNotFoundError, version
 
@@ -41,11 +42,12 @@ def _compiled_source_digest() -> str:
 COMPILED_SOURCE_DIGEST = _compiled_source_digest()
 
 
-def _host_cpu_features() -> list:
-    """LLVM's features of this CPU, e.g. ["+avx2", "-avx512f", ...]."""
+@functools.lru_cache(maxsize=None)
+def _host_cpu_features() -> tuple:
+    """LLVM's features of this CPU, e.g. ("+avx2", "-avx512f", ...), read once."""
     import llvmlite.binding as llvm
 
-    return llvm.get_host_cpu_features().flatten().split(",")
+    return tuple(llvm.get_host_cpu_features().flatten().split(","))
 
 
 def _llvm_vectors_asked() -> bool:

@@ -145,16 +145,19 @@ class Surface(NamedTuple):
 
     normal (nf, 3) 1/m: n_i = -sum_j V_j grad_i W_ij over fluid and wall neighbours (outward);
     unit (nf, 3): its unit vector, turned to the contact angle next to the wall, 0 where
-    |n| < n_min; kappa (nf,) 1/m: div of the unit normal; sigma N/m; cos_theta, sin_theta of
+    |n| < n_min; kappa (nf,) 1/m: div of the unit normal; contact (nf,) bool: the row is next to
+    the wall (a wall particle within wall_reach), so its unit normal took the contact angle and
+    its curvature corrects down to det_min_contact; sigma N/m; cos_theta, sin_theta of
     wall.contact_angle; n_min 1/m = NORMAL_MIN / h; depth m = CURVATURE_DEPTH h; wall_reach m =
     CONTACT_REACH dx: a fluid particle with a wall particle closer than this takes the contact angle;
-    det_min_contact: the curvature's correction threshold at such a particle (CONTACT_DET_MIN);
+    det_min_contact: the curvature's correction threshold at a contact row (CONTACT_DET_MIN);
     dynamic: wall.contact_angle_model = "kistler" (the angle of physics.dynamic_contact_angle at
     ca = ca_per_speed U, ca_per_speed = eta0 / sigma s/m, with x_advancing, x_receding of
     hoffman_inverse) instead of the static cos_theta, sin_theta."""
     normal: np.ndarray
     unit: np.ndarray
     kappa: np.ndarray
+    contact: np.ndarray
     sigma: float
     cos_theta: float
     sin_theta: float
@@ -209,7 +212,7 @@ def surface_of(case, n_fluid, h, dtype) -> Surface:
     dynamic = on and case.wall.contact_angle_model == "kistler"
     sigma = case.fluid.surface_tension
     return Surface(np.zeros((n, 3), dtype), np.zeros((n, 3), dtype), np.zeros(n, dtype),
-                   dtype(sigma), dtype(math.cos(theta)),
+                   np.zeros(n, np.bool_), dtype(sigma), dtype(math.cos(theta)),
                    dtype(math.sin(theta)), dtype(NORMAL_MIN / h), dtype(CURVATURE_DEPTH * h),
                    dtype(CONTACT_REACH * case.numerics.dx), dtype(CONTACT_DET_MIN), dynamic,
                    dtype(case.fluid.eta_total / sigma if on else 0.0),

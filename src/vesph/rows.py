@@ -877,7 +877,8 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, sf):
     sf.unit[i], its unit vector (0 where |n_i| < sf.n_min), turned to the contact angle
     (physics.contact_angle_normal) if a wall particle is within sf.wall_reach: the static angle, or
     with sf.dynamic Kistler's angle at the capillary number of v_i along the wall
-    (physics.contact_line_speed, physics.dynamic_contact_angle)."""
+    (physics.contact_line_speed, physics.dynamic_contact_angle); sf.contact[i] whether it is
+    such a contact row."""
     h = ker.h
     z = like(h, 0.0)
     support = like(h, 2.0) * h
@@ -910,6 +911,7 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, sf):
     sf.normal[i, 0] = nx
     sf.normal[i, 1] = ny
     sf.normal[i, 2] = nz
+    sf.contact[i] = near_wall
     ux = z
     uy = z
     uz = z
@@ -936,8 +938,8 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
     gradient over the fluid neighbours that have one: grad u = G A^-1 with G = sum_j V_j
     (u_j - u_i) (x) grad_i W_ij and A = sum_j V_j (x_j - x_i) (x) grad_i W_ij (exact for a linear
     u on a one-sided support; physics.corrected_gradient, which falls back to G where
-    det A < opt.det_min, or < sf.det_min_contact at a contact-line row, one with a wall particle
-    within sf.wall_reach). 0 without a normal."""
+    det A < opt.det_min, or < sf.det_min_contact at a contact row, sf.contact[i] of
+    :func:`surface_normal_row`). 0 without a normal."""
     h = ker.h
     z = like(h, 0.0)
     ux = sf.unit[i, 0]
@@ -954,14 +956,10 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
     u = sf.unit
     gsum = _zero9(z)
     asum = gsum
-    det_min = opt.det_min
+    det_min = sf.det_min_contact if sf.contact[i] else opt.det_min
     for k in range(start[i], start[i + 1]):
         j = nbr[k]
         if j >= n_fluid:
-            if det_min != sf.det_min_contact:
-                dx, dy, dz, r = separation(x, i, j, period)
-                if r < sf.wall_reach:
-                    det_min = sf.det_min_contact
             continue
         if u[j, 0] == z and u[j, 1] == z and u[j, 2] == z:
             continue

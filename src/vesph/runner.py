@@ -25,6 +25,7 @@ from .geometry import count_particles
 from .isotropy import history_measures
 from .output import (CASE_FILE, HISTORY_COLUMNS, RUN_JSON_FILE, OutputError, RunFolder, git_commit,
                      machine_info)
+from .params import shift_of
 from .simulation import BlowUpError, Simulation
 from .stability import choose_dt, violated_bounds
 
@@ -49,11 +50,12 @@ def default_out_dir(case) -> Path:
 
 
 def shifting_note(case) -> list[str]:
-    """The message, if any, of a case whose particle shifting is on but shifts nothing: its speed
-    numerics.shifting_speed = "drop" is |drop.velocity|, 0 for a drop at rest (docs/validation.md
-    case 8: without it a sessile drop's contact line crowds into the wall and throws particles off)."""
+    """The message, if any, of a drop case whose particle shifting is on but shifts nothing: its
+    speed U (params.shift_of) is 0, as numerics.shifting_speed = "drop" gives for a drop at rest
+    (docs/validation.md case 8: without shifting a sessile drop's contact line crowds into the
+    wall and throws particles off)."""
     n = case.numerics
-    if n.shifting <= 0.0 or n.shifting_speed != "drop" or any(case.drop.velocity):
+    if case.geometry.kind != "drop" or n.shifting <= 0.0 or shift_of(case, 1.0)["D"] != 0.0:
         return []
     f = case.fluid
     if f.surface_tension > 0.0:
@@ -61,10 +63,10 @@ def shifting_note(case) -> list[str]:
         hint = f"{speed:.3g} (the capillary speed sqrt(sigma / (rho0 R)))"
     else:
         hint = "a speed of the flow, m/s"
-    return [f"numerics.shifting = {n.shifting:g} shifts nothing: numerics.shifting_speed = \"drop\" "
-            f"is |drop.velocity| = 0; a drop at rest needs a speed (without one a drop on the wall "
-            f"crowds its contact line into the wall and throws particles off): set "
-            f"numerics.shifting_speed = {hint}"]
+    return [f"numerics.shifting = {n.shifting:g} shifts nothing: numerics.shifting_speed = "
+            f"{n.shifting_speed!r} gives U = 0 (\"drop\" is |drop.velocity|); a drop at rest needs a "
+            f"speed (without one a drop on the wall crowds its contact line into the wall and "
+            f"throws particles off): set numerics.shifting_speed = {hint}"]
 
 
 def warn_stability(case) -> list[str]:
@@ -73,9 +75,7 @@ def warn_stability(case) -> list[str]:
     dt = choose_dt(case)
     msgs = [f"dt = {dt:.3g} s exceeds the {b.name} stability bound {b.dt_max:.3g} s ({b.formula}); "
             f"the run may blow up: lower numerics.dt or use numerics.dt = \"auto\""
-            for b in violated_bounds(case, dt)]
-    if case.geometry.kind == "drop":
-        msgs += shifting_note(case)
+            for b in violated_bounds(case, dt)] + shifting_note(case)
     for m in msgs:
         warnings.warn(m, StabilityWarning, stacklevel=2)
     return msgs
