@@ -81,6 +81,10 @@ def test_contact_angle_model_default_and_a_run_folder_of_before(tmp_path):
     path = tmp_path / "case.toml"
     path.write_text(text)                               # a resolved case of now: as it says
     assert load_case(path).wall.contact_angle_model == "kistler"
+    # numerics.wall_dry_pressure likewise: "gas" by default, "fluid" in a case.toml of before it
+    assert load_case("drop-ptt-capillary").numerics.wall_dry_pressure == "gas"
+    assert load_case(stored).numerics.wall_dry_pressure == "fluid"
+    assert load_case(path).numerics.wall_dry_pressure == "gas"
 
 
 def test_contact_line_speed_is_the_velocity_along_the_wall():
@@ -236,10 +240,10 @@ def test_capillary_results_file_keeps_every_call(tmp_path):
     assert "0.9900 x 2 sigma / R" in text and "63.0 deg" in text and "+3.0 deg" in text
 
 
-def _cap_pull(monkeypatch, shape_angle, contact_angle, n_per_radius=8):
+def _cap_sim(monkeypatch, shape_angle, contact_angle, n_per_radius=8, extra=()):
     """A lattice spherical cap at rest on the wall (the hemisphere's volume, meeting the wall
     surface z = dx / 2 at shape_angle, with its Laplace pressure 2 sigma / Rs) under
-    wall.contact_angle = contact_angle: the x force on its x > 0 half, in sigma pi Rs."""
+    wall.contact_angle = contact_angle, its rates computed: (sim, x of the fluid, Rs)."""
     import vesph.geometry as geometry
     from vesph.physics import eos_density
     from vesph.validation.capillary import case_of
@@ -254,29 +258,63 @@ def _cap_pull(monkeypatch, shape_angle, contact_angle, n_per_radius=8):
     x = x[np.linalg.norm(x - [0.0, 0.0, zc], axis=1) <= rs * (1 + 1e-12)]
     monkeypatch.setattr(geometry, "_drop", lambda case: x)
     case = case_of("sessile", n_per_radius, contact_angle, threads=1,
-                   extra=["numerics.packing=lattice", "wall.contact_angle_model=static"])
+                   extra=["numerics.packing=lattice", "wall.contact_angle_model=static", *extra])
     sim = Simulation(case)
     nf = sim.n_fluid
     sim.rho[:nf] = eos_density(2 * SIGMA / rs, case.fluid.rho0, case.numerics.sound_speed)
     sim.compute_rates()
+    return sim, x, rs
+
+
+def _cap_pull(monkeypatch, shape_angle, contact_angle, n_per_radius=8, extra=()):
+    """:func:`_cap_sim`'s x force on the cap's x > 0 half, in sigma pi Rs."""
+    sim, x, rs = _cap_sim(monkeypatch, shape_angle, contact_angle, n_per_radius, extra)
     right = x[:, 0] > 1e-12
-    return sim.mass * sim.dv[:nf][right, 0].sum() / (SIGMA * math.pi * rs)
+    return sim.mass * sim.dv[:sim.n_fluid][right, 0].sum() / (SIGMA * math.pi * rs)
 
 
 def test_contact_angle_pulls_a_hemisphere_towards_young(monkeypatch):
     """A 90 degree lattice hemisphere (R / dx = 8) feels no net pull at wall.contact_angle = 90
     and Young's unbalanced pull 2 sigma R cos(theta) on each half at 60 and 120 degrees,
-    +-0.318 sigma pi R. Measured -0.036, +0.229, -0.236: the pull 0.73 of Young's. With the
-    curvature's usual correction threshold at the contact line (det A = 0.01-0.04 there, below
-    0.05, so the raw sum, half the curvature) it was +0.039, +0.214, -0.110: 0.51 of Young's,
-    and biased to spread (docs/numerics.md, "Contact angle")."""
-    f90 = _cap_pull(monkeypatch, 90.0, 90.0)
-    f60 = _cap_pull(monkeypatch, 90.0, 60.0)
-    f120 = _cap_pull(monkeypatch, 90.0, 120.0)
+    +-0.318 sigma pi R. Measured -0.041, +0.267, -0.270: the pull 0.84 of Young's. With the
+    Shepard pressure on the dry wall too (numerics.wall_dry_pressure = "fluid") -0.036, +0.229,
+    -0.236, 0.73; with the curvature's usual correction threshold at the contact line as well
+    (det A = 0.01-0.04 there, below 0.05, so the raw sum, half the curvature) it was +0.039,
+    +0.214, -0.110: 0.51 of Young's, and biased to spread (docs/numerics.md, "Contact angle")."""
     young = 2 * math.cos(math.radians(60.0)) / math.pi
-    assert abs(f90) < 0.05
-    assert f60 > f90 > f120
-    assert (f60 - f120) / (2 * young) > 0.65
+    strength = {}
+    for dry in ("gas", "fluid"):
+        extra = [f"numerics.wall_dry_pressure={dry}"]
+        f90 = _cap_pull(monkeypatch, 90.0, 90.0, extra=extra)
+        f60 = _cap_pull(monkeypatch, 90.0, 60.0, extra=extra)
+        f120 = _cap_pull(monkeypatch, 90.0, 120.0, extra=extra)
+        assert abs(f90) < 0.05
+        assert f60 > f90 > f120
+        strength[dry] = (f60 - f120) / (2 * young)
+    assert strength["gas"] > 0.8 and strength["fluid"] > 0.65
+    assert strength["gas"] > strength["fluid"] + 0.08
+
+
+def test_dry_wall_carries_the_gas_pressure(monkeypatch):
+    """numerics.wall_dry_pressure = "gas" on the 90 degree hemisphere: a wall-on particle under
+    the drop is wetted (share 1, its Shepard pressure), one beyond the contact line partly or not
+    at all, and its pressure is the Shepard pressure ("fluid") times that share."""
+    gas, x, rs = _cap_sim(monkeypatch, 90.0, 90.0)
+    fluid, _, _ = _cap_sim(monkeypatch, 90.0, 90.0, extra=["numerics.wall_dry_pressure=fluid"])
+    nf, nr = gas.n_fluid, gas.n_rows
+    wet = gas.wl.wet
+    assert wet.shape == (nr - nf,) and fluid.wl.wet.shape == (0,)
+    r = np.hypot(gas.x[nf:nr, 0], gas.x[nf:nr, 1])
+    inside, beyond = r < rs - 2 * gas.h, r > rs + 2 * gas.h
+    assert inside.sum() > 50 and beyond.sum() > 50
+    # 1 but for the drop's compression (its rho raised to the Laplace pressure's, on the lattice)
+    rho = gas.rho[:nf].max()
+    assert np.allclose(wet[inside], gas.case.fluid.rho0 / rho, rtol=1e-9)
+    assert np.all(wet[beyond] == 0.0)
+    edge = (wet > 0.05) & (wet < 0.95)
+    assert edge.sum() > 20 and np.all((r[edge] > rs - 2 * gas.h) & (r[edge] < rs + 2 * gas.h))
+    p_gas, p_fluid = gas.p[nf:nr], fluid.p[nf:nr]
+    assert np.allclose(p_gas[wet > 0], wet[wet > 0] * p_fluid[wet > 0], rtol=1e-9)
 
 
 def test_cap_height_skips_a_particle_thrown_off():

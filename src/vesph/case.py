@@ -372,6 +372,9 @@ class Numerics(_Model):
     wall_pressure: Literal["shepard", "shepard-compression"] = Field(
         "shepard-compression", description="wall-on pressure: 'shepard' (eq. 16) or at least the EOS pressure of the wall particle's summation density"
     )
+    wall_dry_pressure: Literal["gas", "fluid"] = Field(
+        "gas", description="with fluid.surface_tension > 0 on the improved wall, the pressure of the wall beside the contact line: 'gas', the Shepard pressure times the wall particle's wetted share (the dry wall carries the gas's pressure, 0), with the surface normal counting each wall particle by (1 + share) / 2 so that the Young-Laplace balance holds; 'fluid', the Shepard pressure of its fluid neighbours wherever they are (docs/numerics.md, 'Contact angle')"
+    )
     gradient_correction: bool = Field(
         True, description="kernel gradient correction of the velocity gradient (eq. 11), not in the paper"
     )
@@ -552,8 +555,9 @@ class Case(_Model):
         (ISOTROPY_OFF_WITHOUT_DROP, PRINCIPAL_OFF_FOR_NORMAL; a resolved case of before them:
         ISOTROPY_BEFORE), the confined flow's solvent, artificial viscosity and artificial
         stress in a channel (CONFINED_FLOW; a resolved case without solvent_viscosity ran the
-        stress form); a resolved case without wall.contact_angle_model ran the static angle; keys
-        the case gives are left as they are."""
+        stress form); a resolved case without wall.contact_angle_model ran the static angle, one
+        without numerics.wall_dry_pressure the Shepard wall pressure ("fluid"); keys the case gives
+        are left as they are."""
         if not isinstance(data, dict):
             return data
         wall = data.get("wall") if isinstance(data.get("wall"), dict) else {}
@@ -583,6 +587,9 @@ class Case(_Model):
         if resolved and "contact_angle_model" not in wall:
             # a run folder's case.toml from before wall.contact_angle_model: it ran the static angle
             data = {**data, "wall": {**wall, "contact_angle_model": "static"}}
+        if resolved and "wall_dry_pressure" not in num:
+            # a run folder's case.toml from before numerics.wall_dry_pressure: the Shepard pressure
+            data = {**data, "numerics": {**data["numerics"], "wall_dry_pressure": "fluid"}}
         return data
 
     @model_validator(mode="after")

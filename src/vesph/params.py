@@ -114,7 +114,9 @@ class Options(NamedTuple):
     in Morris et al. (1997)'s pair form, not in sigma (numerics.solvent_viscosity = "laplacian");
     log_conformation: stress_formulation = "log-conformation" (the kicks integrate log c);
     pressure_dt: s, dt with numerics.pressure_density = "advanced" (the forces' pressure is that of
-    rho + pressure_dt drho/dt, rows.advanced_pressure_row), else 0.
+    rho + pressure_dt drho/dt, rows.advanced_pressure_row), else 0; wall_wetted: the wall-on
+    pressure is the Shepard one times the wall's wetted share, written to Walls.wet
+    (:func:`wall_wetted`).
     """
     delta: float
     alpha: float
@@ -138,6 +140,7 @@ class Options(NamedTuple):
     solvent_laplacian: bool = False
     log_conformation: bool = False
     pressure_dt: float = 0.0
+    wall_wetted: bool = False
 
 
 class Surface(NamedTuple):
@@ -153,7 +156,8 @@ class Surface(NamedTuple):
     det_min_contact: the curvature's correction threshold at a contact row (CONTACT_DET_MIN);
     dynamic: wall.contact_angle_model = "kistler" (the angle of physics.dynamic_contact_angle at
     ca = ca_per_speed U, ca_per_speed = eta0 / sigma s/m, with x_advancing, x_receding of
-    hoffman_inverse) instead of the static cos_theta, sin_theta."""
+    hoffman_inverse) instead of the static cos_theta, sin_theta; wetted: the normal counts each wall
+    particle by (1 + share) / 2, its wetted share Walls.wet (:func:`wall_wetted`)."""
     normal: np.ndarray
     unit: np.ndarray
     kappa: np.ndarray
@@ -169,6 +173,7 @@ class Surface(NamedTuple):
     ca_per_speed: float
     x_advancing: float
     x_receding: float
+    wetted: bool = False
 
 
 def hoffman_inverse(theta):
@@ -217,7 +222,8 @@ def surface_of(case, n_fluid, h, dtype) -> Surface:
                    dtype(CONTACT_REACH * case.numerics.dx), dtype(CONTACT_DET_MIN), dynamic,
                    dtype(case.fluid.eta_total / sigma if on else 0.0),
                    dtype(hoffman_inverse(theta) if dynamic else 0.0),
-                   dtype(hoffman_inverse(math.pi - theta) if dynamic else 0.0))
+                   dtype(hoffman_inverse(math.pi - theta) if dynamic else 0.0),
+                   wall_wetted(case))
 
 
 class Shift(NamedTuple):
@@ -243,7 +249,9 @@ class Walls(NamedTuple):
     density of each wall-on particle; start, nbr: the wall particles each wall-on row adds to its
     L (numerics.wall_velocity = "mirror", else empty rows); out_mirror (n_wall_out, 3) m: the
     mirror point of each wall-out particle through its wall-on particle; fang_mirror (n_wall, 3) m
-    and fang_rho_static (n_wall,) kg/m^3: the fang2006 wall's mirror points and their static density.
+    and fang_rho_static (n_wall,) kg/m^3: the fang2006 wall's mirror points and their static density;
+    wet (n_wall_on,): each wall-on particle's wetted share 0..1 of the step (physics.wetted_share;
+    written by rows.wall_on_row where :func:`wall_wetted`, else empty).
     """
     link: np.ndarray
     normal: np.ndarray
@@ -253,6 +261,15 @@ class Walls(NamedTuple):
     out_mirror: np.ndarray
     fang_mirror: np.ndarray
     fang_rho_static: np.ndarray
+    wet: np.ndarray
+
+
+def wall_wetted(case) -> bool:
+    """numerics.wall_dry_pressure = "gas" in effect: surface tension on the improved wall (the
+    wall-on pressure times its wetted share, rows.wall_on_row, and the surface normal counting each
+    wall particle by (1 + share) / 2, rows.surface_normal_row; docs/numerics.md, "Contact angle")."""
+    return (case.fluid.surface_tension > 0.0 and case.numerics.wall_dry_pressure == "gas"
+            and case.wall.boundary == "improved")
 
 
 class Neighbours(NamedTuple):
@@ -286,7 +303,8 @@ def options_of(case, dt: float = 0.0) -> dict:
         wall_own_velocity=n.wall_velocity_continuity == "wall",
         solvent_laplacian=n.solvent_viscosity == "laplacian",
         log_conformation=polymer and n.stress_formulation == "log-conformation",
-        pressure_dt=dt if n.pressure_density == "advanced" else 0.0)
+        pressure_dt=dt if n.pressure_density == "advanced" else 0.0,
+        wall_wetted=wall_wetted(case))
 
 
 def shift_of(case, dt) -> dict:
@@ -354,6 +372,6 @@ def tuples_of(values: dict):
     wl = Walls(get("link", np.zeros(0, np.int64)), get("normal", z(n_on, 3)),
                get("rho_wall_static", z(n)), get("wstart", np.zeros(n_on + 1, np.int64)),
                get("wnbr", np.empty(0, np.int32)), get("out_mirror", z(0, 3)),
-               get("fang_mirror", z(0, 3)), get("fang_rho_static", z(0)))
+               get("fang_mirror", z(0, 3)), get("fang_rho_static", z(0)), get("wet", z(0)))
     nl = Neighbours(values["start"], values["nbr"])
     return st, rt, mat, ker, opt, geo, wl, nl

@@ -635,6 +635,19 @@ def shepard_weight(m_j, rho_j, w_ij):
 
 
 @register_jitable
+def wetted_share(fluid_sum, wall_sum):
+    """The wetted share of a wall particle, 0..1: fluid_sum = sum_j V_j W_ij over its fluid
+    neighbours against the part of a full support that is not wall, 1 - wall_sum (wall_sum = the
+    same sum over the wall; both scaled so that a full lattice sums to 1). 1 under a fluid at rest,
+    less beside the contact line, where the rest of its support is gas; 1 where the wall fills the
+    support."""
+    free = like(fluid_sum, 1.0) - wall_sum
+    if not free > like(fluid_sum, 0.0):
+        return like(fluid_sum, 1.0)
+    return min(fluid_sum / free, like(fluid_sum, 1.0))
+
+
+@register_jitable
 def wall_shepard_pressure(ps, inv, rho_sum, rho0, c, compression):
     """Pressure of a wall particle, Pa: the Shepard average (eq. 16) ps * inv (ps = sum_j w_j p_j,
     or with numerics.wall_hydrostatic sum_j w_j (p_j + rho_j g . x_wj), inv = 1 / sum_j w_j) and,

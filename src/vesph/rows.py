@@ -26,7 +26,7 @@ from .physics import (laplacian_viscosity_pair, add9, artificial_stress, artific
                       momentum_pair, no_slip_gradient, no_slip_velocity, pair_stress,
                       principal_artificial_stress, separation, separation_to,
                       shepard_weight, shifting_weight, surface_shift, sym3_eigenvalues,
-                      total_stress, velocity_gradient_pair, wall_shepard_pressure, hydrostatic_density_step,
+                      total_stress, velocity_gradient_pair, wall_shepard_pressure, wetted_share, hydrostatic_density_step,
                       contact_angle_normal, contact_line_speed, dynamic_contact_angle,
                       surface_curvature, surface_tension_acceleration,
                       unit_vector)
@@ -206,7 +206,8 @@ def _wall_gradient_term(dx, dy, dz, r, h, vol, vx, vy, vz, correct, lsum, msum):
 @register_jitable
 def wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt):
     """Wall-on row i (the improved wall): the Shepard p (eq. 16, with the compression floor of
-    numerics.wall_pressure) and, with opt.shepard_tau, tau of its fluid neighbours; with
+    numerics.wall_pressure; with opt.wall_wetted times its wetted share, physics.wetted_share,
+    stored in wl.wet) and, with opt.shepard_tau, tau of its fluid neighbours; with
     opt.wall_gradient its L (eq. 11) over the fluid and the wall particles of wl's list."""
     h = ker.h
     mass = ker.mass
@@ -270,13 +271,19 @@ def wall_on_row(i, n_fluid, nl, st, geo, wl, ker, mat, opt):
                                              v[j, 2], opt.correct, lsum, msum)
     if wsum > z:
         inv = like(h, 1.0) / wsum
-        p[i] = wall_shepard_pressure(ps, inv, rho_sum * ker.sum_scale, mat.rho0, mat.c,
+        share = like(h, 1.0)
+        if opt.wall_wetted:   # numerics.wall_dry_pressure = "gas": the gas over its dry share
+            share = wetted_share(wsum * ker.sum_scale, wl.rho_static[i] * ker.sum_scale / mat.rho0)
+            wl.wet[i - n_fluid] = share
+        p[i] = wall_shepard_pressure(ps, inv * share, rho_sum * ker.sum_scale, mat.rho0, mat.c,
                                      opt.wall_compression)
         if opt.shepard_tau:
             tau[i, 0] = t0 * inv; tau[i, 1] = t1 * inv; tau[i, 2] = t2 * inv
             tau[i, 3] = t3 * inv; tau[i, 4] = t4 * inv; tau[i, 5] = t5 * inv
     else:
         p[i] = z
+        if opt.wall_wetted:
+            wl.wet[i - n_fluid] = z
         if opt.shepard_tau:
             for a in range(6):
                 tau[i, a] = z
@@ -871,9 +878,22 @@ def shift_tau_guarded(i, tau, dphi, mat):
 
 
 @register_jitable
-def surface_normal_row(i, n_fluid, nl, st, geo, ker, sf):
+def wall_share(j, n_fluid, wl):
+    """The wetted share (wl.wet, rows.wall_on_row) of wall particle j: its own for a wall-on
+    particle, its wall-on particle's (wl.link) for a wall-out one."""
+    k = j - n_fluid
+    n_on = wl.wet.shape[0]
+    if k >= n_on:
+        k = wl.link[k - n_on] - n_fluid
+    return wl.wet[k]
+
+
+@register_jitable
+def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
     """Fluid row i: sf.normal[i] = n_i = -sum_j V_j grad_i W_ij over every neighbour, fluid and
-    wall (1/m; the wall fills the kernel like fluid, so a wetted wall is no free surface), and
+    wall (1/m; the wall fills the kernel like fluid, so a wetted wall is no free surface; with
+    sf.wetted a wall particle counts (1 + its wetted share) / 2 (:func:`wall_share`), as its
+    pressure pushes, physics.surface_tension_acceleration), and
     sf.unit[i], its unit vector (0 where |n_i| < sf.n_min), turned to the contact angle
     (physics.contact_angle_normal) if a wall particle is within sf.wall_reach: the static angle, or
     with sf.dynamic Kistler's angle at the capillary number of v_i along the wall
@@ -900,14 +920,16 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, sf):
             continue
         gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
         vol = ker.mass / rho[j]
-        nx -= vol * gx
-        ny -= vol * gy
-        nz -= vol * gz
         if j >= n_fluid:
             wx -= vol * gx
             wy -= vol * gy
             wz -= vol * gz
             near_wall = near_wall or r < sf.wall_reach
+            if sf.wetted:   # the wall's pressure push is (1 + share) / 2 of the fluid's
+                vol *= like(h, 0.5) * (like(h, 1.0) + wall_share(j, n_fluid, wl))
+        nx -= vol * gx
+        ny -= vol * gy
+        nz -= vol * gz
     sf.normal[i, 0] = nx
     sf.normal[i, 1] = ny
     sf.normal[i, 2] = nz

@@ -28,7 +28,7 @@ from .case import SEARCH_SKIN
 from .diagnostics import fluid_diagnostics, min_conformation_eigenvalue
 from .geometry import build_layout, domain_bounds, particle_mass
 from .params import (Geometry, Kernel, Options, Rates, Shift, State, Walls, material_of,
-                     options_of, shift_of, surface_of, typed_tuple)
+                     options_of, shift_of, surface_of, typed_tuple, wall_wetted)
 from .physics import eos_density, kernel_w
 from .stability import choose_dt, likely_cause
 from .wall_setup import fang_static, out_mirror_points, wall_on_normals, wall_on_static
@@ -179,8 +179,10 @@ class Simulation:
         self.geo = Geometry(self.period, self.box_origin, self.gravity)
         # fluid.surface_tension: the normals and curvature (rows.surface_normal_row, ...)
         self.sf = surface_of(case, nf, self.h, self.dtype)
+        # numerics.wall_dry_pressure = "gas": each wall-on particle's wetted share (rows.wall_on_row)
+        wet = np.zeros(nr - nf if wall_wetted(case) else 0, ft)
         self.wl = Walls(lay.link, normal, rho_static.astype(ft), wstart, wnbr, out_mirror,
-                        fang_mirror, fang_rho)
+                        fang_mirror, fang_rho, wet)
         self.passes = scheme.rate_passes(case)
         # the rows the gradient pass computes: with numerics.pressure_density = "advanced" its
         # wall-on rows wait for the advanced fluid pressure (the wall_on pass), once

@@ -116,10 +116,10 @@ def momentum_pass(n_fluid, nl, st, rt, geo, ker, mat, opt):
 
 
 @nb.njit(**PASS_OPTIONS)
-def surface_normal_pass(n_fluid, nl, st, geo, ker, sf):
+def surface_normal_pass(n_fluid, nl, st, geo, ker, wl, sf):
     """rows.surface_normal_row over the fluid (fluid.surface_tension)."""
     for i in nb.prange(n_fluid):
-        rows.surface_normal_row(i, n_fluid, nl, st, geo, ker, sf)
+        rows.surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf)
 
 
 @nb.njit(**PASS_OPTIONS)
@@ -747,7 +747,7 @@ class CpuBackend:
 
     def surface_normal(self):
         s = self.sim
-        surface_normal_pass(s.n_fluid, self.nl, s.st, s.geo, s.ker, s.sf)
+        surface_normal_pass(s.n_fluid, self.nl, s.st, s.geo, s.ker, s.wl, s.sf)
 
     def curvature(self):
         s = self.sim

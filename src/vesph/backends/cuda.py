@@ -237,10 +237,10 @@ if cuda is not None:
             rows.momentum_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt)
 
     @cuda.jit
-    def _surface_normal(n_fluid, nl, st, geo, ker, sf):
+    def _surface_normal(n_fluid, nl, st, geo, ker, wl, sf):
         i = cuda.grid(1)
         if i < n_fluid:
-            rows.surface_normal_row(i, n_fluid, nl, st, geo, ker, sf)
+            rows.surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf)
 
     @cuda.jit
     def _curvature(n_fluid, nl, st, geo, ker, opt, sf):
@@ -550,7 +550,7 @@ class CudaBackend:
     def surface_normal(self):
         s = self.sim
         _surface_normal[_blocks(s.n_fluid), THREADS](s.n_fluid, self.nl, self.st, self.geo,
-                                                     s.ker, self.sf)
+                                                     s.ker, self.wl, self.sf)
 
     def curvature(self):
         s = self.sim
