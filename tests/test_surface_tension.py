@@ -295,6 +295,17 @@ def test_contact_angle_pulls_a_hemisphere_towards_young(monkeypatch):
     assert strength["gas"] > strength["fluid"] + 0.08
 
 
+def test_dry_wall_pressure_applies_with_surface_tension_on_the_improved_wall():
+    """numerics.wall_dry_pressure = "gas" is in effect only where it is defined: surface tension
+    on the improved wall (params.wall_wetted); elsewhere the scheme is the one before it."""
+    from vesph.params import wall_wetted
+    assert wall_wetted(load_case("drop-ptt-capillary"))
+    assert not wall_wetted(load_case("drop-ptt-capillary", ["numerics.wall_dry_pressure=fluid"]))
+    assert not wall_wetted(load_case("drop-ptt"))
+    assert not wall_wetted(load_case("drop-ptt-capillary", [
+        "wall.boundary=fang2006", "numerics.wall_velocity=zero", "numerics.wall_polymer_stress=shepard"]))
+
+
 def test_dry_wall_carries_the_gas_pressure(monkeypatch):
     """numerics.wall_dry_pressure = "gas" on the 90 degree hemisphere: a wall-on particle under
     the drop is wetted (share 1, its Shepard pressure), one beyond the contact line partly or not
