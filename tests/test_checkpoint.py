@@ -110,7 +110,8 @@ def _wait_for(pred, timeout=60.0, proc=None):
 def test_checkpoint_restore_is_bitwise(tmp_path, precision, extra):
     """N steps, checkpoint to HDF5, restore in a new Simulation, N more == 2N steps straight;
     a float32 run's checkpoint holds float32 arrays (as in memory) and says so. With surface
-    tension too (its normals and curvature are scratch of each rate evaluation, not state)."""
+    tension too (its normals and curvature are scratch of each rate evaluation, not state; the
+    wall's wetted shares are, since the next step's shift reads them: dataset 'wet')."""
     case = load_case("drop-oldroyd-b", RUN + [f"numerics.precision={precision}", *extra])
     n = 100
     a = vesph.Simulation(case)

@@ -104,13 +104,13 @@ def test_surface_curvature_follows_a_sphere_outward():
 
 def test_curvature_of_the_packed_sphere_at_its_surface():
     """Every particle with a normal, on the shell-packed sphere at t = 0: the surface curvature
-    (|n|-weighted mean of rows.curvature_row's, taken out by physics.surface_curvature) is 2 / R
-    within 2% (the rows' own scatter is +-10% at R / dx = 12)."""
+    (|n|-weighted mean of rows.curvature_row's, div u taken out by physics.surface_curvature) is
+    2 / R within 2% (the rows' own scatter is +-10% at R / dx = 12)."""
     sim = Simulation(static_drop(12))
     sf = sim.sf
     has = sf.kappa != 0
     w = np.linalg.norm(sf.normal[has], axis=1)
-    k = np.array([surface_curvature(x, float(sf.depth)) for x in sf.kappa[has]])
+    k = sf.kappa[has]
     assert has.sum() > 0.15 * sim.n_fluid
     assert (k * w).sum() / w.sum() == pytest.approx(2.0 / R, rel=0.02)
     # the interior has no normal: only the outer two shells
@@ -240,6 +240,21 @@ def test_capillary_results_file_keeps_every_call(tmp_path):
     assert "0.9900 x 2 sigma / R" in text and "63.0 deg" in text and "+3.0 deg" in text
 
 
+def _lattice_cap(shape_angle, dx, volume_over_pi, offset=(0.0, 0.0)):
+    """The lattice points (spacing dx, layers z = dx, 2 dx, ..., shifted by offset in x and y)
+    inside the sphere of volume pi volume_over_pi cut by the wall's surface z = dx / 2 at
+    shape_angle (degrees): (x (n, 3) m, the sphere's radius Rs m)."""
+    th = math.radians(shape_angle)
+    rs = (volume_over_pi / (2 - 3 * math.cos(th) + math.cos(th) ** 3)) ** (1 / 3)
+    zc = 0.5 * dx - rs * math.cos(th)
+    m = int(rs / dx) + 2
+    i = np.arange(-m, m + 1) * dx
+    gx, gy, gz = np.meshgrid(i + offset[0], i + offset[1], np.arange(1, 2 * m + 2) * dx,
+                             indexing="ij")
+    x = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+    return x[np.linalg.norm(x - [0.0, 0.0, zc], axis=1) <= rs * (1 + 1e-12)], rs
+
+
 def _cap_sim(monkeypatch, shape_angle, contact_angle, n_per_radius=8, extra=()):
     """A lattice spherical cap at rest on the wall (the hemisphere's volume, meeting the wall
     surface z = dx / 2 at shape_angle, with its Laplace pressure 2 sigma / Rs) under
@@ -248,14 +263,7 @@ def _cap_sim(monkeypatch, shape_angle, contact_angle, n_per_radius=8, extra=()):
     from vesph.physics import eos_density
     from vesph.validation.capillary import case_of
     dx = R / n_per_radius
-    th = math.radians(shape_angle)
-    rs = (2 * R ** 3 / (2 - 3 * math.cos(th) + math.cos(th) ** 3)) ** (1 / 3)
-    zc = 0.5 * dx - rs * math.cos(th)
-    m = int(rs / dx) + 2
-    i = np.arange(-m, m + 1) * dx
-    gx, gy, gz = np.meshgrid(i, i, np.arange(1, 2 * m + 2) * dx, indexing="ij")
-    x = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
-    x = x[np.linalg.norm(x - [0.0, 0.0, zc], axis=1) <= rs * (1 + 1e-12)]
+    x, rs = _lattice_cap(shape_angle, dx, 2 * R ** 3)
     monkeypatch.setattr(geometry, "_drop", lambda case: x)
     case = case_of("sessile", n_per_radius, contact_angle, threads=1,
                    extra=["numerics.packing=lattice", "wall.contact_angle_model=static", *extra])
@@ -274,13 +282,16 @@ def _cap_pull(monkeypatch, shape_angle, contact_angle, n_per_radius=8, extra=())
 
 
 def test_contact_angle_pulls_a_hemisphere_towards_young(monkeypatch):
-    """A 90 degree lattice hemisphere (R / dx = 8) feels no net pull at wall.contact_angle = 90
+    """A 90 degree lattice hemisphere (R / dx = 8) feels little net pull at wall.contact_angle = 90
     and Young's unbalanced pull 2 sigma R cos(theta) on each half at 60 and 120 degrees,
-    +-0.318 sigma pi R. Measured -0.041, +0.267, -0.270: the pull 0.84 of Young's. With the
-    Shepard pressure on the dry wall too (numerics.wall_dry_pressure = "fluid") -0.036, +0.229,
-    -0.236, 0.73; with the curvature's usual correction threshold at the contact line as well
-    (det A = 0.01-0.04 there, below 0.05, so the raw sum, half the curvature) it was +0.039,
-    +0.214, -0.110: 0.51 of Young's, and biased to spread (docs/numerics.md, "Contact angle")."""
+    +-0.318 sigma pi R. Measured -0.058, +0.281, -0.375: the pull 1.03 of Young's, 1.07 towards
+    wetting and 1.00 against it. With the Shepard pressure on the dry wall too
+    (numerics.wall_dry_pressure = "fluid") -0.068, +0.228, -0.343, 0.90. Before the contact row's
+    curvature took the turn's part out of the depth correction (physics.contact_curvature) it was
+    -0.041, +0.267, -0.270 with "gas": 0.84 of Young's, 0.97 towards wetting and 0.72 against;
+    with the curvature's usual correction threshold at the contact line as well (det A = 0.01-0.04
+    there, below 0.05, so the raw sum, half the curvature) +0.039, +0.214, -0.110: 0.51 of
+    Young's, and biased to spread (docs/numerics.md, "Contact angle")."""
     young = 2 * math.cos(math.radians(60.0)) / math.pi
     strength = {}
     for dry in ("gas", "fluid"):
@@ -288,10 +299,12 @@ def test_contact_angle_pulls_a_hemisphere_towards_young(monkeypatch):
         f90 = _cap_pull(monkeypatch, 90.0, 90.0, extra=extra)
         f60 = _cap_pull(monkeypatch, 90.0, 60.0, extra=extra)
         f120 = _cap_pull(monkeypatch, 90.0, 120.0, extra=extra)
-        assert abs(f90) < 0.05
+        assert abs(f90) < 0.075
         assert f60 > f90 > f120
         strength[dry] = (f60 - f120) / (2 * young)
-    assert strength["gas"] > 0.8 and strength["fluid"] > 0.65
+        if dry == "gas":      # as strong against wetting as towards it (0.72 against 0.97 before)
+            assert abs((f60 - f90) - (f90 - f120)) / young < 0.12
+    assert strength["gas"] > 0.95 and strength["fluid"] > 0.85
     assert strength["gas"] > strength["fluid"] + 0.08
 
 
@@ -377,3 +390,41 @@ def test_shifting_without_a_speed_is_warned():
     assert any("shifts nothing" in m for m in msgs)
     for case in (case_of("sessile", 6, 90.0), load_case("drop-ptt-capillary")):
         assert not any("shifts nothing" in m for m in warn_stability(case))
+
+
+@pytest.mark.parametrize("half_pairs", ["auto", "all"])
+def test_dry_wall_weighs_the_shift_as_its_pressure_pushes(monkeypatch, half_pairs):
+    """numerics.wall_dry_pressure = "gas": a wall particle enters the shift's sums with its volume
+    times (1 + its wetted share) / 2 (rows.shift_wall_volume), as its pressure pushes. So the
+    shift of the 90 degree hemisphere equals the unweighted shift of a wall whose densities are
+    divided by that factor (both pair loops: the full list's and the half list's), and it differs
+    from the unweighted shift by more than 2% of the largest shift near the contact line only
+    (measured: up to 20%, at r = 0.8 Rs in the bottom layer)."""
+    sim, x, rs = _cap_sim(monkeypatch, 90.0, 90.0, extra=[f"numerics.half_pairs={half_pairs}"])
+    nf, nr, wl = sim.n_fluid, sim.n_rows, sim.wl
+    share = np.concatenate([wl.wet, wl.wet[wl.link - nf]])
+    assert share.shape == (sim.rho.shape[0] - nf,) and share.min() == 0.0
+    saved = sim.x.copy(), sim.rho.copy(), sim.tau.copy()
+
+    def shift():
+        sim.backend.shift()
+        dr = sim.dr.copy()
+        sim.x[:], sim.rho[:], sim.tau[:] = saved
+        return dr
+
+    gas = shift()
+    wetted = sim.opt
+    sim.opt = wetted._replace(wall_wetted=False)
+    plain = shift()
+    sim.rho[nf:] = saved[1][nf:] / ((1.0 + share) / 2.0)
+    scaled = shift()
+    sim.opt = wetted
+    scale = np.abs(gas).max()
+    assert scale > 0.0
+    np.testing.assert_allclose(gas, scaled, rtol=0, atol=1e-12 * scale)
+    d = np.abs(gas - plain).max(axis=1) / scale
+    r = np.hypot(x[:, 0], x[:, 1])
+    dx = sim.case.numerics.dx
+    moved = d > 0.02        # the wall under the drop is wetted: share rho0 / rho, near 1
+    assert d.max() > 0.1 and moved.sum() > 20
+    assert np.all((r[moved] > rs - 3 * sim.h) & (x[moved, 2] < 2.5 * dx))

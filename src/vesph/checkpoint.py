@@ -17,7 +17,10 @@ Wall particles never move and their p, tau and L (and, for the fang2006 wall or
 numerics.wall_velocity = "mirror", v) are re-derived from the fluid at every rate evaluation, so
 the fluid arrays above are the whole state; the one exception, numerics.wall_polymer_stress =
 "constitutive", adds the wall-on tau and its rate (``tau_wall``, ``dtau_wall``, (n_rows - n_fluid,
-6), OPTIONAL_DATASETS). A file is written to
+6), OPTIONAL_DATASETS), and surface tension on the improved wall with numerics.wall_dry_pressure =
+"gas" the wall-on particles' wetted shares of the last rate evaluation, which the next step's
+particle shift reads (``wet``, (n_rows - n_fluid,); a file written before 24 December lacks it and
+resumes with the shares of its first rate evaluation, so its first shift differs). A file is written to
 ``.checkpoint.h5.tmp``, flushed, fsync'ed and moved over ``checkpoint.h5`` with :func:`os.replace`:
 ``checkpoint.h5`` is always the last complete checkpoint, whatever moment a run is killed at.
 """
@@ -52,7 +55,11 @@ _SHAPES = {
 DATASETS = tuple(_SHAPES)
 # written only by runs that have them: the wall-on polymer stress and its rate of
 # numerics.wall_polymer_stress = "constitutive", (n_rows - n_fluid, 6)
-OPTIONAL_DATASETS = ("tau_wall", "dtau_wall")
+OPTIONAL_DATASETS = ("tau_wall", "dtau_wall", "wet")
+# their shapes in terms of (n_fluid, n_rows)
+_OPTIONAL_SHAPES = {"tau_wall": lambda nf, nr: (nr - nf, 6),
+                    "dtau_wall": lambda nf, nr: (nr - nf, 6),
+                    "wet": lambda nf, nr: (nr - nf,)}
 PRECISIONS = {"float64": np.dtype(np.float64), "float32": np.dtype(np.float32)}
 _ATTRS = ("vesph_checkpoint_format", "vesph_version", "case_toml", "step", "t",
           "n_neighbour_builds", "loop_s")
@@ -187,9 +194,10 @@ def read_checkpoint(path: str | os.PathLike) -> Checkpoint:
     n = arrays["p"].shape[0] if arrays["p"].ndim == 1 else -1
     _check_shapes(where, arrays, nf, nr, n)
     for name in OPTIONAL_DATASETS:
-        if name in arrays and arrays[name].shape != (nr - nf, 6):
+        want = _OPTIONAL_SHAPES[name](nf, nr)
+        if name in arrays and arrays[name].shape != want:
             raise CheckpointError(f"{where}: dataset '{name}' has shape {arrays[name].shape}, "
-                                  f"expected {(nr - nf, 6)} (n_fluid = {nf}, n_rows = {nr})")
+                                  f"expected {want} (n_fluid = {nf}, n_rows = {nr})")
     step = int(attrs["step"])
     if step < 0:
         raise CheckpointError(f"{where}: step = {step} must be >= 0")
@@ -225,7 +233,13 @@ def check_against(ckpt: Checkpoint, sim) -> None:
                 f"{where}: dataset '{name}' has shape {ckpt.arrays[name].shape} but its case has "
                 f"{want} (n_fluid = {nf}, n_rows = {nr}, N = {n}): not this run's checkpoint")
     wall_tau = sim.wall_tau
-    for name in OPTIONAL_DATASETS:
+    if "wet" in ckpt.arrays and not sim.wl.wet.shape[0]:
+        raise CheckpointError(
+            f"{where}: has dataset 'wet' (the wall's wetted shares) but its case does not wet the "
+            f"wall (numerics.wall_dry_pressure = {sim.case.numerics.wall_dry_pressure!r}, "
+            f"fluid.surface_tension = {sim.case.fluid.surface_tension!r}): not this run's "
+            "checkpoint")
+    for name in ("tau_wall", "dtau_wall"):
         if (name in ckpt.arrays) != wall_tau:
             raise CheckpointError(
                 f"{where}: {'has' if name in ckpt.arrays else 'lacks'} dataset '{name}' but its "

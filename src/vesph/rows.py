@@ -28,7 +28,7 @@ from .physics import (laplacian_viscosity_pair, add9, artificial_stress, artific
                       shepard_weight, shifting_weight, surface_shift, sym3_eigenvalues,
                       total_stress, velocity_gradient_pair, wall_shepard_pressure, wetted_share, hydrostatic_density_step,
                       contact_angle_normal, contact_line_speed, dynamic_contact_angle,
-                      surface_curvature, surface_tension_acceleration,
+                      contact_curvature, surface_curvature, surface_tension_acceleration,
                       unit_vector)
 from .physics import (fene_cr_conformation, fene_cr_log_source, fene_cr_stress_rate,
                       fene_p_conformation, fene_p_log_source, fene_p_stress_rate,
@@ -738,7 +738,15 @@ def add18(a, b):
 
 
 @register_jitable
-def shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, field, dr, dphi):
+def shift_wall_volume(vol, j, n_fluid, wl):
+    """The volume (m^3) with which wall particle j enters the shift's sums where the dry wall
+    carries the gas's pressure (Options.wall_wetted): vol (1 + its wetted share) / 2
+    (:func:`wall_share`), as its pressure pushes (:func:`surface_normal_row`)."""
+    return vol * (like(vol, 1.0) + wall_share(j, n_fluid, wl)) * like(vol, 0.5)
+
+
+@register_jitable
+def shifting_row(i, n_fluid, nl, st, geo, ker, opt, wl, shift, field, dr, dphi):
     """Fluid row i: its shift dr[i] (3, m) and the Taylor corrections dphi[i] (7): dr . grad rho
     and, for a polymer, dr . grad of ``field`` (6 components): tau (Pa), or with
     log-conformation psi = log c (:func:`shift_field_row`), whose correction keeps c positive
@@ -769,6 +777,8 @@ def shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, field, dr, dphi):
             continue
         gx, gy, gz, fw = shifting_kernel(dx, dy, dz, r, ker)
         vol = mass / rho[j]
+        if opt.wall_wetted and j >= n_fluid:
+            vol = shift_wall_volume(vol, j, n_fluid, wl)
         wx = vol * gx
         wy = vol * gy
         wz = vol * gz
@@ -956,12 +966,15 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
 
 @register_jitable
 def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
-    """Fluid row i with a unit normal: sf.kappa[i] = div of the unit normal u (1/m), the corrected
-    gradient over the fluid neighbours that have one: grad u = G A^-1 with G = sum_j V_j
-    (u_j - u_i) (x) grad_i W_ij and A = sum_j V_j (x_j - x_i) (x) grad_i W_ij (exact for a linear
-    u on a one-sided support; physics.corrected_gradient, which falls back to G where
-    det A < opt.det_min, or < sf.det_min_contact at a contact row, sf.contact[i] of
-    :func:`surface_normal_row`). 0 without a normal."""
+    """Fluid row i with a unit normal: sf.kappa[i] = the mean curvature at the surface (1/m),
+    physics.surface_curvature of div u, the divergence of the unit normal u: the corrected gradient
+    over the fluid neighbours that have one, grad u = G A^-1 with G = sum_j V_j (u_j - u_i) (x)
+    grad_i W_ij and A = sum_j V_j (x_j - x_i) (x) grad_i W_ij (exact for a linear u on a one-sided
+    support; physics.corrected_gradient, which falls back to G where det A < opt.det_min, or
+    < sf.det_min_contact at a contact row, sf.contact[i] of :func:`surface_normal_row`). At a
+    contact row, whose own and neighbours' u are turned to the contact angle, the turn's part of
+    div u is added untouched (physics.contact_curvature, with div of the unturned unit normals,
+    :func:`raw_unit_normal`). 0 without a normal."""
     h = ker.h
     z = like(h, 0.0)
     ux = sf.unit[i, 0]
@@ -978,7 +991,10 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
     u = sf.unit
     gsum = _zero9(z)
     asum = gsum
-    det_min = sf.det_min_contact if sf.contact[i] else opt.det_min
+    graw = gsum                 # G of the unturned unit normals (a contact row only)
+    contact = sf.contact[i]
+    det_min = sf.det_min_contact if contact else opt.det_min
+    rix, riy, riz = raw_unit_normal(sf, i)
     for k in range(start[i], start[i + 1]):
         j = nbr[k]
         if j >= n_fluid:
@@ -993,18 +1009,41 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
         gsum = add9(gsum, velocity_gradient_pair(vol, u[j, 0] - ux, u[j, 1] - uy, u[j, 2] - uz,
                                                  gx, gy, gz))
         asum = add9(asum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
+        if contact:
+            rjx, rjy, rjz = raw_unit_normal(sf, j)
+            graw = add9(graw, velocity_gradient_pair(vol, rjx - rix, rjy - riy, rjz - riz,
+                                                     gx, gy, gz))
     g = corrected_gradient(gsum[0], gsum[1], gsum[2], gsum[3], gsum[4], gsum[5], gsum[6],
                            gsum[7], gsum[8], asum[0], asum[1], asum[2], asum[3], asum[4],
                            asum[5], asum[6], asum[7], asum[8], det_min)
-    sf.kappa[i] = g[0] + g[4] + g[8]
+    div = g[0] + g[4] + g[8]
+    if contact:
+        g = corrected_gradient(graw[0], graw[1], graw[2], graw[3], graw[4], graw[5], graw[6],
+                               graw[7], graw[8], asum[0], asum[1], asum[2], asum[3], asum[4],
+                               asum[5], asum[6], asum[7], asum[8], det_min)
+        sf.kappa[i] = contact_curvature(div, g[0] + g[4] + g[8], sf.depth)
+    else:
+        sf.kappa[i] = surface_curvature(div, sf.depth)
+
+
+@register_jitable
+def raw_unit_normal(sf, i):
+    """The unit vector of sf.normal[i] (n_i of :func:`surface_normal_row`), not turned to the
+    contact angle; (0, 0, 0) where n_i is."""
+    nx = sf.normal[i, 0]
+    ny = sf.normal[i, 1]
+    nz = sf.normal[i, 2]
+    n = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if n > like(n, 0.0):
+        return nx / n, ny / n, nz / n
+    return nx, ny, nz
 
 
 @register_jitable
 def surface_force_row(i, st, rt, sf):
     """Fluid row i: dv_i/dt += -2 sigma kappa n_i / rho_i (physics.surface_tension_acceleration)
-    with kappa_i taken out to the surface (physics.surface_curvature), after the momentum pass."""
-    kappa = surface_curvature(sf.kappa[i], sf.depth)
-    a = surface_tension_acceleration(sf.sigma, kappa, st.rho[i], sf.normal[i, 0],
+    with kappa_i the curvature at the surface (:func:`curvature_row`), after the momentum pass."""
+    a = surface_tension_acceleration(sf.sigma, sf.kappa[i], st.rho[i], sf.normal[i, 0],
                                      sf.normal[i, 1], sf.normal[i, 2])
     rt.dv[i, 0] += a[0]
     rt.dv[i, 1] += a[1]

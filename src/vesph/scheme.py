@@ -19,7 +19,7 @@ wall_on             after advanced_pressure, improved wall: the wall-on rows, wh
                     pressure (the fang2006 wall: fang_wall again)
 copy_wall_out       improved wall: wall-out p, tau, L from the linked wall-on particle
 surface_normal      fluid.surface_tension > 0: the surface normal n = -sum V grad W, its unit
-curvature           fluid.surface_tension > 0: kappa = div of the unit normal
+curvature           fluid.surface_tension > 0: kappa = div of the unit normal, out at the surface
 stress              s = sigma / rho^2 (eq. 3), R (eq. 14) of every particle
 momentum            fluid: dv/dt (eq. 15), d tau/dt (eq. 12)
 surface_force       fluid.surface_tension > 0: dv/dt += -2 sigma kappa n / rho

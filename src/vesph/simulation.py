@@ -258,7 +258,8 @@ class Simulation:
                 "dtau": self.dtau.copy(), "x_ref": self.x_ref.copy(), "p": self.p.copy(),
                 "step": self.step_count, "t": self.t, "n_neighbour_builds": self.n_neighbour_builds,
                 **({"tau_wall": self.tau_wall.copy(), "dtau_wall": self.dtau_wall.copy()}
-                   if self.wall_tau else {})}
+                   if self.wall_tau else {}),
+                **({"wet": self.wl.wet.copy()} if self.wl.wet.shape[0] else {})}
 
     def restore_state(self, state: dict) -> None:
         """Continue from ``checkpoint_state()``'s dict: the stored rates are kept, not recomputed.
@@ -282,6 +283,8 @@ class Simulation:
         if self.wall_tau:
             self.tau_wall[:] = state["tau_wall"]
             self.dtau_wall[:] = state["dtau_wall"]
+        if "wet" in state:      # the wall's wetted shares, which the next step's shift reads
+            self.wl.wet[:] = state["wet"]
         self.step_count = int(state["step"])
         self.t = float(state["t"])
         self.n_neighbour_builds = int(state["n_neighbour_builds"])

@@ -171,12 +171,12 @@ def shift_field_pass(n_fluid, st, mat, field):
 
 
 @nb.njit(**PASS_OPTIONS)
-def shift_pass(n_fluid, nl, st, geo, ker, mat, opt, shift, field, dr, dphi, periodic):
+def shift_pass(n_fluid, nl, st, geo, ker, mat, opt, wl, shift, field, dr, dphi, periodic):
     """rows.shifting_row for the fluid (every shift from the unshifted state), then
     rows.apply_shift_row and (periodic) rows.wrap_row. field: st.tau, or psi of
     :func:`shift_field_pass` with log-conformation."""
     for i in nb.prange(n_fluid):
-        rows.shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, field, dr, dphi)
+        rows.shifting_row(i, n_fluid, nl, st, geo, ker, opt, wl, shift, field, dr, dphi)
     for i in nb.prange(n_fluid):
         rows.apply_shift_row(i, st, mat, opt, shift, field, dr, dphi)
     if periodic:
@@ -484,7 +484,8 @@ SHIFT_COLUMNS = 33        # shift_pass_half's scratch: rows.shifting_sums_pair (
 
 
 @nb.njit(**PASS_OPTIONS)
-def shift_pass_half(n_fluid, hl, sbuf, st, geo, ker, mat, opt, shift, field, dr, dphi, periodic):
+def shift_pass_half(n_fluid, hl, sbuf, st, geo, ker, mat, opt, wl, shift, field, dr, dphi,
+                    periodic):
     """:func:`shift_pass` with each fluid-fluid pair evaluated once: the same dr and dphi up to
     round-off. hl as in :func:`momentum_pass_half`; sbuf (n, SHIFT_COLUMNS) scratch. For the pair
     (i, j), j > i, both fluid, with g = grad_i W_ij: row i takes the terms of rows.shifting_row
@@ -520,6 +521,8 @@ def shift_pass_half(n_fluid, hl, sbuf, st, geo, ker, mat, opt, shift, field, dr,
                     continue
                 gx, gy, gz, fw = rows.shifting_kernel(dx, dy, dz, r, ker)
                 vol = mass / rho[j]
+                if opt.wall_wetted and j >= n_fluid:
+                    vol = rows.shift_wall_volume(vol, j, n_fluid, wl)
                 wx = vol * gx
                 wy = vol * gy
                 wz = vol * gz
@@ -780,10 +783,10 @@ class CpuBackend:
             shift_field_pass(s.n_fluid, s.st, s.mat, field)
         if s.half_gradient:
             shift_pass_half(s.n_fluid, self.hl, self._shift_scratch(), s.st, s.geo, s.ker, s.mat,
-                            s.opt, s.shift, field, s.dr, s.dphi, s.periodic)
+                            s.opt, s.wl, s.shift, field, s.dr, s.dphi, s.periodic)
         else:
-            shift_pass(s.n_fluid, self.nl, s.st, s.geo, s.ker, s.mat, s.opt, s.shift, field, s.dr,
-                       s.dphi, s.periodic)
+            shift_pass(s.n_fluid, self.nl, s.st, s.geo, s.ker, s.mat, s.opt, s.wl, s.shift, field,
+                       s.dr, s.dphi, s.periodic)
 
     def density_filter(self):
         """Shepard filter: rho_i = sum_j m_j W_ij / sum_j (m_j / rho_j) W_ij."""

@@ -275,10 +275,10 @@ if cuda is not None:
             rows.shift_field_row(i, st, mat, field)
 
     @cuda.jit
-    def _shifting(n_fluid, nl, st, geo, ker, opt, shift, field, dr, dphi):
+    def _shifting(n_fluid, nl, st, geo, ker, opt, wl, shift, field, dr, dphi):
         i = cuda.grid(1)
         if i < n_fluid:
-            rows.shifting_row(i, n_fluid, nl, st, geo, ker, opt, shift, field, dr, dphi)
+            rows.shifting_row(i, n_fluid, nl, st, geo, ker, opt, wl, shift, field, dr, dphi)
 
     @cuda.jit
     def _apply_shift(n_fluid, st, geo, mat, opt, shift, field, dr, dphi, periodic):
@@ -395,12 +395,14 @@ class CudaBackend:
         for name in names:
             if name == "x_ref":
                 yield sim.x_ref, self.x_ref
+            elif name == "wet":
+                yield sim.wl.wet, self.wl.wet
             elif name in State._fields:
                 yield getattr(sim, name), getattr(self.st, name)
             else:
                 yield getattr(sim, name), getattr(self.rt, name)
 
-    ALL = State._fields + ("dv", "drho", "dtau", "dtau_wall", "x_ref")
+    ALL = State._fields + ("dv", "drho", "dtau", "dtau_wall", "x_ref", "wet")
 
     def upload(self, names=None):
         """Copy the named host arrays of the Simulation onto the device (default: all of the state)."""
@@ -584,8 +586,8 @@ class CudaBackend:
         if s.shift_field.shape[0]:          # log-conformation: the shift corrects psi = log c
             field = self.shift_field
             _shift_field[_blocks(nf), THREADS](nf, self.st, s.mat, field)
-        _shifting[_blocks(nf), THREADS](nf, self.nl, self.st, self.geo, s.ker, s.opt, s.shift,
-                                        field, self.dr, self.dphi)
+        _shifting[_blocks(nf), THREADS](nf, self.nl, self.st, self.geo, s.ker, s.opt, self.wl,
+                                        s.shift, field, self.dr, self.dphi)
         _apply_shift[_blocks(nf), THREADS](nf, self.st, self.geo, s.mat, s.opt, s.shift, field,
                                            self.dr, self.dphi, s.periodic)
 
