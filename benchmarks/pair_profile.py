@@ -48,9 +48,9 @@ def SH(half):
     def f():
         if half:
             cpu.shift_pass_half(s.n_fluid, b.hl, b._shift_scratch(), s.st, s.geo, s.ker, s.mat, s.opt,
-                                s.wl, s.shift, field, s.dr, s.dphi, s.periodic)
+                                None, s.shift, field, s.dr, s.dphi, s.periodic)
         else:
-            cpu.shift_pass(s.n_fluid, b.nl, s.st, s.geo, s.ker, s.mat, s.opt, s.wl, s.shift, field, s.dr,
+            cpu.shift_pass(s.n_fluid, b.nl, s.st, s.geo, s.ker, s.mat, s.opt, None, s.shift, field, s.dr,
                            s.dphi, s.periodic)
         s.x[:], s.rho[:], s.tau[:] = saved
     return f

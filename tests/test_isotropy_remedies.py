@@ -151,7 +151,7 @@ def _shift(x, start, nbr, rho, tau, D=0.2 * H * H, correct=True):
     st, rt, mat, ker, opt, geo, wl, nl = tuples_of(a)
     shift = typed_tuple(Shift, np.float64, D=D, dx=DX, correct=correct)
     dr, dphi = np.zeros((n, 3)), np.zeros((n, 7))
-    cpu.shift_pass(n, nl, st, geo, ker, mat, opt, wl, shift, st.tau, dr, dphi, False)
+    cpu.shift_pass(n, nl, st, geo, ker, mat, opt, None, shift, st.tau, dr, dphi, False)
     return dr
 
 

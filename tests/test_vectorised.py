@@ -89,7 +89,7 @@ def test_gradient_loop_vectorises(sim):
 def test_shift_loop_vectorises(sim):
     s, b = sim, sim.backend
     field = s.tau if not s.shift_field.shape[0] else s.shift_field
-    ir = _ir_of(cpu.shift_pass, s.n_fluid, b.nl, s.st, s.geo, s.ker, s.mat, s.opt, s.wl, s.shift, field,
+    ir = _ir_of(cpu.shift_pass, s.n_fluid, b.nl, s.st, s.geo, s.ker, s.mat, s.opt, None, s.shift, field,
                 s.dr, s.dphi, s.periodic)
     assert VECTOR.search(ir)
 

@@ -757,7 +757,9 @@ def shifting_row(i, n_fluid, nl, st, geo, ker, opt, wl, shift, field, dr, dphi):
     lambda = the smallest eigenvalue of the symmetric part of sum_j V_j x_ji (x) grad_i W_ij and
     grad C = sum_j V_j grad_i W_ij. With shift.correct, grad phi = sum_j V_j (phi_j - phi_i)
     grad_i W_ij over the fluid neighbours (raw, uncorrected; the wall's rho and tau are not the
-    fluid's); else dphi[i] = 0. The pair terms: :func:`shifting_sums_pair`,
+    fluid's); else dphi[i] = 0. With opt.wall_wetted a wall neighbour's V_j is
+    :func:`shift_wall_volume`'s; a CPU pass without it passes wl = None, which compiles the loop
+    without that branch (it cost the vectorised loop 6%: measured, docs/numerics.md). The pair terms: :func:`shifting_sums_pair`,
     :func:`field_gradient_pair`."""
     mass = ker.mass
     z = like(ker.h, 0.0)
@@ -777,8 +779,9 @@ def shifting_row(i, n_fluid, nl, st, geo, ker, opt, wl, shift, field, dr, dphi):
             continue
         gx, gy, gz, fw = shifting_kernel(dx, dy, dz, r, ker)
         vol = mass / rho[j]
-        if opt.wall_wetted and j >= n_fluid:
-            vol = shift_wall_volume(vol, j, n_fluid, wl)
+        if wl is not None:          # pruned where wl is None, at compile time
+            if opt.wall_wetted and j >= n_fluid:
+                vol = shift_wall_volume(vol, j, n_fluid, wl)
         wx = vol * gx
         wy = vol * gy
         wz = vol * gz

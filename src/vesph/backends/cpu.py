@@ -521,8 +521,9 @@ def shift_pass_half(n_fluid, hl, sbuf, st, geo, ker, mat, opt, wl, shift, field,
                     continue
                 gx, gy, gz, fw = rows.shifting_kernel(dx, dy, dz, r, ker)
                 vol = mass / rho[j]
-                if opt.wall_wetted and j >= n_fluid:
-                    vol = rows.shift_wall_volume(vol, j, n_fluid, wl)
+                if wl is not None:      # pruned where wl is None (rows.shifting_row)
+                    if opt.wall_wetted and j >= n_fluid:
+                        vol = rows.shift_wall_volume(vol, j, n_fluid, wl)
                 wx = vol * gx
                 wy = vol * gy
                 wz = vol * gz
@@ -781,11 +782,12 @@ class CpuBackend:
         if s.shift_field.shape[0]:          # log-conformation: the shift corrects psi = log c
             field = s.shift_field
             shift_field_pass(s.n_fluid, s.st, s.mat, field)
+        wl = s.wl if s.opt.wall_wetted else None    # None: the loops without the dry wall's weights
         if s.half_gradient:
             shift_pass_half(s.n_fluid, self.hl, self._shift_scratch(), s.st, s.geo, s.ker, s.mat,
-                            s.opt, s.wl, s.shift, field, s.dr, s.dphi, s.periodic)
+                            s.opt, wl, s.shift, field, s.dr, s.dphi, s.periodic)
         else:
-            shift_pass(s.n_fluid, self.nl, s.st, s.geo, s.ker, s.mat, s.opt, s.wl, s.shift, field,
+            shift_pass(s.n_fluid, self.nl, s.st, s.geo, s.ker, s.mat, s.opt, wl, s.shift, field,
                        s.dr, s.dphi, s.periodic)
 
     def density_filter(self):
