@@ -373,7 +373,7 @@ class Numerics(_Model):
         "shepard-compression", description="wall-on pressure: 'shepard' (eq. 16) or at least the EOS pressure of the wall particle's summation density"
     )
     wall_dry_pressure: Literal["gas", "fluid"] = Field(
-        "gas", description="with fluid.surface_tension > 0 on the improved wall, the pressure of the wall beside the contact line: 'gas', the Shepard pressure times the wall particle's wetted share (the dry wall carries the gas's pressure, 0), with the surface normal counting each wall particle by (1 + share) / 2 so that the Young-Laplace balance holds; 'fluid', the Shepard pressure of its fluid neighbours wherever they are (docs/numerics.md, 'Contact angle')"
+        "gas", description="with fluid.surface_tension > 0 on the improved wall, the pressure of the wall beside the contact line: 'gas', the Shepard pressure times the wall particle's wetted share (the dry wall carries the gas's pressure, 0), with the surface normal and the particle shift counting each wall particle by (1 + share) / 2 so that the Young-Laplace balance holds; 'fluid', the Shepard pressure of its fluid neighbours wherever they are (docs/numerics.md, 'Contact angle')"
     )
     gradient_correction: bool = Field(
         True, description="kernel gradient correction of the velocity gradient (eq. 11), not in the paper"
