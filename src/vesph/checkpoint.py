@@ -19,8 +19,9 @@ the fluid arrays above are the whole state; the one exception, numerics.wall_pol
 "constitutive", adds the wall-on tau and its rate (``tau_wall``, ``dtau_wall``, (n_rows - n_fluid,
 6), OPTIONAL_DATASETS), and surface tension on the improved wall with numerics.wall_dry_pressure =
 "gas" the wall-on particles' wetted shares of the last rate evaluation, which the next step's
-particle shift reads (``wet``, (n_rows - n_fluid,); a file written before 24 December lacks it and
-resumes with the shares of its first rate evaluation, so its first shift differs). A file is written to
+particle shift reads (``wet``, (n_rows - n_fluid,); a file of such a run written before the shift
+read them lacks it and resumes with the shares of the run's initial state in its first step's
+shift, which then differs slightly; every later step takes those of its own rate evaluation). A file is written to
 ``.checkpoint.h5.tmp``, flushed, fsync'ed and moved over ``checkpoint.h5`` with :func:`os.replace`:
 ``checkpoint.h5`` is always the last complete checkpoint, whatever moment a run is killed at.
 """

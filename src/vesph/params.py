@@ -148,9 +148,9 @@ class Surface(NamedTuple):
 
     normal (nf, 3) 1/m: n_i = -sum_j V_j grad_i W_ij over fluid and wall neighbours (outward);
     unit (nf, 3): its unit vector, turned to the contact angle next to the wall, 0 where
-    |n| < n_min; kappa (nf,) 1/m: the curvature at the surface (rows.curvature_row); contact (nf,) bool: the row is next to
-    the wall (a wall particle within wall_reach), so its unit normal took the contact angle and
-    its curvature corrects down to det_min_contact; sigma N/m; cos_theta, sin_theta of
+    |n| < n_min; kappa (nf,) 1/m: the curvature at the surface (rows.curvature_row); contact
+    (nf,) bool: the row is next to the wall (a wall particle within wall_reach), so its unit
+    normal took the contact angle and its curvature corrects down to det_min_contact; sigma N/m; cos_theta, sin_theta of
     wall.contact_angle; n_min 1/m = NORMAL_MIN / h; depth m = CURVATURE_DEPTH h; wall_reach m =
     CONTACT_REACH dx: a fluid particle with a wall particle closer than this takes the contact angle;
     det_min_contact: the curvature's correction threshold at a contact row (CONTACT_DET_MIN);

@@ -759,8 +759,8 @@ def shifting_row(i, n_fluid, nl, st, geo, ker, opt, wl, shift, field, dr, dphi):
     grad_i W_ij over the fluid neighbours (raw, uncorrected; the wall's rho and tau are not the
     fluid's); else dphi[i] = 0. With opt.wall_wetted a wall neighbour's V_j is
     :func:`shift_wall_volume`'s; a CPU pass without it passes wl = None, which compiles the loop
-    without that branch (it cost the vectorised loop 6%: measured, docs/numerics.md). The pair terms: :func:`shifting_sums_pair`,
-    :func:`field_gradient_pair`."""
+    without that branch (it cost the vectorised loop 6%: measured, docs/numerics.md). The pair
+    terms: :func:`shifting_sums_pair`, :func:`field_gradient_pair`."""
     mass = ker.mass
     z = like(ker.h, 0.0)
     support = like(ker.h, 2.0) * ker.h
