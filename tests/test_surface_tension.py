@@ -392,7 +392,7 @@ def test_shifting_without_a_speed_is_warned():
         assert not any("shifts nothing" in m for m in warn_stability(case))
 
 
-@pytest.mark.parametrize("half_pairs", ["auto", "all"])
+@pytest.mark.parametrize("half_pairs", ["auto", pytest.param("all", marks=pytest.mark.slow)])
 def test_dry_wall_weighs_the_shift_as_its_pressure_pushes(monkeypatch, half_pairs):
     """numerics.wall_dry_pressure = "gas": a wall particle enters the shift's sums with its volume
     times (1 + its wetted share) / 2 (rows.shift_wall_volume), as its pressure pushes. So the
