@@ -240,21 +240,6 @@ def test_capillary_results_file_keeps_every_call(tmp_path):
     assert "0.9900 x 2 sigma / R" in text and "63.0 deg" in text and "+3.0 deg" in text
 
 
-def _lattice_cap(shape_angle, dx, volume_over_pi, offset=(0.0, 0.0)):
-    """The lattice points (spacing dx, layers z = dx, 2 dx, ..., shifted by offset in x and y)
-    inside the sphere of volume pi volume_over_pi cut by the wall's surface z = dx / 2 at
-    shape_angle (degrees): (x (n, 3) m, the sphere's radius Rs m)."""
-    th = math.radians(shape_angle)
-    rs = (volume_over_pi / (2 - 3 * math.cos(th) + math.cos(th) ** 3)) ** (1 / 3)
-    zc = 0.5 * dx - rs * math.cos(th)
-    m = int(rs / dx) + 2
-    i = np.arange(-m, m + 1) * dx
-    gx, gy, gz = np.meshgrid(i + offset[0], i + offset[1], np.arange(1, 2 * m + 2) * dx,
-                             indexing="ij")
-    x = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
-    return x[np.linalg.norm(x - [0.0, 0.0, zc], axis=1) <= rs * (1 + 1e-12)], rs
-
-
 def _cap_sim(monkeypatch, shape_angle, contact_angle, n_per_radius=8, extra=()):
     """A lattice spherical cap at rest on the wall (the hemisphere's volume, meeting the wall
     surface z = dx / 2 at shape_angle, with its Laplace pressure 2 sigma / Rs) under
@@ -263,7 +248,14 @@ def _cap_sim(monkeypatch, shape_angle, contact_angle, n_per_radius=8, extra=()):
     from vesph.physics import eos_density
     from vesph.validation.capillary import case_of
     dx = R / n_per_radius
-    x, rs = _lattice_cap(shape_angle, dx, 2 * R ** 3)
+    th = math.radians(shape_angle)
+    rs = (2 * R ** 3 / (2 - 3 * math.cos(th) + math.cos(th) ** 3)) ** (1 / 3)
+    zc = 0.5 * dx - rs * math.cos(th)
+    m = int(rs / dx) + 2
+    i = np.arange(-m, m + 1) * dx
+    gx, gy, gz = np.meshgrid(i, i, np.arange(1, 2 * m + 2) * dx, indexing="ij")
+    x = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+    x = x[np.linalg.norm(x - [0.0, 0.0, zc], axis=1) <= rs * (1 + 1e-12)]
     monkeypatch.setattr(geometry, "_drop", lambda case: x)
     case = case_of("sessile", n_per_radius, contact_angle, threads=1,
                    extra=["numerics.packing=lattice", "wall.contact_angle_model=static", *extra])
