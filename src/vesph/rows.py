@@ -997,7 +997,9 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
     graw = gsum                 # G of the unturned unit normals (a contact row only)
     contact = sf.contact[i]
     det_min = sf.det_min_contact if contact else opt.det_min
-    rix, riy, riz = raw_unit_normal(sf, i)
+    rix = riy = riz = z         # the unturned unit normal, needed at a contact row only
+    if contact:
+        rix, riy, riz = raw_unit_normal(sf, i)
     for k in range(start[i], start[i + 1]):
         j = nbr[k]
         if j >= n_fluid:
@@ -1032,7 +1034,8 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
 @register_jitable
 def raw_unit_normal(sf, i):
     """The unit vector of sf.normal[i] (n_i of :func:`surface_normal_row`), not turned to the
-    contact angle; (0, 0, 0) where n_i is."""
+    contact angle; (0, 0, 0) where n_i is. (physics.unit_vector, n (1 / |n|), rounds otherwise;
+    the stored sessile results of docs/validation.md were computed with this n / |n|.)"""
     nx = sf.normal[i, 0]
     ny = sf.normal[i, 1]
     nz = sf.normal[i, 2]
