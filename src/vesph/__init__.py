@@ -117,6 +117,9 @@ def _wide_vectors() -> None:
         import llvmlite.binding as llvm
 
         llvm.set_option("", f"-force-vector-width={FORCED_VECTOR_WIDTH}")
+        from .llvm_remarks import install
+
+        install()       # its remark on every loop kept scalar stays off the terminal
         return
     features = _host_cpu_features()
     if "+avx512f" in features:
