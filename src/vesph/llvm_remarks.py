@@ -58,11 +58,9 @@ class QuietRemarks(event.Listener):
 
 
 LISTENER = QuietRemarks()
-_installed = []
 
 
 def install() -> None:
-    """Listen to numba's compilations (once; ``vesph`` calls it where the width is forced)."""
-    if not _installed:
-        event.register("numba:compile", LISTENER)
-        _installed.append(True)
+    """Listen to numba's compilations (``vesph`` calls it once, at import, where the width is
+    forced)."""
+    event.register("numba:compile", LISTENER)

@@ -738,11 +738,17 @@ def add18(a, b):
 
 
 @register_jitable
-def shift_wall_volume(vol, j, n_fluid, wl):
-    """The volume (m^3) with which wall particle j enters the shift's sums where the dry wall
-    carries the gas's pressure (Options.wall_wetted): vol (1 + its wetted share) / 2
-    (:func:`wall_share`), as its pressure pushes (:func:`surface_normal_row`)."""
-    return vol * (like(vol, 1.0) + wall_share(j, n_fluid, wl)) * like(vol, 0.5)
+def shift_wall_volume(vol, j, n_fluid, opt, wl):
+    """The volume (m^3) with which neighbour j, of volume vol, enters the shift's sums: where the
+    dry wall carries the gas's pressure (Options.wall_wetted) a wall particle's vol (1 + its
+    wetted share) / 2 (:func:`wall_share`), as its pressure pushes (:func:`surface_normal_row`);
+    else vol. wl = None (a CPU pass without that option) compiles to vol alone: numba prunes the
+    branch at compile time."""
+    if wl is None:
+        return vol
+    if opt.wall_wetted and j >= n_fluid:
+        return vol * (like(vol, 1.0) + wall_share(j, n_fluid, wl)) * like(vol, 0.5)
+    return vol
 
 
 @register_jitable
@@ -778,10 +784,7 @@ def shifting_row(i, n_fluid, nl, st, geo, ker, opt, wl, shift, field, dr, dphi):
         if r >= support or r == z:
             continue
         gx, gy, gz, fw = shifting_kernel(dx, dy, dz, r, ker)
-        vol = mass / rho[j]
-        if wl is not None:          # pruned where wl is None, at compile time
-            if opt.wall_wetted and j >= n_fluid:
-                vol = shift_wall_volume(vol, j, n_fluid, wl)
+        vol = shift_wall_volume(mass / rho[j], j, n_fluid, opt, wl)
         wx = vol * gx
         wy = vol * gy
         wz = vol * gz

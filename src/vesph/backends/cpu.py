@@ -520,10 +520,7 @@ def shift_pass_half(n_fluid, hl, sbuf, st, geo, ker, mat, opt, wl, shift, field,
                 if r >= support or r == z:
                     continue
                 gx, gy, gz, fw = rows.shifting_kernel(dx, dy, dz, r, ker)
-                vol = mass / rho[j]
-                if wl is not None:      # pruned where wl is None (rows.shifting_row)
-                    if opt.wall_wetted and j >= n_fluid:
-                        vol = rows.shift_wall_volume(vol, j, n_fluid, wl)
+                vol = rows.shift_wall_volume(mass / rho[j], j, n_fluid, opt, wl)
                 wx = vol * gx
                 wy = vol * gy
                 wz = vol * gz
