@@ -156,11 +156,13 @@ def fluid_gradient_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt):
     density diffusion of Molteni & Colagrossi 2009 with opt.delta > 0).
 
     The options enter the neighbour loop as selects, not branches: its body is one straight
-    sequence, which LLVM vectorises across neighbours on the CPU (docs/performance.md)."""
+    sequence, which LLVM vectorises across neighbours on the CPU (docs/performance.md). A pair of
+    the Verlet skin (r >= 2h) is not skipped either: the kernel's gradient is 0 there, so its terms
+    add 0, while a `continue` made LLVM guard each neighbour's loads by a branch per vector lane
+    (the pass took 1.85 times as long on an AVX2 CPU: measured, docs/performance.md)."""
     h = ker.h
     mass = ker.mass
     z = like(h, 0.0)
-    support = like(h, 2.0) * h
     start, nbr = nl
     x = st.x
     v = st.v
@@ -175,9 +177,7 @@ def fluid_gradient_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt):
     d = z
     for k in range(start[i], start[i + 1]):
         j = nbr[k]
-        dx, dy, dz, r = separation(x, i, j, period)
-        if r >= support:   # a pair of the Verlet skin, outside the support
-            continue
+        dx, dy, dz, r = separation(x, i, j, period)   # r >= 2h: every term 0 (no branch)
         dc, lt, mt, gx, gy, gz, vx, vy, vz = gradient_pair(i, j, dx, dy, dz, r, v, rho, ker, opt)
         wall = j >= n_fluid
         dc_wall = continuity_pair(mass, v[i, 0], v[i, 1], v[i, 2], gx, gy, gz)
@@ -781,9 +781,9 @@ def shifting_row(i, n_fluid, nl, st, geo, ker, opt, wl, shift, field, dr, dphi):
     for k in range(start[i], start[i + 1]):
         j = nbr[k]
         dx, dy, dz, r = separation(x, i, j, period)
-        if r >= support or r == z:
-            continue
-        gx, gy, gz, fw = shifting_kernel(dx, dy, dz, r, ker)
+        # no branch (fluid_gradient_row): a pair beyond 2h adds 0, and one at r = 0 is taken at
+        # r = 2h, where the kernel and its gradient are 0
+        gx, gy, gz, fw = shifting_kernel(dx, dy, dz, select(r == z, support, r), ker)
         vol = shift_wall_volume(mass / rho[j], j, n_fluid, opt, wl)
         wx = vol * gx
         wy = vol * gy
