@@ -8,6 +8,9 @@ condition, so that the CPU's pair loops vectorise across neighbours (docs/perfor
 a and b are evaluated. On the GPU it is the conditional expression (a select there too).
 """
 
+import math
+
+import numpy as np
 from numba import types
 from numba.extending import intrinsic, overload
 
@@ -36,3 +39,20 @@ def _select_cpu(c, a, b):
 @overload(select, target="cuda")
 def _select_cuda(c, a, b):
     return lambda c, a, b: a if c else b
+
+
+def floor_of(x):
+    """floor(x): a float of x's type on the CPU (llvm.floor, one instruction for a vector of
+    lanes; math.floor gives an int, whose conversions there and back LLVM does a lane at a time),
+    math.floor's int on the GPU. Wrap it in ``like(x, ...)`` for x's type on every target."""
+    return math.floor(x)
+
+
+@overload(floor_of, target="cpu")
+def _floor_of_cpu(x):
+    return lambda x: np.floor(x)
+
+
+@overload(floor_of, target="cuda")
+def _floor_of_cuda(x):
+    return lambda x: math.floor(x)

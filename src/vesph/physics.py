@@ -24,7 +24,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload, register_jitable
 
-from .branchless import select
+from .branchless import floor_of, select
 from .fastpow import pow_pos
 
 
@@ -720,7 +720,7 @@ def minimum_image(d, period):
     """The difference d (m) along one axis of period ``period`` (m) shifted by whole periods to
     |d| <= period / 2 (the nearest periodic image); ``period`` 0 = not periodic, d unchanged."""
     if period > like(period, 0.0):
-        return d - period * like(d, math.floor(d / period + like(d, 0.5)))
+        return d - period * like(d, floor_of(d / period + like(d, 0.5)))
     return d
 
 
