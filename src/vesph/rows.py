@@ -746,8 +746,9 @@ def shift_wall_volume(vol, j, n_fluid, opt, wl):
     branch at compile time."""
     if wl is None:
         return vol
-    if opt.wall_wetted and j >= n_fluid:
-        return vol * (like(vol, 1.0) + wall_share(j, n_fluid, wl)) * like(vol, 0.5)
+    if opt.wall_wetted:     # the same for every pair: a select for j, not a branch
+        return select(j >= n_fluid, vol * (like(vol, 1.0) + wall_share(max(j, n_fluid), n_fluid,
+                                                                      wl)) * like(vol, 0.5), vol)
     return vol
 
 
@@ -896,12 +897,12 @@ def shift_tau_guarded(i, tau, dphi, mat):
 @register_jitable
 def wall_share(j, n_fluid, wl):
     """The wetted share (wl.wet, rows.wall_on_row) of wall particle j: its own for a wall-on
-    particle, its wall-on particle's (wl.link) for a wall-out one."""
+    particle, its wall-on particle's (wl.link) for a wall-out one. A select, not a branch (the
+    loops that call it vectorise); it reads wl.link for a wall-on j too, at a clamped index
+    (the improved wall, the only one with wetted shares, has wall.layers >= 1 wall-out layers)."""
     k = j - n_fluid
-    n_on = wl.wet.shape[0]
-    if k >= n_on:
-        k = wl.link[k - n_on] - n_fluid
-    return wl.wet[k]
+    out = k - wl.wet.shape[0]
+    return wl.wet[select(out >= 0, wl.link[max(out, 0)] - n_fluid, k)]
 
 
 @register_jitable
@@ -928,24 +929,26 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
     wx = z
     wy = z
     wz = z
-    near_wall = False
+    near = z                    # 1 where a wall particle lies within sf.wall_reach
     for k in range(start[i], start[i + 1]):
+        # no branch (fluid_gradient_row): a pair beyond 2h adds 0, one at r = 0 is taken at 2h
         j = nbr[k]
         dx, dy, dz, r = separation(x, i, j, period)
-        if r >= support or not r > z:
-            continue
-        gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
+        gx, gy, gz = kernel_gradient(dx, dy, dz, select(r == z, support, r), h)
         vol = ker.mass / rho[j]
-        if j >= n_fluid:
-            wx -= vol * gx
-            wy -= vol * gy
-            wz -= vol * gz
-            near_wall = near_wall or r < sf.wall_reach
-            if sf.wetted:   # the wall's pressure push is (1 + share) / 2 of the fluid's
-                vol *= like(h, 0.5) * (like(h, 1.0) + wall_share(j, n_fluid, wl))
+        wall = j >= n_fluid
+        fw = like(h, wall)
+        wx -= fw * vol * gx
+        wy -= fw * vol * gy
+        wz -= fw * vol * gz
+        near = max(near, like(h, wall & (r < sf.wall_reach) & (r > z)))
+        if sf.wetted:   # the wall's pressure push is (1 + share) / 2 of the fluid's
+            vol = select(wall, vol * like(h, 0.5) * (like(h, 1.0) + wall_share(
+                max(j, n_fluid), n_fluid, wl)), vol)
         nx -= vol * gx
         ny -= vol * gy
         nz -= vol * gz
+    near_wall = near > z
     sf.normal[i, 0] = nx
     sf.normal[i, 1] = ny
     sf.normal[i, 2] = nz
@@ -1004,21 +1007,20 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
     if contact:
         rix, riy, riz = raw_unit_normal(sf, i)
     for k in range(start[i], start[i + 1]):
+        # no branch (fluid_gradient_row): a wall neighbour, one without a normal, one beyond 2h
+        # or at r = 0 add 0 (its volume times 0; the kernel's gradient at 2h). sf.unit has fluid
+        # rows only: a wall neighbour reads the last one's (times 0)
         j = nbr[k]
-        if j >= n_fluid:
-            continue
-        if u[j, 0] == z and u[j, 1] == z and u[j, 2] == z:
-            continue
+        jf = min(j, n_fluid - 1)
         dx, dy, dz, r = separation(x, i, j, period)
-        if r >= support or not r > z:
-            continue
-        gx, gy, gz = kernel_gradient(dx, dy, dz, r, h)
-        vol = ker.mass / rho[j]
-        gsum = add9(gsum, velocity_gradient_pair(vol, u[j, 0] - ux, u[j, 1] - uy, u[j, 2] - uz,
+        gx, gy, gz = kernel_gradient(dx, dy, dz, select(r == z, support, r), h)
+        has_normal = (u[jf, 0] != z) | (u[jf, 1] != z) | (u[jf, 2] != z)
+        vol = ker.mass / rho[j] * like(h, (j < n_fluid) & has_normal)
+        gsum = add9(gsum, velocity_gradient_pair(vol, u[jf, 0] - ux, u[jf, 1] - uy, u[jf, 2] - uz,
                                                  gx, gy, gz))
         asum = add9(asum, velocity_gradient_pair(vol, -dx, -dy, -dz, gx, gy, gz))
         if contact:
-            rjx, rjy, rjz = raw_unit_normal(sf, j)
+            rjx, rjy, rjz = raw_unit_normal(sf, jf)
             graw = add9(graw, velocity_gradient_pair(vol, rjx - rix, rjy - riy, rjz - riz,
                                                      gx, gy, gz))
     g = corrected_gradient(gsum[0], gsum[1], gsum[2], gsum[3], gsum[4], gsum[5], gsum[6],
