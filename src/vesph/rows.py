@@ -474,8 +474,9 @@ def pair_acceleration(i, j, dx, dy, dz, r, n_fluid, v, rho, p, s, R, has_tension
 def pair_acceleration_g(i, j, dx, dy, dz, gx, gy, gz, fn, n_fluid, v, rho, p, s, R, ker, mat,
                         opt):
     """:func:`pair_acceleration` with grad_i W_ij = (gx, gy, gz) and the artificial stress factor
-    fn (f_ij^n of eq. 13, or 0 where neither particle has tension) given. The options are
-    selects, not branches (it vectorises: :func:`fluid_gradient_row`)."""
+    fn (f_ij^n of eq. 13, or 0 where neither particle has tension) given. The terms that an option
+    or a wall neighbour turns off are branches: no CPU loop that calls it vectorises (the
+    half-pair passes scatter; the full-list pass is the GPU's)."""
     h = ker.h
     z = like(h, 0.0)
     wall = j >= n_fluid
@@ -483,9 +484,12 @@ def pair_acceleration_g(i, j, dx, dy, dz, gx, gy, gz, fn, n_fluid, v, rho, p, s,
     vy = v[i, 1] - v[j, 1]
     vz = v[i, 2] - v[j, 2]
     # s holds -p/rho^2 on its diagonal; replacing p by max(p, 0) adds min(p, 0)/rho^2 (a wall
-    # neighbour's, without opt.wall_tension; a product with the flag: a branch stops vectorising)
-    dp = (min(p[i], z) / (rho[i] * rho[i]) + min(p[j], z) / (rho[j] * rho[j])) * like(
-        h, wall & (not opt.wall_tension))
+    # neighbour's, without opt.wall_tension). A branch, like the Laplacian solvent's below: the
+    # CPU's momentum pass is scalar (its pairs scatter), and the branches skip 4 divisions a pair
+    # (the pass 48 -> 42 ms, one thread, dx = 5e-4; the same bits)
+    dp = z
+    if wall and not opt.wall_tension:
+        dp = min(p[i], z) / (rho[i] * rho[i]) + min(p[j], z) / (rho[j] * rho[j])
     # -m Pi grad W is the pressure-like term of an isotropic A = -Pi I (0 with opt.alpha = 0); a
     # wall neighbour moves with its own velocity 0 there with numerics.wall_velocity_continuity = "wall"
     own = opt.wall_own_velocity & wall
@@ -499,10 +503,12 @@ def pair_acceleration_g(i, j, dx, dy, dz, gx, gy, gz, fn, n_fluid, v, rho, p, s,
                       pair_stress(s[i, 4], s[j, 4], R[i, 4], R[j, 4], fn),
                       pair_stress(s[i, 5], s[j, 5], R[i, 5], R[j, 5], fn),
                       gx, gy, gz)
-    # the Laplacian solvent (0 without opt.solvent_laplacian: eta times the flag)
-    f = laplacian_viscosity_pair(ker.mass, mat.eta_s * like(h, opt.solvent_laplacian), h, rho[i],
-                                 rho[j], dx, dy, dz, gx, gy, gz)
-    return a[0] + f * vx, a[1] + f * vy, a[2] + f * vz
+    # the Laplacian solvent (numerics.solvent_viscosity = "laplacian" only)
+    if opt.solvent_laplacian:
+        f = laplacian_viscosity_pair(ker.mass, mat.eta_s, h, rho[i], rho[j], dx, dy, dz, gx, gy,
+                                     gz)
+        return a[0] + f * vx, a[1] + f * vy, a[2] + f * vz
+    return a
 
 
 @register_jitable
