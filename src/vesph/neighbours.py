@@ -487,11 +487,15 @@ def half_pair_list(n_fluid, start, nbr, n_chunks):
         hstart[i + 1] = hstart[i] + counts[i]
     hnbr = np.empty(hstart[n_fluid], np.int32)
     for i in nb.prange(n_fluid):
+        # without a branch on j > i (half the pairs, at random: it was mispredicted often): each
+        # neighbour is written to the next free place of the row, which only a kept one keeps
         q = hstart[i]
+        end = hstart[i + 1]
         for k in range(start[i], start[i + 1]):
-            if nbr[k] > i:
-                hnbr[q] = nbr[k]
-                q += 1
+            j = nbr[k]
+            if q < end:
+                hnbr[q] = j
+            q += np.int64(j > i)
     # chunk ch starts at the first row with at least ch / n_chunks of the pairs before it
     bounds = np.empty(n_chunks + 1, np.int64)
     total = hstart[n_fluid]
