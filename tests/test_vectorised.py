@@ -14,6 +14,7 @@ import numba
 import numpy as np
 import pytest
 
+from vesph import rows
 from vesph.backends import cpu
 from vesph.bench import bench_case
 from vesph.simulation import Simulation
@@ -92,6 +93,55 @@ def test_shift_loop_vectorises(sim):
     ir = _ir_of(cpu.shift_pass, s.n_fluid, b.nl, s.st, s.geo, s.ker, s.mat, s.opt, None, s.shift, field,
                 s.dr, s.dphi, s.periodic)
     assert VECTOR.search(ir)
+
+
+# a vector lane's load under a branch: LLVM's name for the block of such a load (scalarised,
+# where the CPU's gathers are emulated, as on AVX2; AVX-512 has masked gathers instead)
+PREDICATED_LOAD = re.compile(r"pred\.load\.if")
+
+
+def _fluid_gradient_rows(n_fluid, nl, st, rt, geo, ker, mat, opt):
+    """The gradient pass's fluid rows alone (its wall rows keep their branches: few have pairs)."""
+    for i in range(n_fluid):
+        rows.fluid_gradient_row(i, n_fluid, nl, st, rt, geo, ker, mat, opt)
+
+
+@gathers_vectorise
+def test_pair_loops_load_without_a_branch(sim):
+    """The gradient's fluid rows and the shift load every listed neighbour's values unguarded: with
+    an early exit for the Verlet skin's pairs, LLVM guarded each lane's loads by a branch, and the
+    two passes took 1.9 and 1.8 times as long on an AVX2 CPU (docs/performance.md, "Today").
+    That code's IR held 592 and 152 such blocks (measured); a `continue` back in either
+    loop brings them back."""
+    s, b = sim, sim.backend
+    field = s.tau if not s.shift_field.shape[0] else s.shift_field
+    grad = _ir_of(numba.njit(_fluid_gradient_rows), s.n_fluid, b.nl, s.st, s.rt, s.geo, s.ker,
+                  s.mat, s.opt)
+    shift = _ir_of(cpu.shift_pass, s.n_fluid, b.nl, s.st, s.geo, s.ker, s.mat, s.opt, None,
+                   s.shift, field, s.dr, s.dphi, s.periodic)
+    assert VECTOR.search(grad) and VECTOR.search(shift)
+    assert not PREDICATED_LOAD.search(grad)
+    assert not PREDICATED_LOAD.search(shift)
+
+
+def test_a_predicated_load_is_caught():
+    """The check can fail: a gathering sum that skips some of its pairs has branch-guarded loads
+    where the gathers are emulated (the early exit's loads), and none without the exit."""
+    def skipping(a, b, idx):
+        t = 0.0
+        for k in range(idx.shape[0]):
+            j = idx[k]
+            if a[j] > 0.5:
+                continue
+            t += b[j] * 2.0
+        return t
+
+    a, idx = np.random.default_rng(1).random(101), np.arange(100)
+    f = numba.njit(error_model="numpy", fastmath=cpu.VECTOR_MATH)(skipping)
+    f(a, a, idx)
+    ir = "".join(f.inspect_llvm().values())
+    if VECTOR.search(ir) and "llvm.masked.gather" not in ir:
+        assert PREDICATED_LOAD.search(ir)
 
 
 def test_pair_cache_loop_vectorises(sim):
