@@ -111,8 +111,8 @@ def test_pair_loops_load_without_a_branch(sim):
     """The gradient's fluid rows and the shift load every listed neighbour's values unguarded: with
     an early exit for the Verlet skin's pairs, LLVM guarded each lane's loads by a branch, and the
     two passes took 1.9 and 1.8 times as long on an AVX2 CPU (docs/performance.md, "Today").
-    That code's IR held 592 and 152 such blocks (measured); a `continue` back in either
-    loop brings them back."""
+    That code's gradient pass (fluid and wall rows) held 592 such blocks and its shift pass 152
+    (measured); a `continue` back in either loop brings them back."""
     s, b = sim, sim.backend
     field = s.tau if not s.shift_field.shape[0] else s.shift_field
     grad = _ir_of(numba.njit(_fluid_gradient_rows), s.n_fluid, b.nl, s.st, s.rt, s.geo, s.ker,
