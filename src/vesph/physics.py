@@ -87,6 +87,14 @@ def kernel_dwdr(r, h):
 
 
 @register_jitable
+def pair_distance(r, h):
+    """r (m), or 2h where r = 0 (two particles on one point): there the kernel, its gradient and
+    so every pair term are 0, without a branch in the pair loop (grad W = dW/dr x_ij / r is 0 / 0
+    at r = 0). The loops that do not skip the Verlet skin's pairs take it (rows.shifting_row)."""
+    return select(r == like(r, 0.0), like(r, 2.0) * h, r)
+
+
+@register_jitable
 def kernel_gradient(dx, dy, dz, r, h):
     """grad_i W_ij for x_ij = (dx, dy, dz) at distance r > 0, in 1/m^4."""
     f = kernel_dwdr(r, h) / r

@@ -29,7 +29,7 @@ from .physics import (laplacian_viscosity_pair, add9, artificial_stress, artific
                       total_stress, velocity_gradient_pair, wall_shepard_pressure, wetted_share, hydrostatic_density_step,
                       contact_angle_normal, contact_line_speed, dynamic_contact_angle,
                       contact_curvature, surface_curvature, surface_tension_acceleration,
-                      unit_vector)
+                      unit_vector, pair_distance)
 from .physics import (fene_cr_conformation, fene_cr_log_source, fene_cr_stress_rate,
                       fene_p_conformation, fene_p_log_source, fene_p_stress_rate,
                       giesekus_log_source, giesekus_stress_rate, log_conformation_rate,
@@ -744,17 +744,24 @@ def add18(a, b):
 
 
 @register_jitable
+def wall_push_volume(vol, j, n_fluid, wl):
+    """The volume (m^3) with which neighbour j, of volume vol, pushes where the dry wall carries
+    the gas's pressure: a wall particle's vol (1 + its wetted share) / 2 (:func:`wall_share`), a
+    fluid particle's vol. A select, not a branch (the loops that call it vectorise)."""
+    return select(j >= n_fluid, vol * (like(vol, 1.0) + wall_share(j, n_fluid, wl)) * like(vol, 0.5),
+                  vol)
+
+
+@register_jitable
 def shift_wall_volume(vol, j, n_fluid, opt, wl):
-    """The volume (m^3) with which neighbour j, of volume vol, enters the shift's sums: where the
-    dry wall carries the gas's pressure (Options.wall_wetted) a wall particle's vol (1 + its
-    wetted share) / 2 (:func:`wall_share`), as its pressure pushes (:func:`surface_normal_row`);
-    else vol. wl = None (a CPU pass without that option) compiles to vol alone: numba prunes the
-    branch at compile time."""
+    """The volume (m^3) with which neighbour j, of volume vol, enters the shift's sums: with
+    Options.wall_wetted :func:`wall_push_volume`, as in :func:`surface_normal_row`; else vol.
+    wl = None (a CPU pass without that option) compiles to vol alone: numba prunes the branch at
+    compile time."""
     if wl is None:
         return vol
-    if opt.wall_wetted:     # the same for every pair: a select for j, not a branch
-        return select(j >= n_fluid, vol * (like(vol, 1.0) + wall_share(max(j, n_fluid), n_fluid,
-                                                                      wl)) * like(vol, 0.5), vol)
+    if opt.wall_wetted:     # the same for every pair: a branch outside the pair's selects
+        return wall_push_volume(vol, j, n_fluid, wl)
     return vol
 
 
@@ -776,7 +783,6 @@ def shifting_row(i, n_fluid, nl, st, geo, ker, opt, wl, shift, field, dr, dphi):
     terms: :func:`shifting_sums_pair`, :func:`field_gradient_pair`."""
     mass = ker.mass
     z = like(ker.h, 0.0)
-    support = like(ker.h, 2.0) * ker.h
     start, nbr = nl
     x = st.x
     rho = st.rho
@@ -788,9 +794,8 @@ def shifting_row(i, n_fluid, nl, st, geo, ker, opt, wl, shift, field, dr, dphi):
     for k in range(start[i], start[i + 1]):
         j = nbr[k]
         dx, dy, dz, r = separation(x, i, j, period)
-        # no branch (fluid_gradient_row): a pair beyond 2h adds 0, and one at r = 0 is taken at
-        # r = 2h, where the kernel and its gradient are 0
-        gx, gy, gz, fw = shifting_kernel(dx, dy, dz, select(r == z, support, r), ker)
+        # no branch (fluid_gradient_row): a pair beyond 2h adds 0, one at r = 0 too (pair_distance)
+        gx, gy, gz, fw = shifting_kernel(dx, dy, dz, pair_distance(r, ker.h), ker)
         vol = shift_wall_volume(mass / rho[j], j, n_fluid, opt, wl)
         wx = vol * gx
         wy = vol * gy
@@ -904,9 +909,10 @@ def shift_tau_guarded(i, tau, dphi, mat):
 def wall_share(j, n_fluid, wl):
     """The wetted share (wl.wet, rows.wall_on_row) of wall particle j: its own for a wall-on
     particle, its wall-on particle's (wl.link) for a wall-out one. A select, not a branch (the
-    loops that call it vectorise); it reads wl.link for a wall-on j too, at a clamped index
-    (the improved wall, the only one with wetted shares, has wall.layers >= 1 wall-out layers)."""
-    k = j - n_fluid
+    loops that call it vectorise), so it reads both arrays for any j, at clamped indices: a fluid
+    j reads wall-on row 0 (its caller's select drops it), a wall-on j wl.link[0] (the improved
+    wall, the only one with wetted shares, has wall.layers >= 1 wall-out layers)."""
+    k = max(j - n_fluid, 0)
     out = k - wl.wet.shape[0]
     return wl.wet[select(out >= 0, wl.link[max(out, 0)] - n_fluid, k)]
 
@@ -924,7 +930,6 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
     such a contact row."""
     h = ker.h
     z = like(h, 0.0)
-    support = like(h, 2.0) * h
     start, nbr = nl
     x = st.x
     rho = st.rho
@@ -937,10 +942,10 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
     wz = z
     near = z                    # 1 where a wall particle lies within sf.wall_reach
     for k in range(start[i], start[i + 1]):
-        # no branch (fluid_gradient_row): a pair beyond 2h adds 0, one at r = 0 is taken at 2h
+        # no branch (fluid_gradient_row): a pair beyond 2h adds 0, one at r = 0 too (pair_distance)
         j = nbr[k]
         dx, dy, dz, r = separation(x, i, j, period)
-        gx, gy, gz = kernel_gradient(dx, dy, dz, select(r == z, support, r), h)
+        gx, gy, gz = kernel_gradient(dx, dy, dz, pair_distance(r, h), h)
         vol = ker.mass / rho[j]
         wall = j >= n_fluid
         fw = like(h, wall)
@@ -949,8 +954,7 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
         wz -= fw * vol * gz
         near = max(near, like(h, wall & (r < sf.wall_reach) & (r > z)))
         if sf.wetted:   # the wall's pressure push is (1 + share) / 2 of the fluid's
-            vol = select(wall, vol * like(h, 0.5) * (like(h, 1.0) + wall_share(
-                max(j, n_fluid), n_fluid, wl)), vol)
+            vol = wall_push_volume(vol, j, n_fluid, wl)
         nx -= vol * gx
         ny -= vol * gy
         nz -= vol * gz
@@ -998,7 +1002,6 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
     if ux == z and uy == z and uz == z:
         sf.kappa[i] = z
         return
-    support = like(h, 2.0) * h
     start, nbr = nl
     x = st.x
     rho = st.rho
@@ -1014,12 +1017,12 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
         rix, riy, riz = raw_unit_normal(sf, i)
     for k in range(start[i], start[i + 1]):
         # no branch (fluid_gradient_row): a wall neighbour, one without a normal, one beyond 2h
-        # or at r = 0 add 0 (its volume times 0; the kernel's gradient at 2h). sf.unit has fluid
-        # rows only: a wall neighbour reads the last one's (times 0)
+        # or at r = 0 add 0 (its volume times 0; pair_distance). sf.unit has fluid rows only: a
+        # wall neighbour reads the last one's (times 0)
         j = nbr[k]
         jf = min(j, n_fluid - 1)
         dx, dy, dz, r = separation(x, i, j, period)
-        gx, gy, gz = kernel_gradient(dx, dy, dz, select(r == z, support, r), h)
+        gx, gy, gz = kernel_gradient(dx, dy, dz, pair_distance(r, h), h)
         has_normal = (u[jf, 0] != z) | (u[jf, 1] != z) | (u[jf, 2] != z)
         vol = ker.mass / rho[j] * like(h, (j < n_fluid) & has_normal)
         gsum = add9(gsum, velocity_gradient_pair(vol, u[jf, 0] - ux, u[jf, 1] - uy, u[jf, 2] - uz,
