@@ -140,8 +140,9 @@ def test_a_predicated_load_is_caught():
     f = numba.njit(error_model="numpy", fastmath=cpu.VECTOR_MATH)(skipping)
     f(a, a, idx)
     ir = "".join(f.inspect_llvm().values())
-    if VECTOR.search(ir) and "llvm.masked.gather" not in ir:
-        assert PREDICATED_LOAD.search(ir)
+    if not VECTOR.search(ir) or "llvm.masked.gather" in ir:
+        pytest.skip("here the loop stays scalar or gathers with masks: no lane's load is guarded")
+    assert PREDICATED_LOAD.search(ir)
 
 
 def test_pair_cache_loop_vectorises(sim):
