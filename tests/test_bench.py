@@ -99,3 +99,24 @@ def test_bench_rate_is_kept_for_info(tmp_path, monkeypatch):
     rows[0]["host"] = "elsewhere"
     path.write_text(json.dumps(rows))
     assert estimate_rate(case)[0] == NOMINAL_RATE
+
+
+def test_warmup_runs_on_to_the_first_rebuild(monkeypatch):
+    """The timed steps start after the neighbour list's first rebuild, which compiles its builder
+    for a second signature (12 s on a cold cache): in the timed steps it made the phase table's
+    neighbour column 30 times too large (a bench of drop-newtonian at dx = 1e-3, 24 December)."""
+    from vesph import bench, simulation
+
+    seen = []
+    step = simulation.Simulation.step
+
+    def recording_step(self):
+        if self.profile and not seen:
+            seen.append((self.step_count, self.n_neighbour_builds))
+        step(self)
+
+    monkeypatch.setattr(simulation.Simulation, "step", recording_step)
+    bench.run_bench("drop-newtonian", DX, steps=2, repeat=1, warmup=1,
+                    overrides=["numerics.threads=1"])
+    ((first_timed_step, builds),) = seen
+    assert builds >= 2 and first_timed_step > 1

@@ -2,9 +2,10 @@
 
 A benchmark case is a preset with the drop started just above the wall (centre at D/2 + 2 dx) with
 the preset's velocity, so that the wall takes part from the first step. After ``warmup`` steps
-(JIT compilation, first neighbour list) ``repeat`` blocks of ``steps`` full steps are timed: every
-pass, the neighbour-list rebuilds and integration, with the history diagnostics and the health
-check at the runner's rate (every ``runner.HEALTH_EVERY`` steps). The figure reported is the
+(JIT compilation, first neighbour list) and on to the list's first rebuild (at most
+``WARMUP_REBUILD_STEPS`` more), ``repeat`` blocks of ``steps`` full steps are timed: every pass,
+the neighbour-list rebuilds and integration, with the history diagnostics and the health check
+at the runner's rate (every ``runner.HEALTH_EVERY`` steps). The figure reported is the
 median block's fluid-particle-steps/s. The time per phase comes from timing each pass of the steps
 themselves (:attr:`vesph.simulation.Simulation.profile`: the passes of :mod:`vesph.scheme` and
 the kicks and drift), so the phases add up to the step and "other" is what is left (the
@@ -55,6 +56,9 @@ class BenchResult:
     extra: dict = field(default_factory=dict)
 
 
+WARMUP_REBUILD_STEPS = 500   # at most this many more warm-up steps, waiting for the first rebuild
+
+
 def bench_case(name, dx, overrides=()):
     """The case ``name`` at spacing dx with the drop just above the wall (see the module docstring),
     on the CPU (benchmarks/gpu_bench.py times the CUDA backend)."""
@@ -93,6 +97,13 @@ def run_bench(name="drop-ptt", dx=1e-3, steps=100, repeat=3, warmup=10, override
     case = bench_case(name, dx, overrides)
     sim = simulation.Simulation(case)
     _steps(sim, warmup, HEALTH_EVERY)
+    # and on to the first rebuild: it compiles the list's builder for a second signature (the
+    # previous list's row lengths as a hint), 12 s on a cold cache, which had fallen in the timed
+    # steps and made their phase table's mean (not the median rate) wrong
+    for _ in range(WARMUP_REBUILD_STEPS):
+        if sim.n_neighbour_builds >= 2:
+            break
+        _steps(sim, 1, HEALTH_EVERY)
     rates, block_s, block_cpu = [], [], []
     builds0 = sim.n_neighbour_builds
     sim.profile, sim.timings = True, {}
