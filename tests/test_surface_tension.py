@@ -420,3 +420,16 @@ def test_dry_wall_weighs_the_shift_as_its_pressure_pushes(monkeypatch, half_pair
     moved = d > 0.02        # the wall under the drop is wetted: share rho0 / rho, near 1
     assert d.max() > 0.1 and moved.sum() > 20
     assert np.all((r[moved] > rs - 3 * sim.h) & (x[moved, 2] < 2.5 * dx))
+
+
+def test_the_n2_modes_stiffness_converges_to_the_continuums():
+    """The n = 2 mode's restoring force of the discrete drop at rest (a spheroid of the sphere's
+    volume, vesph.validation.capillary.mode_stiffness) against -sigma dA/ds: measured 0.812-0.816
+    at R / dx = 8 and 0.887-0.897 at 12 for s = +-0.02, +-0.04, 0.925-0.974 at 20 (24 December).
+    Its square root, 0.90 and 0.94, is most of the oscillation's frequency deficit (9.3% and 7.2%
+    low, docs/validation.md case 8): the surface force itself, not only the artificial viscosity."""
+    from vesph.validation.capillary import mode_stiffness
+    coarse = [mode_stiffness(8, s, threads=1)["ratio"] for s in (-0.02, 0.02)]
+    fine = mode_stiffness(12, 0.02, threads=1)["ratio"]
+    assert all(0.78 < r < 0.85 for r in coarse)
+    assert 0.86 < fine < 0.93 and fine > max(coarse) + 0.04

@@ -158,6 +158,54 @@ def oscillation(n_per_radius, threads=0):
             "t": t, "series": q}
 
 
+def spheroid_area(a, c):
+    """The area (m^2) of the spheroid of semi-axes a, a, c (m)."""
+    if abs(c - a) <= 1e-12 * a:
+        return 4 * math.pi * a * a
+    if c > a:
+        e = math.sqrt(1 - a * a / (c * c))
+        return 2 * math.pi * a * a * (1 + c / (a * e) * math.asin(e))
+    e = math.sqrt(1 - c * c / (a * a))
+    return 2 * math.pi * a * a * (1 + (1 - e * e) / e * math.atanh(e))
+
+
+def _mode_map(s):
+    """The volume-preserving map of the n = 2 mode, x -> (x (1 - s), y (1 - s), z (1 + 2 s)) / k
+    (k^3 = (1 - s)^2 (1 + 2 s)): the three factors."""
+    k = ((1 - s) ** 2 * (1 + 2 * s)) ** (1 / 3)
+    return np.array([1 - s, 1 - s, 1 + 2 * s]) / k
+
+
+def mode_stiffness(n_per_radius, s=0.02, threads=0):
+    """The n = 2 mode's restoring force of the discrete drop at rest, against the continuum's.
+
+    The oscillation's drop (:func:`case_of`) is deformed by :func:`_mode_map` at amplitude s (the
+    sphere into a spheroid of the same volume), at rest with the Laplace density of 2 sigma / R
+    everywhere; its rates give G = sum_i m dv_i . dx_i/ds, the generalised force of the mode
+    (viscosity and the artificial viscosity are 0 at rest, and a uniform pressure does no work on
+    a map that keeps the volume). The continuum's is -sigma dA/ds of the spheroid. Their ratio is
+    the mode's stiffness relative to the continuum's, whose square root the frequency follows
+    (Lamb's omega^2 is that stiffness over the mode's inertia). Returns a dict with ``ratio``."""
+    from ..physics import eos_density
+
+    sim = Simulation(case_of("oscillation", n_per_radius, threads=threads))
+    nf = sim.n_fluid
+    c0 = np.array(sim.case.drop.center)
+    x0 = sim.x[:nf] - c0
+    sim.x[:nf] = x0 * _mode_map(s) + c0
+    sim.v[:nf] = 0.0
+    sim.rho[:nf] = eos_density(2 * SIGMA / R, sim.case.fluid.rho0, sim.case.numerics.sound_speed)
+    sim.backend.neighbours(force=True)
+    sim.compute_rates()
+    d = 1e-6
+    dxds = x0 * (_mode_map(s + d) - _mode_map(s - d)) / (2 * d)
+    g = float(sim.mass * (sim.dv[:nf] * dxds).sum())
+    (ap, _, cp), (am, _, cm) = R * _mode_map(s + d), R * _mode_map(s - d)
+    g_continuum = -SIGMA * (spheroid_area(ap, cp) - spheroid_area(am, cm)) / (2 * d)
+    return {"case": "stiffness", "R/dx": n_per_radius, "s": s, "G": g, "G_continuum": g_continuum,
+            "ratio": g / g_continuum}
+
+
 FIT_END = 15e-3     # s: the fit's window (at R / dx = 12 the drop deformed growingly after 16 ms)
 
 
