@@ -195,8 +195,7 @@ def mode_stiffness(n_per_radius, s=0.02, threads=0):
     sim.x[:nf] = x0 * _mode_map(s) + c0
     sim.v[:nf] = 0.0
     sim.rho[:nf] = eos_density(2 * SIGMA / R, sim.case.fluid.rho0, sim.case.numerics.sound_speed)
-    sim.backend.neighbours(force=True)
-    sim.compute_rates()
+    sim.compute_rates()         # its neighbours pass rebuilds the list where the map moved far
     d = 1e-6
     dxds = x0 * (_mode_map(s + d) - _mode_map(s - d)) / (2 * d)
     g = float(sim.mass * (sim.dv[:nf] * dxds).sum())
