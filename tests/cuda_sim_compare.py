@@ -125,6 +125,7 @@ def compare(preset, extra, precision, n_steps=3):
     cpu = Simulation(_case(preset, extra, "cpu"))
     gpu = Simulation(_case(preset, extra, "cuda"))
     assert cpu.x.dtype == gpu.backend.st.x.dtype == gpu.x.dtype == np.dtype(precision)
+    gpu.sync_host()     # the state the device's first rate evaluation left (kbar), then perturbed
     for sim in (cpu, gpu):
         perturb(sim)
     cpu.update_neighbours(force=True)

@@ -111,7 +111,8 @@ def test_checkpoint_restore_is_bitwise(tmp_path, precision, extra):
     """N steps, checkpoint to HDF5, restore in a new Simulation, N more == 2N steps straight;
     a float32 run's checkpoint holds float32 arrays (as in memory) and says so. With surface
     tension too (its normals and curvature are scratch of each rate evaluation, not state; the
-    wall's wetted shares are, since the next step's shift reads them: dataset 'wet')."""
+    wall's wetted shares are, since the next step's shift reads them: dataset 'wet'; and the
+    followed curvature, which the next curvature pass reads: dataset 'kbar')."""
     case = load_case("drop-oldroyd-b", RUN + [f"numerics.precision={precision}", *extra])
     n = 100
     a = vesph.Simulation(case)
@@ -131,6 +132,8 @@ def test_checkpoint_restore_is_bitwise(tmp_path, precision, extra):
     for name in STATE:
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     assert b.n_neighbour_builds == a.n_neighbour_builds
+    assert ("kbar" in ck.arrays) == bool(extra)
+    assert np.array_equal(a.sf.kbar, b.sf.kbar)
 
 
 def _killed_at(cmd, step, out):

@@ -98,8 +98,13 @@ def test_contact_line_speed_is_the_velocity_along_the_wall():
 
 def test_surface_curvature_follows_a_sphere_outward():
     # the mean curvature 2 / r at r = 0.9 mm, taken 0.1 mm out: 2 / 1 mm; concave likewise
-    assert surface_curvature(2.0 / 0.9e-3, 0.1e-3) == pytest.approx(2.0 / 1e-3, rel=1e-12)
-    assert surface_curvature(-2.0 / 1.1e-3, 0.1e-3) == pytest.approx(-2.0 / 1e-3, rel=1e-12)
+    k, kc = 2.0 / 0.9e-3, -2.0 / 1.1e-3
+    assert surface_curvature(k, 0.1e-3, k) == pytest.approx(2.0 / 1e-3, rel=1e-12)
+    assert surface_curvature(kc, 0.1e-3, kc) == pytest.approx(-2.0 / 1e-3, rel=1e-12)
+    # a change of kappa with the followed kbar held: slope 1 / (1 + d kbar / 2), not its square
+    dk = 1e-3 * k
+    slope = (surface_curvature(k + dk, 0.1e-3, k) - surface_curvature(k, 0.1e-3, k)) / dk
+    assert slope == pytest.approx(0.9, rel=1e-9)
 
 
 def test_curvature_of_the_packed_sphere_at_its_surface():
@@ -424,12 +429,56 @@ def test_dry_wall_weighs_the_shift_as_its_pressure_pushes(monkeypatch, half_pair
 
 def test_the_n2_modes_stiffness_converges_to_the_continuums():
     """The n = 2 mode's restoring force of the discrete drop at rest (a spheroid of the sphere's
-    volume, vesph.validation.capillary.mode_stiffness) against -sigma dA/ds: measured 0.812-0.816
-    at R / dx = 8 and 0.887-0.897 at 12 for s = +-0.02, +-0.04, 0.925-0.974 at 20 (24 December).
-    Its square root, 0.90 and 0.94, is most of the oscillation's frequency deficit (9.3% and 7.2%
-    low, docs/validation.md case 8): the surface force itself, not only the artificial viscosity."""
+    volume, vesph.validation.capillary.mode_stiffness) against -sigma dA/ds. The deformation is
+    sudden, so the followed curvature (numerics.curvature_memory) keeps the sphere's denominator:
+    0.954 / 0.964 at R / dx = 8 (s = -0.02 / +0.02) and 0.9995 at 12 (24 December). With each
+    step's own curvature (curvature_memory = 0) they were 0.812-0.816 and 0.887-0.897, whose
+    square roots were the oscillation's 9.3% and 7.2% deficit (docs/validation.md case 8)."""
     from vesph.validation.capillary import mode_stiffness
     coarse = [mode_stiffness(8, s, threads=1)["ratio"] for s in (-0.02, 0.02)]
     fine = mode_stiffness(12, 0.02, threads=1)["ratio"]
-    assert all(0.78 < r < 0.85 for r in coarse)
-    assert 0.86 < fine < 0.93 and fine > max(coarse) + 0.04
+    assert all(0.93 < r < 0.99 for r in coarse)
+    assert 0.98 < fine < 1.02 and fine > max(coarse) + 0.02
+    old = mode_stiffness(8, 0.02, threads=1, extra=("numerics.curvature_memory=0",))["ratio"]
+    assert 0.78 < old < 0.85
+
+
+def test_the_followed_curvature_relaxes_over_its_capillary_times():
+    """physics.followed_curvature: one step moves kbar by dt / (c sqrt(rho0 / (sigma k^3))) of the
+    way (k the larger curvature); n steps at a held kappa leave (1 - a)^n of the gap; no history
+    (kbar = 0) or no memory (rate 1e30, c = 0) gives kappa itself, bit for bit."""
+    from vesph.physics import followed_curvature
+    sigma, rho0, c, dt = 0.07, 1000.0, 20.0, 1e-6
+    rate = dt * math.sqrt(sigma / rho0) / c
+    kappa, kbar = 2500.0, 2000.0
+    a = dt / (c * math.sqrt(rho0 / (sigma * kappa ** 3)))
+    assert followed_curvature(kbar, kappa, rate) == pytest.approx(kbar + a * (kappa - kbar), rel=1e-14)
+    k = kbar
+    for _ in range(1000):
+        k = followed_curvature(k, kappa, rate)
+    assert kappa - k == pytest.approx((1 - a) ** 1000 * (kappa - kbar), rel=1e-9)
+    # concave (kappa < 0) alike; a shrinking curvature is followed at the larger one's rate
+    assert followed_curvature(-kbar, -kappa, rate) == pytest.approx(-(kbar + a * (kappa - kbar)), rel=1e-14)
+    assert followed_curvature(kappa, kbar, rate) == pytest.approx(kappa - a * (kappa - kbar), rel=1e-14)
+    assert followed_curvature(0.0, 1234.5, rate) == 1234.5
+    assert followed_curvature(kbar, 1234.5, 1e30) == 1234.5
+
+
+def test_curvature_memory_default_and_a_run_folder_of_before(tmp_path):
+    """numerics.curvature_memory is 20 by default and recorded; a run folder's case.toml written
+    before the key ran each step's own curvature and resumes so (the stored Laan impacts')."""
+    from pathlib import Path
+
+    from vesph.case import case_to_toml
+
+    assert load_case("drop-ptt-capillary").numerics.curvature_memory == 20.0
+    stored = (Path(__file__).parent.parent / "docs" / "validation" / "data" / "laan-impacts"
+              / "laan-impacts-we10-re30" / "case.toml")
+    assert load_case(stored).numerics.curvature_memory == 0.0
+    text = case_to_toml(load_case("drop-ptt-capillary"))
+    assert "curvature_memory = 20.0" in text
+    path = tmp_path / "case.toml"
+    path.write_text(text)
+    assert load_case(path).numerics.curvature_memory == 20.0
+    with pytest.raises(CaseError, match="curvature_memory"):
+        load_case("drop-ptt-capillary", ["numerics.curvature_memory=-1"])

@@ -375,6 +375,9 @@ class Numerics(_Model):
     wall_dry_pressure: Literal["gas", "fluid"] = Field(
         "gas", description="with fluid.surface_tension > 0 on the improved wall, the pressure of the wall beside the contact line: 'gas', the Shepard pressure times the wall particle's wetted share (the dry wall carries the gas's pressure, 0), with the surface normal and the particle shift counting each wall particle by (1 + share) / 2 so that the Young-Laplace balance holds; 'fluid', the Shepard pressure of its fluid neighbours wherever they are (docs/numerics.md, 'Contact angle')"
     )
+    curvature_memory: float = Field(
+        20.0, ge=0, description="with fluid.surface_tension > 0: the curvature is taken out to the surface as kappa / (1 + d kbar / 2), kbar the layer's curvature followed over this many local capillary times sqrt(rho0 / (sigma |kappa|^3)), so a held shape is corrected as a sphere and a faster change keeps its denominator (the n = 2 mode 1.4% slow at R / dx = 8, 9.3% with 0); 0 = each step's own curvature (docs/numerics.md, 'Surface tension')"
+    )
     gradient_correction: bool = Field(
         True, description="kernel gradient correction of the velocity gradient (eq. 11), not in the paper"
     )
@@ -556,7 +559,8 @@ class Case(_Model):
         ISOTROPY_BEFORE), the confined flow's solvent, artificial viscosity and artificial
         stress in a channel (CONFINED_FLOW; a resolved case without solvent_viscosity ran the
         stress form); a resolved case without wall.contact_angle_model ran the static angle, one
-        without numerics.wall_dry_pressure the Shepard wall pressure ("fluid"); keys the case gives
+        without numerics.wall_dry_pressure the Shepard wall pressure ("fluid"), one without
+        numerics.curvature_memory each step's own curvature (0); keys the case gives
         are left as they are."""
         if not isinstance(data, dict):
             return data
@@ -587,6 +591,9 @@ class Case(_Model):
         if resolved and "contact_angle_model" not in wall:
             # a run folder's case.toml from before wall.contact_angle_model: it ran the static angle
             data = {**data, "wall": {**wall, "contact_angle_model": "static"}}
+        if resolved and "curvature_memory" not in num:
+            # a run folder's case.toml from before numerics.curvature_memory: each step's curvature
+            data = {**data, "numerics": {**data["numerics"], "curvature_memory": 0.0}}
         if resolved and "wall_dry_pressure" not in num:
             # a run folder's case.toml from before numerics.wall_dry_pressure: the Shepard pressure
             data = {**data, "numerics": {**data["numerics"], "wall_dry_pressure": "fluid"}}

@@ -21,7 +21,10 @@ the fluid arrays above are the whole state; the one exception, numerics.wall_pol
 "gas" the wall-on particles' wetted shares of the last rate evaluation, which the next step's
 particle shift reads (``wet``, (n_rows - n_fluid,); a file of such a run written before the shift
 read them lacks it and resumes with the shares of the run's initial state in its first step's
-shift, which then differs slightly; every later step takes those of its own rate evaluation). A file is written to
+shift, which then differs slightly; every later step takes those of its own rate evaluation),
+and any run with surface tension the surface layer's followed curvature (``kbar``, (n_fluid,),
+physics.followed_curvature, numerics.curvature_memory; a file written before it lacks it, and
+its run, whose case.toml has no curvature_memory key, resumes with 0, which does not read it). A file is written to
 ``.checkpoint.h5.tmp``, flushed, fsync'ed and moved over ``checkpoint.h5`` with :func:`os.replace`:
 ``checkpoint.h5`` is always the last complete checkpoint, whatever moment a run is killed at.
 """
@@ -56,11 +59,12 @@ _SHAPES = {
 DATASETS = tuple(_SHAPES)
 # written only by runs that have them: the wall-on polymer stress and its rate of
 # numerics.wall_polymer_stress = "constitutive", (n_rows - n_fluid, 6)
-OPTIONAL_DATASETS = ("tau_wall", "dtau_wall", "wet")
+OPTIONAL_DATASETS = ("tau_wall", "dtau_wall", "wet", "kbar")
 # their shapes in terms of (n_fluid, n_rows)
 _OPTIONAL_SHAPES = {"tau_wall": lambda nf, nr: (nr - nf, 6),
                     "dtau_wall": lambda nf, nr: (nr - nf, 6),
-                    "wet": lambda nf, nr: (nr - nf,)}
+                    "wet": lambda nf, nr: (nr - nf,),
+                    "kbar": lambda nf, nr: (nf,)}
 PRECISIONS = {"float64": np.dtype(np.float64), "float32": np.dtype(np.float32)}
 _ATTRS = ("vesph_checkpoint_format", "vesph_version", "case_toml", "step", "t",
           "n_neighbour_builds", "loop_s")
@@ -240,6 +244,17 @@ def check_against(ckpt: Checkpoint, sim) -> None:
             f"wall (numerics.wall_dry_pressure = {sim.case.numerics.wall_dry_pressure!r}, "
             f"fluid.surface_tension = {sim.case.fluid.surface_tension!r}): not this run's "
             "checkpoint")
+    if ("kbar" not in ckpt.arrays and sim.sf.kbar.shape[0]
+            and sim.case.numerics.curvature_memory > 0):
+        raise CheckpointError(
+            f"{where}: lacks dataset 'kbar' (the followed curvature) but its case follows the "
+            f"curvature (numerics.curvature_memory = {sim.case.numerics.curvature_memory!r}): "
+            "not this run's checkpoint")
+    if "kbar" in ckpt.arrays and not sim.sf.kbar.shape[0]:
+        raise CheckpointError(
+            f"{where}: has dataset 'kbar' (the followed curvature of surface tension) but its "
+            f"case has none (fluid.surface_tension = {sim.case.fluid.surface_tension!r}): not this "
+            "run's checkpoint")
     for name in ("tau_wall", "dtau_wall"):
         if (name in ckpt.arrays) != wall_tau:
             raise CheckpointError(

@@ -148,10 +148,13 @@ class Surface(NamedTuple):
 
     normal (nf, 3) 1/m: n_i = -sum_j V_j grad_i W_ij over fluid and wall neighbours (outward);
     unit (nf, 3): its unit vector, turned to the contact angle next to the wall, 0 where
-    |n| < n_min; kappa (nf,) 1/m: the curvature at the surface (rows.curvature_row); contact
+    |n| < n_min; kappa (nf,) 1/m: the curvature at the surface (rows.curvature_row); kbar (nf,)
+    1/m: the layer's curvature followed over numerics.curvature_memory capillary times
+    (physics.followed_curvature; state, kept in checkpoints; 0 without a normal); contact
     (nf,) bool: the row is next to the wall (a wall particle within wall_reach), so its unit
     normal took the contact angle and its curvature corrects down to det_min_contact; sigma N/m; cos_theta, sin_theta of
-    wall.contact_angle; n_min 1/m = NORMAL_MIN / h; depth m = CURVATURE_DEPTH h; wall_reach m =
+    wall.contact_angle; n_min 1/m = NORMAL_MIN / h; depth m = CURVATURE_DEPTH h; memory_rate
+    m^1.5 = dt sqrt(sigma / rho0) / numerics.curvature_memory (1e30, no memory, at 0); wall_reach m =
     CONTACT_REACH dx: a fluid particle with a wall particle closer than this takes the contact angle;
     det_min_contact: the curvature's correction threshold at a contact row (CONTACT_DET_MIN);
     dynamic: wall.contact_angle_model = "kistler" (the angle of physics.dynamic_contact_angle at
@@ -161,12 +164,14 @@ class Surface(NamedTuple):
     normal: np.ndarray
     unit: np.ndarray
     kappa: np.ndarray
+    kbar: np.ndarray
     contact: np.ndarray
     sigma: float
     cos_theta: float
     sin_theta: float
     n_min: float
     depth: float
+    memory_rate: float
     wall_reach: float
     det_min_contact: float
     dynamic: bool
@@ -208,17 +213,21 @@ CONTACT_REACH = 1.6
 CONTACT_DET_MIN = 1e-3
 
 
-def surface_of(case, n_fluid, h, dtype) -> Surface:
-    """The :class:`Surface` of a case (arrays of n_fluid rows, or 0 without surface tension; the
-    passes that use it are those of vesph.scheme.rate_passes with fluid.surface_tension > 0)."""
+def surface_of(case, n_fluid, h, dtype, dt) -> Surface:
+    """The :class:`Surface` of a case at time step dt (s): arrays of n_fluid rows, or 0 without
+    surface tension; the passes that use it are those of vesph.scheme.rate_passes with
+    fluid.surface_tension > 0."""
     on = case.fluid.surface_tension > 0.0
     n = n_fluid if on else 0
     theta = math.radians(case.wall.contact_angle)
     dynamic = on and case.wall.contact_angle_model == "kistler"
     sigma = case.fluid.surface_tension
+    memory = case.numerics.curvature_memory
+    rate = dt * math.sqrt(sigma / case.fluid.rho0) / memory if on and memory > 0 else 1e30
     return Surface(np.zeros((n, 3), dtype), np.zeros((n, 3), dtype), np.zeros(n, dtype),
-                   np.zeros(n, np.bool_), dtype(sigma), dtype(math.cos(theta)),
-                   dtype(math.sin(theta)), dtype(NORMAL_MIN / h), dtype(CURVATURE_DEPTH * h),
+                   np.zeros(n, dtype), np.zeros(n, np.bool_), dtype(sigma),
+                   dtype(math.cos(theta)), dtype(math.sin(theta)), dtype(NORMAL_MIN / h),
+                   dtype(CURVATURE_DEPTH * h), dtype(rate),
                    dtype(CONTACT_REACH * case.numerics.dx), dtype(CONTACT_DET_MIN), dynamic,
                    dtype(case.fluid.eta_total / sigma if on else 0.0),
                    dtype(hoffman_inverse(theta) if dynamic else 0.0),

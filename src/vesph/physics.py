@@ -829,24 +829,42 @@ def dynamic_contact_angle(ca, x_advancing, x_receding):
 
 
 @register_jitable
-def surface_curvature(kappa, depth):
+def surface_curvature(kappa, depth, kbar):
     """The curvature at the surface, 1/m, of a curvature kappa (1/m) estimated depth (m) inside
-    it: kappa / (1 + depth kappa / 2), the mean curvature 2 / r of a sphere followed outward from
-    r to r + depth (concave, kappa < 0, likewise); the denominator is kept >= 1/2."""
-    d = like(kappa, 1.0) + like(kappa, 0.5) * depth * kappa
+    it: kappa / (1 + depth kbar / 2), with kbar = kappa the mean curvature 2 / r of a sphere
+    followed outward from r to r + depth (concave, kappa < 0, likewise); the denominator is kept
+    >= 1/2. kbar: kappa followed over a few capillary times (:func:`followed_curvature`), so that
+    a shape held that long is taken out as a sphere and a faster change keeps its denominator,
+    the slope d/dkappa that gives the n = 2 mode its stiffness (docs/numerics.md)."""
+    d = like(kappa, 1.0) + like(kappa, 0.5) * depth * kbar
     return kappa / max(d, like(kappa, 0.5))
 
 
 @register_jitable
-def contact_curvature(div_turned, div_raw, depth):
+def followed_curvature(kbar, kappa, rate):
+    """kbar (1/m) moved towards this step's curvature kappa (1/m) by the fraction
+    a = min(1, rate k^1.5), k the larger of |kbar| and |kappa|: a = dt / (c sqrt(rho0 / (sigma
+    k^3))), one step of a relaxation over c local capillary times, c = numerics.curvature_memory
+    (rate = dt sqrt(sigma / rho0) / c, m^1.5; 1e30 at c = 0 gives kappa itself). kbar = 0, a
+    particle that had no surface normal the step before, takes kappa."""
+    k = max(abs(kbar), abs(kappa))
+    a = rate * k * math.sqrt(k)
+    if kbar == like(kappa, 0.0) or a >= like(kappa, 1.0):
+        return kappa
+    return kbar + a * (kappa - kbar)
+
+
+@register_jitable
+def contact_curvature(div_turned, div_raw, depth, kbar):
     """The curvature at the surface (1/m) of a contact-line particle: :func:`surface_curvature` of
     div_raw, the divergence of the unturned unit normals (1/m), plus the turn's part
-    div_turned - div_raw untouched. The turn to the contact angle changes div u by about
+    div_turned - div_raw untouched (kbar: div_raw followed, :func:`followed_curvature`). The turn
+    to the contact angle changes div u by about
     (cos theta_surface - cos theta) / dx, several times a drop's 2 / R; taken out to the surface as
     a whole, kappa / (1 + depth kappa / 2) damped a turn that raises it (theta > 90 degrees) more
     than one that lowers it, so the pull against wetting was 0.72 of Young's and the pull towards
     it 0.97 (a lattice hemisphere, R / dx = 8; 1.00 and 1.07 with this split, docs/numerics.md)."""
-    return surface_curvature(div_raw, depth) + (div_turned - div_raw)
+    return surface_curvature(div_raw, depth, kbar) + (div_turned - div_raw)
 
 
 @register_jitable

@@ -28,7 +28,8 @@ from .physics import (laplacian_viscosity_pair, add9, artificial_stress, artific
                       shepard_weight, shifting_weight, surface_shift, sym3_eigenvalues,
                       total_stress, velocity_gradient_pair, wall_shepard_pressure, wetted_share, hydrostatic_density_step,
                       contact_angle_normal, contact_line_speed, dynamic_contact_angle,
-                      contact_curvature, surface_curvature, surface_tension_acceleration,
+                      contact_curvature, followed_curvature, surface_curvature,
+                      surface_tension_acceleration,
                       unit_vector, pair_distance)
 from .physics import (fene_cr_conformation, fene_cr_log_source, fene_cr_stress_rate,
                       fene_p_conformation, fene_p_log_source, fene_p_stress_rate,
@@ -993,7 +994,11 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
     < sf.det_min_contact at a contact row, sf.contact[i] of :func:`surface_normal_row`). At a
     contact row, whose own and neighbours' u are turned to the contact angle, the turn's part of
     div u is added untouched (physics.contact_curvature, with div of the unturned unit normals,
-    :func:`raw_unit_normal`). 0 without a normal."""
+    :func:`raw_unit_normal`). sf.kbar[i]: div u followed over numerics.curvature_memory capillary
+    times (physics.followed_curvature), the depth correction's denominator; this pass advances it,
+    once a step. A contact row takes its own div of the unturned normals (no memory: the contact
+    line's forces were measured and calibrated so, docs/numerics.md "Contact angle", and with the
+    memory the 60 degree sessile drop settled 0.8 degrees higher). 0 without a normal."""
     h = ker.h
     z = like(h, 0.0)
     ux = sf.unit[i, 0]
@@ -1001,6 +1006,7 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
     uz = sf.unit[i, 2]
     if ux == z and uy == z and uz == z:
         sf.kappa[i] = z
+        sf.kbar[i] = z
         return
     start, nbr = nl
     x = st.x
@@ -1040,9 +1046,12 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
         g = corrected_gradient(graw[0], graw[1], graw[2], graw[3], graw[4], graw[5], graw[6],
                                graw[7], graw[8], asum[0], asum[1], asum[2], asum[3], asum[4],
                                asum[5], asum[6], asum[7], asum[8], det_min)
-        sf.kappa[i] = contact_curvature(div, g[0] + g[4] + g[8], sf.depth)
+        kbar = g[0] + g[4] + g[8]      # no memory at the contact line (its calibration's)
+        sf.kappa[i] = contact_curvature(div, kbar, sf.depth, kbar)
     else:
-        sf.kappa[i] = surface_curvature(div, sf.depth)
+        kbar = followed_curvature(sf.kbar[i], div, sf.memory_rate)
+        sf.kappa[i] = surface_curvature(div, sf.depth, kbar)
+    sf.kbar[i] = kbar
 
 
 @register_jitable

@@ -178,7 +178,7 @@ class Simulation:
         self.shift_field = np.zeros((N if log_shift else 0, 6), ft)
         self.geo = Geometry(self.period, self.box_origin, self.gravity)
         # fluid.surface_tension: the normals and curvature (rows.surface_normal_row, ...)
-        self.sf = surface_of(case, nf, self.h, self.dtype)
+        self.sf = surface_of(case, nf, self.h, self.dtype, self.dt)
         # numerics.wall_dry_pressure = "gas": each wall-on particle's wetted share (rows.wall_on_row)
         wet = np.zeros(nr - nf if wall_wetted(case) else 0, ft)
         self.wl = Walls(lay.link, normal, rho_static.astype(ft), wstart, wnbr, out_mirror,
@@ -259,7 +259,8 @@ class Simulation:
                 "step": self.step_count, "t": self.t, "n_neighbour_builds": self.n_neighbour_builds,
                 **({"tau_wall": self.tau_wall.copy(), "dtau_wall": self.dtau_wall.copy()}
                    if self.wall_tau else {}),
-                **({"wet": self.wl.wet.copy()} if self.wl.wet.shape[0] else {})}
+                **({"wet": self.wl.wet.copy()} if self.wl.wet.shape[0] else {}),
+                **({"kbar": self.sf.kbar.copy()} if self.sf.kbar.shape[0] else {})}
 
     def restore_state(self, state: dict) -> None:
         """Continue from ``checkpoint_state()``'s dict: the stored rates are kept, not recomputed.
@@ -285,6 +286,8 @@ class Simulation:
             self.dtau_wall[:] = state["dtau_wall"]
         if "wet" in state:      # the wall's wetted shares, which the next step's shift reads
             self.wl.wet[:] = state["wet"]
+        if "kbar" in state:     # the followed curvature, which the next step's curvature reads
+            self.sf.kbar[:] = state["kbar"]
         self.step_count = int(state["step"])
         self.t = float(state["t"])
         self.n_neighbour_builds = int(state["n_neighbour_builds"])

@@ -397,12 +397,14 @@ class CudaBackend:
                 yield sim.x_ref, self.x_ref
             elif name == "wet":
                 yield sim.wl.wet, self.wl.wet
+            elif name == "kbar":
+                yield sim.sf.kbar, self.sf.kbar
             elif name in State._fields:
                 yield getattr(sim, name), getattr(self.st, name)
             else:
                 yield getattr(sim, name), getattr(self.rt, name)
 
-    ALL = State._fields + ("dv", "drho", "dtau", "dtau_wall", "x_ref", "wet")
+    ALL = State._fields + ("dv", "drho", "dtau", "dtau_wall", "x_ref", "wet", "kbar")
 
     def upload(self, names=None):
         """Copy the named host arrays of the Simulation onto the device (default: all of the state)."""

@@ -176,7 +176,7 @@ def _mode_map(s):
     return np.array([1 - s, 1 - s, 1 + 2 * s]) / k
 
 
-def mode_stiffness(n_per_radius, s=0.02, threads=0):
+def mode_stiffness(n_per_radius, s=0.02, threads=0, extra=()):
     """The n = 2 mode's restoring force of the discrete drop at rest, against the continuum's.
 
     The oscillation's drop (:func:`case_of`) is deformed by :func:`_mode_map` at amplitude s (the
@@ -185,10 +185,12 @@ def mode_stiffness(n_per_radius, s=0.02, threads=0):
     (viscosity and the artificial viscosity are 0 at rest, and a uniform pressure does no work on
     a map that keeps the volume). The continuum's is -sigma dA/ds of the spheroid. Their ratio is
     the mode's stiffness relative to the continuum's, whose square root the frequency follows
-    (Lamb's omega^2 is that stiffness over the mode's inertia). Returns a dict with ``ratio``."""
+    (Lamb's omega^2 is that stiffness over the mode's inertia); ``extra``: key=value overrides of
+    the case. The deformation is sudden: the followed curvature (numerics.curvature_memory) is
+    the sphere's, as in an oscillation. Returns a dict with ``ratio``."""
     from ..physics import eos_density
 
-    sim = Simulation(case_of("oscillation", n_per_radius, threads=threads))
+    sim = Simulation(case_of("oscillation", n_per_radius, threads=threads, extra=extra))
     nf = sim.n_fluid
     c0 = np.array(sim.case.drop.center)
     x0 = sim.x[:nf] - c0
