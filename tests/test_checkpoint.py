@@ -24,7 +24,7 @@ from typer.testing import CliRunner
 import vesph
 from vesph.case import case_to_toml, load_case
 from vesph.checkpoint import (CHECKPOINT_FILE, DATASETS, FORMAT_VERSION, CheckpointError,
-                              read_checkpoint, write_checkpoint)
+                              check_against, read_checkpoint, write_checkpoint)
 from vesph.cli import app
 from vesph.output import RunFolder, _tmp_name
 
@@ -390,6 +390,27 @@ def test_resume_refuses_other_case_and_non_run_folder(tmp_path, reference):
     assert r.exit_code == 2 and "differ in [run] t_end" in r.stderr, r.stderr
     r = CliRunner().invoke(app, ["resume", str(tmp_path / "nowhere")])
     assert r.exit_code == 2 and "not a run folder (no such folder)" in r.stderr, r.stderr
+
+
+def test_a_checkpoint_without_the_followed_curvature_is_refused(tmp_path):
+    """A run with surface tension and numerics.curvature_memory > 0 resumes only with the
+    checkpoint's kbar (the next curvature pass reads it); one with memory 0 (a run folder of
+    before the key) does without; a run without surface tension refuses a checkpoint that has it."""
+    case = load_case("drop-oldroyd-b", RUN + ["fluid.surface_tension=5.0"])
+    sim = vesph.Simulation(case)
+    sim.step()
+    state = sim.checkpoint_state()
+    assert state["kbar"].shape == (sim.n_fluid,) and np.any(state["kbar"] != 0)
+    path = tmp_path / CHECKPOINT_FILE
+    write_checkpoint(path, {k: v for k, v in state.items() if k != "kbar"}, case_to_toml(case))
+    with pytest.raises(CheckpointError, match="lacks dataset 'kbar'.*curvature_memory = 20.0"):
+        check_against(read_checkpoint(path), sim)
+    old = load_case("drop-oldroyd-b", RUN + ["fluid.surface_tension=5.0",
+                                             "numerics.curvature_memory=0"])
+    check_against(read_checkpoint(path), vesph.Simulation(old))
+    write_checkpoint(path, {k: v for k, v in state.items() if k != "wet"}, case_to_toml(case))
+    with pytest.raises(CheckpointError, match="has dataset 'kbar'"):
+        check_against(read_checkpoint(path), vesph.Simulation(load_case("drop-oldroyd-b", RUN)))
 
 
 def test_read_checkpoint_errors_are_checkpoint_errors(tmp_path):

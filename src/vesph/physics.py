@@ -855,16 +855,16 @@ def followed_curvature(kbar, kappa, rate):
 
 
 @register_jitable
-def contact_curvature(div_turned, div_raw, depth, kbar):
+def contact_curvature(div_turned, div_raw, depth):
     """The curvature at the surface (1/m) of a contact-line particle: :func:`surface_curvature` of
     div_raw, the divergence of the unturned unit normals (1/m), plus the turn's part
-    div_turned - div_raw untouched (kbar: div_raw followed, :func:`followed_curvature`). The turn
-    to the contact angle changes div u by about
+    div_turned - div_raw untouched (no memory: div_raw is its own kbar). The turn to the
+    contact angle changes div u by about
     (cos theta_surface - cos theta) / dx, several times a drop's 2 / R; taken out to the surface as
     a whole, kappa / (1 + depth kappa / 2) damped a turn that raises it (theta > 90 degrees) more
     than one that lowers it, so the pull against wetting was 0.72 of Young's and the pull towards
     it 0.97 (a lattice hemisphere, R / dx = 8; 1.00 and 1.07 with this split, docs/numerics.md)."""
-    return surface_curvature(div_raw, depth, kbar) + (div_turned - div_raw)
+    return surface_curvature(div_raw, depth, div_raw) + (div_turned - div_raw)
 
 
 @register_jitable

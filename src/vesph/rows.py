@@ -1047,7 +1047,7 @@ def curvature_row(i, n_fluid, nl, st, geo, ker, opt, sf):
                                graw[7], graw[8], asum[0], asum[1], asum[2], asum[3], asum[4],
                                asum[5], asum[6], asum[7], asum[8], det_min)
         kbar = g[0] + g[4] + g[8]      # no memory at the contact line (its calibration's)
-        sf.kappa[i] = contact_curvature(div, kbar, sf.depth, kbar)
+        sf.kappa[i] = contact_curvature(div, kbar, sf.depth)
     else:
         kbar = followed_curvature(sf.kbar[i], div, sf.memory_rate)
         sf.kappa[i] = surface_curvature(div, sf.depth, kbar)
