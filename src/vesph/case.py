@@ -309,6 +309,9 @@ CONFINED_FLOW = {"solvent_viscosity": "laplacian", "artificial_viscosity": 0.0,
 ISOTROPY_BEFORE = {"packing": "lattice", "artificial_stress_frame": "components", "shifting": 0.0,
                    "density_diffusion_hydrostatic": False, "wall_hydrostatic": False,
                    "wall_no_slip_gradient": False}
+# what a resolved case (a run folder's case.toml) without one of these [numerics] keys ran: the
+# Shepard wall pressure on the dry wall ("fluid"), each step's own curvature (no memory)
+NUMERICS_BEFORE_KEY = {"wall_dry_pressure": "fluid", "curvature_memory": 0.0}
 RESOLVED_NUMERICS_BEFORE_ISOTROPY = frozenset((
     "dx", "h_factor", "sound_speed", "dt", "artificial_stress_b", "artificial_stress_components",
     "artificial_stress_n", "gravity", "scheme", "wall_viscous", "wall_velocity",
@@ -560,7 +563,7 @@ class Case(_Model):
         stress in a channel (CONFINED_FLOW; a resolved case without solvent_viscosity ran the
         stress form); a resolved case without wall.contact_angle_model ran the static angle, one
         without numerics.wall_dry_pressure the Shepard wall pressure ("fluid"), one without
-        numerics.curvature_memory each step's own curvature (0); keys the case gives
+        numerics.curvature_memory each step's own curvature (0; NUMERICS_BEFORE_KEY); keys the case gives
         are left as they are."""
         if not isinstance(data, dict):
             return data
@@ -585,18 +588,14 @@ class Case(_Model):
                     del off["artificial_stress_components"]
         if num.get("artificial_stress_components") == "normal":
             off.update(PRINCIPAL_OFF_FOR_NORMAL)
+        if resolved:            # a run folder's case.toml from before these keys ran so
+            off.update(NUMERICS_BEFORE_KEY)
         filled = {k: v for k, v in off.items() if k not in num}
         if filled:
             data = {**data, "numerics": {**num, **filled}}
         if resolved and "contact_angle_model" not in wall:
             # a run folder's case.toml from before wall.contact_angle_model: it ran the static angle
             data = {**data, "wall": {**wall, "contact_angle_model": "static"}}
-        if resolved and "curvature_memory" not in num:
-            # a run folder's case.toml from before numerics.curvature_memory: each step's curvature
-            data = {**data, "numerics": {**data["numerics"], "curvature_memory": 0.0}}
-        if resolved and "wall_dry_pressure" not in num:
-            # a run folder's case.toml from before numerics.wall_dry_pressure: the Shepard pressure
-            data = {**data, "numerics": {**data["numerics"], "wall_dry_pressure": "fluid"}}
         return data
 
     @model_validator(mode="after")
