@@ -67,6 +67,13 @@ CASES = {
     "ptt-capillary": ("drop-ptt", TINY + ["fluid.surface_tension=50.0", "wall.contact_angle=60.0",
                                           "numerics.pressure_density=advanced",
                                           "wall.contact_angle_model=kistler"]),
+    # the same with the contact rows by height (numerics.contact_rows: the wall-on normals in the
+    # surface normal pass, each row's angle at its height)
+    "ptt-capillary-height": ("drop-ptt", TINY + ["fluid.surface_tension=50.0",
+                                                 "wall.contact_angle=60.0",
+                                                 "numerics.pressure_density=advanced",
+                                                 "wall.contact_angle_model=kistler",
+                                                 "numerics.contact_rows=height"]),
 }
 # (case, precision) pairs: every option in float64; the full vesph scheme and the fang2006 wall
 # also in float32
@@ -74,7 +81,7 @@ RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64", "ptt-ve
         "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32", "ptt-consistent@float64",
         "channel-consistent@float64", "oldroyd-b-remedies@float64", "oldroyd-b-remedies@float32",
         "fene-p-consistent@float64", "giesekus-consistent@float64", "fene-p-log@float64",
-        "ptt-capillary@float64")
+        "ptt-capillary@float64", "ptt-capillary-height@float64")
 RATES = ("dv", "drho", "dtau", "L", "p", "tau", "s", "R", "v")
 STATE = ("x", "v", "rho", "tau", "p", "dv", "drho", "dtau")
 

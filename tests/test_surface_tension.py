@@ -316,6 +316,54 @@ def test_dry_wall_pressure_applies_with_surface_tension_on_the_improved_wall():
         "wall.boundary=fang2006", "numerics.wall_velocity=zero", "numerics.wall_polymer_stress=shepard"]))
 
 
+def test_contact_cos_at_height_is_a_caps_normal_at_that_height():
+    """physics.contact_cos_at_height: on a sphere of radius Rs meeting the wall's plane at theta,
+    the outward normal at height z above the plane has elevation asin(cos(theta) + z / Rs);
+    Brackbill's wall value at z = 0, clipped to [-1, 1]."""
+    from vesph.physics import contact_cos_at_height
+    rs = 7e-4
+    for theta in (60.0, 90.0, 120.0):
+        c = math.cos(math.radians(theta))
+        zc = -rs * c                                # the centre's height above the plane
+        for z in (0.0, 5e-5, 1.2e-4):
+            x = math.sqrt(rs * rs - (z - zc) ** 2)  # the surface point at height z
+            elevation = math.atan2(z - zc, x)
+            assert contact_cos_at_height(c, z, 2.0 / rs) == pytest.approx(math.sin(elevation), abs=1e-12)
+        assert contact_cos_at_height(c, 0.0, 2.0 / rs) == c
+    assert contact_cos_at_height(0.9, 1.0, 1.0) == 1.0 and contact_cos_at_height(-0.9, 1.0, -1.0) == -1.0
+
+
+def test_contact_rows_by_height_balance_the_equilibrium_caps(monkeypatch):
+    """numerics.contact_rows = "height": a lattice cap of exactly the contact angle, at rest with
+    its Laplace pressure (R / dx = 8), feels no net pull on its x > 0 half. Measured +0.004,
+    -0.009, +0.002 sigma pi Rs at 60, 90, 120 degrees, against -0.041, -0.058, -0.011 with the
+    rows by distance, whose turn to the wall's angle a layer above the wall leaves each cap an
+    inward pull (the cap of 60 and 90 degrees settles 4-5 degrees high); Young's pull on the
+    90 degree hemisphere is unchanged, 1.02 of Young's against 1.03."""
+    height = ["numerics.contact_rows=height"]
+    for angle in (60.0, 90.0, 120.0):
+        assert abs(_cap_pull(monkeypatch, angle, angle, extra=height)) < 0.02
+    assert _cap_pull(monkeypatch, 90.0, 90.0) < -0.04          # by distance (the default)
+    young = 2 * math.cos(math.radians(60.0)) / math.pi
+    strength = (_cap_pull(monkeypatch, 90.0, 60.0, extra=height)
+                - _cap_pull(monkeypatch, 90.0, 120.0, extra=height)) / (2 * young)
+    assert 0.95 < strength < 1.1
+
+
+def test_contact_rows_by_height_apply_on_the_improved_wall_only():
+    """params.contact_by_height: numerics.contact_rows = "height" with surface tension on the
+    improved wall (whose wall-on particles have normals); the default is the rows by distance."""
+    from vesph.params import contact_by_height
+    assert load_case("drop-ptt-capillary").numerics.contact_rows == "distance"
+    assert contact_by_height(load_case("drop-ptt-capillary", ["numerics.contact_rows=height"]))
+    assert not contact_by_height(load_case("drop-ptt", ["numerics.contact_rows=height"]))
+    assert not contact_by_height(load_case("drop-ptt-capillary", [
+        "numerics.contact_rows=height", "wall.boundary=fang2006", "numerics.wall_velocity=zero",
+        "numerics.wall_polymer_stress=shepard"]))
+    with pytest.raises(CaseError, match="contact_rows"):
+        load_case("drop-ptt-capillary", ["numerics.contact_rows=nearest"])
+
+
 def test_dry_wall_carries_the_gas_pressure(monkeypatch):
     """numerics.wall_dry_pressure = "gas" on the 90 degree hemisphere: a wall-on particle under
     the drop is wetted (share 1, its Shepard pressure), one beyond the contact line partly or not

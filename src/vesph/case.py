@@ -381,6 +381,9 @@ class Numerics(_Model):
     curvature_memory: float = Field(
         20.0, ge=0, description="with fluid.surface_tension > 0: the curvature is taken out to the surface as kappa / (1 + d kbar / 2), kbar the layer's curvature followed over this many local capillary times sqrt(rho0 / (sigma |kappa|^3)), so a held shape is corrected as a sphere and a faster change keeps its denominator (the n = 2 mode 1.4% slow at R / dx = 8, 9.3% with 0); 0 = each step's own curvature (docs/numerics.md, 'Surface tension')"
     )
+    contact_rows: Literal["distance", "height"] = Field(
+        "distance", description="with fluid.surface_tension > 0 on the improved wall, the fluid particles that take wall.contact_angle: 'distance', those with a wall particle within 1.6 dx, at the wall's angle; 'height', those less than 1.65 dx above the wall-on layer (along its normals, wherever they lie over the wall's lattice), each at the angle a spherical cap of its curvature shows at its height above the wall's surface, cos(theta) + z kappa / 2 (docs/numerics.md, 'Contact angle'; opt-in while it is validated)"
+    )
     gradient_correction: bool = Field(
         True, description="kernel gradient correction of the velocity gradient (eq. 11), not in the paper"
     )

@@ -160,7 +160,11 @@ class Surface(NamedTuple):
     dynamic: wall.contact_angle_model = "kistler" (the angle of physics.dynamic_contact_angle at
     ca = ca_per_speed U, ca_per_speed = eta0 / sigma s/m, with x_advancing, x_receding of
     hoffman_inverse) instead of the static cos_theta, sin_theta; wetted: the normal counts each wall
-    particle by (1 + share) / 2, its wetted share Walls.wet (:func:`wall_wetted`)."""
+    particle by (1 + share) / 2, its wetted share Walls.wet (:func:`wall_wetted`); by_height:
+    numerics.contact_rows = "height" (:func:`contact_by_height`): a contact row is a fluid particle
+    less than contact_height m (CONTACT_HEIGHT dx) above the wall-on layer, measured along the
+    wall-on particles' normals Walls.normal, turned to physics.contact_cos_at_height at its height
+    above the wall's surface, wall_surface m (dx / 2) above the wall-on layer."""
     normal: np.ndarray
     unit: np.ndarray
     kappa: np.ndarray
@@ -179,6 +183,9 @@ class Surface(NamedTuple):
     x_advancing: float
     x_receding: float
     wetted: bool = False
+    by_height: bool = False
+    contact_height: float = 0.0
+    wall_surface: float = 0.0
 
 
 def hoffman_inverse(theta):
@@ -211,6 +218,12 @@ CONTACT_REACH = 1.6
 # 0.06 on lattice caps at R / dx = 8, and the raw sum there gives half the curvature, which left
 # the equilibrium cap an outward pull of +0.04 sigma pi R at 90 degrees (docs/numerics.md)
 CONTACT_DET_MIN = 1e-3
+# numerics.contact_rows = "height": a fluid particle this many dx above the wall-on layer or less
+# takes the contact angle, wherever it lies over the wall's lattice. A running 120 degree drop's
+# overhanging layer lies 1.55-1.59 dx up (within 1.6 dx of a wall particle over one, 1.70 dx over
+# a hollow, so half of it took the angle and half slid off over the dry wall: docs/validation.md,
+# case 8); the lattice's second layer lies at 2 dx
+CONTACT_HEIGHT = 1.65
 
 
 def surface_of(case, n_fluid, h, dtype, dt) -> Surface:
@@ -232,7 +245,15 @@ def surface_of(case, n_fluid, h, dtype, dt) -> Surface:
                    dtype(case.fluid.eta_total / sigma if on else 0.0),
                    dtype(hoffman_inverse(theta) if dynamic else 0.0),
                    dtype(hoffman_inverse(math.pi - theta) if dynamic else 0.0),
-                   wall_wetted(case))
+                   wall_wetted(case), contact_by_height(case),
+                   dtype(CONTACT_HEIGHT * case.numerics.dx), dtype(0.5 * case.numerics.dx))
+
+
+def contact_by_height(case) -> bool:
+    """numerics.contact_rows = "height" in effect: surface tension on the improved wall, whose
+    wall-on particles have normals (Walls.normal); elsewhere the rows by distance."""
+    return (case.fluid.surface_tension > 0.0 and case.numerics.contact_rows == "height"
+            and case.wall.boundary == "improved")
 
 
 class Shift(NamedTuple):

@@ -794,6 +794,17 @@ def contact_angle_normal(nx, ny, nz, wx, wy, wz, cos_theta, sin_theta):
 
 
 @register_jitable
+def contact_cos_at_height(cos_theta, z, kappa):
+    """The cosine of the contact angle that a particle a height z (m) above the wall's surface
+    takes, so that the normal it is turned to is the surface's at that height: on a spherical cap
+    of contact angle theta and mean curvature kappa = 2 / R_s (1/m) the outward normal's
+    elevation from the wall's plane has sine cos(theta) + z / R_s, which is cos(theta) +
+    z kappa / 2 (clipped to [-1, 1]). At z = 0 it is cos(theta), Brackbill's wall condition."""
+    one = like(cos_theta, 1.0)
+    return min(max(cos_theta + z * kappa * like(cos_theta, 0.5), -one), one)
+
+
+@register_jitable
 def hoffman(x):
     """Hoffman's function, rad: the dynamic contact angle of x >= 0 in Kistler's (1993) fit of
     Hoffman's (1975) data, arccos(1 - 2 tanh(5.16 (x / (1 + 1.31 x^0.99))^0.706)); 0 at x = 0,

@@ -27,7 +27,7 @@ from .physics import (laplacian_viscosity_pair, add9, artificial_stress, artific
                       principal_artificial_stress, separation, separation_to,
                       shepard_weight, shifting_weight, surface_shift, sym3_eigenvalues,
                       total_stress, velocity_gradient_pair, wall_shepard_pressure, wetted_share, hydrostatic_density_step,
-                      contact_angle_normal, contact_line_speed, dynamic_contact_angle,
+                      contact_angle_normal, contact_cos_at_height, contact_line_speed, dynamic_contact_angle,
                       contact_curvature, followed_curvature, surface_curvature,
                       surface_tension_acceleration,
                       unit_vector, pair_distance)
@@ -928,7 +928,10 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
     (physics.contact_angle_normal) if a wall particle is within sf.wall_reach: the static angle, or
     with sf.dynamic Kistler's angle at the capillary number of v_i along the wall
     (physics.contact_line_speed, physics.dynamic_contact_angle); sf.contact[i] whether it is
-    such a contact row."""
+    such a contact row. With sf.by_height (numerics.contact_rows = "height") a contact row is one
+    less than sf.contact_height above the wall-on layer (x_ij along a wall-on neighbour's normal
+    wl.normal, the least over them), turned to physics.contact_cos_at_height of its height above
+    the wall's surface and its last curvature sf.kbar[i]."""
     h = ker.h
     z = like(h, 0.0)
     start, nbr = nl
@@ -942,6 +945,8 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
     wy = z
     wz = z
     near = z                    # 1 where a wall particle lies within sf.wall_reach
+    height = like(h, 1e30)      # sf.by_height: the height above the wall-on layer
+    normal_on = wl.normal
     for k in range(start[i], start[i + 1]):
         # no branch (fluid_gradient_row): a pair beyond 2h adds 0, one at r = 0 too (pair_distance)
         j = nbr[k]
@@ -954,12 +959,17 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
         wy -= fw * vol * gy
         wz -= fw * vol * gz
         near = max(near, like(h, wall & (r < sf.wall_reach) & (r > z)))
+        if sf.by_height:    # x_ij along a wall-on neighbour's normal (not the wall-out's: deeper)
+            kw = min(max(j - n_fluid, 0), normal_on.shape[0] - 1)
+            up = dx * normal_on[kw, 0] + dy * normal_on[kw, 1] + dz * normal_on[kw, 2]
+            on = wall & (j - n_fluid < normal_on.shape[0]) & (r < h + h)
+            height = min(height, select(on, up, like(h, 1e30)))
         if sf.wetted:   # the wall's pressure push is (1 + share) / 2 of the fluid's
             vol = wall_push_volume(vol, j, n_fluid, wl)
         nx -= vol * gx
         ny -= vol * gy
         nz -= vol * gz
-    near_wall = near > z
+    near_wall = select(sf.by_height, height < sf.contact_height, near > z)
     sf.normal[i, 0] = nx
     sf.normal[i, 1] = ny
     sf.normal[i, 2] = nz
@@ -976,6 +986,10 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
                 theta = dynamic_contact_angle(sf.ca_per_speed * u_cl, sf.x_advancing, sf.x_receding)
                 cos_theta = math.cos(theta)
                 sin_theta = math.sin(theta)
+            if sf.by_height:    # the angle of a cap of its curvature (last step's) at its height
+                cos_theta = contact_cos_at_height(cos_theta, max(height - sf.wall_surface, z),
+                                                  sf.kbar[i])
+                sin_theta = math.sqrt(like(h, 1.0) - cos_theta * cos_theta)
             ux, uy, uz = contact_angle_normal(nx, ny, nz, wx, wy, wz, cos_theta, sin_theta)
         else:
             ux, uy, uz = unit_vector(nx, ny, nz)

@@ -28,7 +28,8 @@ from .case import SEARCH_SKIN
 from .diagnostics import fluid_diagnostics, min_conformation_eigenvalue
 from .geometry import build_layout, domain_bounds, particle_mass
 from .params import (Geometry, Kernel, Options, Rates, Shift, State, Walls, material_of,
-                     options_of, shift_of, surface_of, typed_tuple, wall_wetted)
+                     options_of, shift_of, surface_of, typed_tuple, wall_wetted,
+                     contact_by_height)
 from .physics import eos_density, kernel_w
 from .stability import choose_dt, likely_cause
 from .wall_setup import fang_static, out_mirror_points, wall_on_normals, wall_on_static
@@ -145,8 +146,9 @@ class Simulation:
         if not self.wall_mirror:     # the wall-on rows' L adds wall neighbours with "mirror" only
             wstart, wnbr = np.zeros(lay.n_wall_on + 1, np.int64), np.empty(0, np.int32)
         # the wall-on normals, for the constitutive wall stress and the no-slip wall-on L
-        # (Options.wall_no_slip); else none
-        if self.wall_tau or (options_of(case)["wall_no_slip"] and not self.fang):
+        # (Options.wall_no_slip) and the contact rows by height (params.contact_by_height); else none
+        if (self.wall_tau or (options_of(case)["wall_no_slip"] and not self.fang)
+                or contact_by_height(case)):
             normal = wall_on_normals(lay.x, lay.link, nf, nr).astype(ft)
         else:
             normal = np.zeros((0, 3), ft)
