@@ -67,14 +67,10 @@ CASES = {
     "ptt-capillary": ("drop-ptt", TINY + ["fluid.surface_tension=50.0", "wall.contact_angle=60.0",
                                           "numerics.pressure_density=advanced",
                                           "wall.contact_angle_model=kistler"]),
-    # the same with the contact rows by height (numerics.contact_rows: the wall-on normals in the
-    # surface normal pass, each row's angle at its height)
-    "ptt-capillary-height": ("drop-ptt", TINY + ["fluid.surface_tension=50.0",
-                                                 "wall.contact_angle=60.0",
-                                                 "numerics.pressure_density=advanced",
-                                                 "wall.contact_angle_model=kistler",
-                                                 "numerics.contact_rows=height"]),
 }
+# the same with the contact rows by height (numerics.contact_rows: the wall-on normals in the
+# surface normal pass, each row's angle at its height)
+CASES["ptt-capillary-height"] = ("drop-ptt", CASES["ptt-capillary"][1] + ["numerics.contact_rows=height"])
 # (case, precision) pairs: every option in float64; the full vesph scheme and the fang2006 wall
 # also in float32
 RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64", "ptt-vesph-filter@float32",
