@@ -243,6 +243,11 @@ def test_capillary_results_file_keeps_every_call(tmp_path):
     assert out[0]["p_over_laplace"] == 0.99 and isinstance(out[0]["t"], np.ndarray)
     text = table(out)
     assert "0.9900 x 2 sigma / R" in text and "63.0 deg" in text and "+3.0 deg" in text
+    # a run with other case keys (--set) is a result of its own, kept beside the default's
+    keyed = {**ses, "measured": 66.0, "keys": ["numerics.contact_rows=height", "numerics.dx=1e-4"]}
+    out = merge_results(f, [keyed])
+    assert [r.get("keys") for r in out] == [None, None, keyed["keys"]]
+    assert "(numerics.contact_rows=height, numerics.dx=1e-4)" in table(out)
 
 
 def _cap_sim(monkeypatch, shape_angle, contact_angle, n_per_radius=8, extra=()):
@@ -530,3 +535,54 @@ def test_curvature_memory_default_and_a_run_folder_of_before(tmp_path):
     assert load_case(path).numerics.curvature_memory == 20.0
     with pytest.raises(CaseError, match="curvature_memory"):
         load_case("drop-ptt-capillary", ["numerics.curvature_memory=-1"])
+
+
+def _lattice_cap(angle, n_per_radius=8):
+    """The particles of a cubic lattice (spacing dx = R / n, layers z = dx, 2 dx, ...) inside the
+    spherical cap of the sessile drop's volume 4 pi R^3 / 3 that meets the wall's surface
+    z = dx / 2 at ``angle`` degrees: (x (n, 3) m, dx m, the volume m^3)."""
+    from vesph.validation.capillary import R
+    dx = R / n_per_radius
+    volume = 4.0 / 3.0 * math.pi * R ** 3
+    c = math.cos(math.radians(angle))
+    rs = (3 * volume / (math.pi * (2 - 3 * c + c ** 3))) ** (1 / 3)
+    zc = 0.5 * dx - rs * c
+    m = int(rs / dx) + 3
+    g = np.arange(-m, m + 1) * dx
+    gx, gy, gz = np.meshgrid(g, g, np.arange(1, 2 * m + 2) * dx, indexing="ij")
+    x = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+    return x[np.linalg.norm(x - [0.0, 0.0, zc], axis=1) <= rs], dx, volume
+
+
+def test_centroid_angle_reads_lattice_caps_that_the_top_misreads():
+    """vesph.validation.capillary.centroid_angle on lattice caps of 60 / 90 / 120 degrees at
+    R / dx = 8 (the sessile case's resolution): within 0.75 degrees (measured 60.6 / 90.6 / 120.5;
+    59.8-60.7, 89.7-90.7 and 119.9-120.5 over 20 random offsets of the lattice in x and y; at
+    R / dx = 12 within 0.5), where the top particle's
+    height (cap_angle of cap_height) reads 55.3 / 89.1 / 123.5: where the lattice's top layer falls
+    moves it by up to half a spacing, 5.6 degrees. A thrown-off particle is not counted."""
+    from vesph.validation.capillary import (cap_angle, cap_centroid_height, cap_height,
+                                            centroid_angle)
+    assert cap_centroid_height(90.0, 2.0 / 3.0 * math.pi) == pytest.approx(3.0 / 8.0, rel=1e-12)
+    assert cap_centroid_height(179.99, 4.0 / 3.0 * math.pi) == pytest.approx(1.0, rel=1e-6)
+    top = {}
+    for angle in (60.0, 90.0, 120.0):
+        x, dx, volume = _lattice_cap(angle)
+        assert centroid_angle(x, dx, volume) == pytest.approx(angle, abs=0.75)
+        thrown = np.vstack([x, [[30 * dx, 0.0, dx]]])
+        assert centroid_angle(thrown, dx, volume) == centroid_angle(x, dx, volume)
+        top[angle] = cap_angle(cap_height(x, dx), volume)
+    assert top[60.0] < 56.0 and top[120.0] > 123.0
+
+
+def test_capillary_table_names_the_extra_keys_and_both_sessile_measures():
+    """The case-8 table shows a sessile row's angle by the top and by the centroid, and the case
+    keys a run was given with --set; a row stored before the centroid measure has the first only."""
+    from vesph.validation.capillary import table
+    row = {"case": "sessile", "R/dx": 8, "particles": 2145, "angle": 60.0, "measured": 64.3,
+           "measured_centroid": 66.7, "keys": ["numerics.contact_rows=height"]}
+    text = table([row, {k: v for k, v in row.items() if k not in ("measured_centroid", "keys")}])
+    lines = text.splitlines()
+    assert ("| sessile drop (numerics.contact_rows=height) | 8 | 2145 | 64.3 deg by the top, "
+            "66.7 by the centroid | 60 deg | +4.3 / +6.7 deg |") == lines[2]
+    assert lines[3] == "| sessile drop | 8 | 2145 | 64.3 deg by the top | 60 deg | +4.3 deg |"

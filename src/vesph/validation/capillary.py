@@ -27,8 +27,9 @@ v ~ dp / (rho0 c), halved from c = 5 to 10, under 1e-3 of sigma / eta at 12.5), 
 * ``sessile``: the drop set on the wall (centre R + dx above the wall-on plane), eta = 0.05 Pa s,
   particle shifting at the capillary speed sqrt(sigma / (rho0 R)), 70 ms; the contact angle of
   the spherical cap of the drop's height H (:func:`cap_height`, above the wall's surface
-  z = dx / 2) and volume V, tan(theta / 2) = H / a with V = pi H (3 a^2 + H^2) / 6, the mean
-  over the last 10 ms, against wall.contact_angle.
+  z = dx / 2) and volume V, tan(theta / 2) = H / a with V = pi H (3 a^2 + H^2) / 6, and the
+  angle of the cap of volume V whose centroid lies as high as the particles' mean z
+  (:func:`centroid_angle`), each the mean over the last 10 ms, against wall.contact_angle.
 * ``--laan RUN_DIR ...``: the run folders of studies/laan-impacts.toml or
   studies/laan-impacts-kistler.toml (Newtonian impacts with surface tension): the maximum of the
   continuum width (vesph.widths) against the universal fit of Laan et al. (2014):
@@ -113,9 +114,10 @@ def _run(sim, t_end, sample, every=10, keep_blow_up=False):
     return np.array(ts), out
 
 
-def laplace(n_per_radius, threads=0):
-    """The static drop: dict of the pressure ratio and the spurious current."""
-    sim = Simulation(case_of("laplace", n_per_radius, threads=threads))
+def laplace(n_per_radius, threads=0, extra=()):
+    """The static drop: dict of the pressure ratio and the spurious current; ``extra``: more
+    ``key=value`` overrides (:func:`case_of`)."""
+    sim = Simulation(case_of("laplace", n_per_radius, threads=threads, extra=extra))
     nf = sim.n_fluid
 
     def sample(s):
@@ -133,9 +135,9 @@ def laplace(n_per_radius, threads=0):
             "t": t, "series": np.array([o[0] for o in out]) / (2 * SIGMA / R)}
 
 
-def oscillation(n_per_radius, threads=0):
-    """The n = 2 oscillation: dict of omega and tau against Lamb's."""
-    sim = Simulation(case_of("oscillation", n_per_radius, threads=threads))
+def oscillation(n_per_radius, threads=0, extra=()):
+    """The n = 2 oscillation: dict of omega and tau against Lamb's; ``extra`` as :func:`laplace`'s."""
+    sim = Simulation(case_of("oscillation", n_per_radius, threads=threads, extra=extra))
     nf = sim.n_fluid
     x0 = sim.x[:nf] - np.array(sim.case.drop.center)
     sim.v[:nf] = STRAIN * x0 * np.array([-1.0, -1.0, 2.0])
@@ -254,15 +256,44 @@ def cap_height(x, dx):
     return float(x[:, 2].max())
 
 
-def sessile(n_per_radius, angle, threads=0):
-    """The drop on the wall: dict of the measured contact angle."""
-    sim = Simulation(case_of("sessile", n_per_radius, angle, threads=threads))
+def cap_centroid_height(angle, volume):
+    """The height (m) of the centroid of a spherical cap of contact angle ``angle`` (degrees) and
+    volume V (m^3) above its base: z_c - (Rs - H), with the sphere's radius Rs, the cap's height
+    H = Rs (1 - cos theta) and the centroid z_c = 3 (2 Rs - H)^2 / (4 (3 Rs - H)) above the
+    sphere's centre (a hemisphere: 3 Rs / 8)."""
+    c = math.cos(math.radians(angle))
+    rs = (3 * volume / (math.pi * (2 - 3 * c + c ** 3))) ** (1 / 3)
+    h = rs * (1 - c)
+    return 3 * (2 * rs - h) ** 2 / (4 * (3 * rs - h)) - (rs - h)
+
+
+def centroid_angle(x, dx, volume):
+    """The contact angle (degrees) of the spherical cap of volume V (m^3) whose centroid lies as
+    high above the wall's surface z = dx / 2 as the mean z of the particles x (n, 3) m that have
+    at least 2 others within 1.5 dx (a particle thrown off, alone or in a pair, is left
+    out). A mean over all particles, so it does not see where the lattice's top layer falls: on
+    lattice caps of 60 / 90 / 120 degrees at R / dx = 8 it reads them within 0.75 degrees, where
+    :func:`cap_height`'s top particle reads 55.3 / 89.1 / 123.5 (tests/test_surface_tension.py).
+    A drop that is not a cap reads differently by the two (docs/validation.md, case 8)."""
+    from scipy.optimize import brentq
+    from scipy.spatial import cKDTree
+
+    counts = cKDTree(x).query_ball_point(x, 1.5 * dx, return_length=True)
+    zbar = float(x[counts > 2, 2].mean()) - 0.5 * dx
+    return brentq(lambda a: cap_centroid_height(a, volume) - zbar, 0.5, 179.5)
+
+
+def sessile(n_per_radius, angle, threads=0, extra=()):
+    """The drop on the wall: dict of the measured contact angle (by the top and by the centroid);
+    ``extra`` as :func:`laplace`'s."""
+    sim = Simulation(case_of("sessile", n_per_radius, angle, threads=threads, extra=extra))
     nf = sim.n_fluid
     dx = sim.case.numerics.dx
     volume = 4.0 / 3.0 * math.pi * R ** 3
 
     def sample(s):
-        return cap_angle(cap_height(s.x[:nf], dx), volume)
+        x = s.x[:nf]
+        return cap_angle(cap_height(x, dx), volume), centroid_angle(x, dx, volume)
 
     sim.blew_up = None
     t, th = _run(sim, T_END["sessile"], sample, every=max(1, int(round(5e-5 / sim.dt))),
@@ -270,7 +301,8 @@ def sessile(n_per_radius, angle, threads=0):
     th = np.array(th)
     last = t >= t[-1] - SESSILE_MEAN
     out = {"case": "sessile", "R/dx": n_per_radius, "particles": nf, "angle": angle,
-           "measured": float(th[last].mean()), "t": t, "series": th}
+           "measured": float(th[last, 0].mean()), "measured_centroid": float(th[last, 1].mean()),
+           "t": t, "series": th[:, 0], "series_centroid": th[:, 1]}
     if sim.blew_up:
         out["blew_up"] = float(t[-1])     # s: the last sample's t; the mean is of the 10 ms before
     return out
@@ -323,17 +355,22 @@ def laan_table(rows):
     return "\n".join(lines)
 
 
+def _label(name, r):
+    """The table's case cell: the set-up's name and the extra case keys of its run."""
+    return name + (f" ({', '.join(r['keys'])})" if r.get("keys") else "")
+
+
 def table(results):
     """Markdown rows of the results."""
     lines = ["| case | R/dx | particles | measured | reference | error |", "|---|---|---|---|---|---|"]
     for r in results:
         if r["case"] == "laplace":
-            lines.append(f"| Laplace pressure | {r['R/dx']} | {r['particles']} | "
+            lines.append(f"| {_label('Laplace pressure', r)} | {r['R/dx']} | {r['particles']} | "
                          f"p = {r['p_over_laplace']:.4f} x 2 sigma / R; spurious rms speed "
                          f"{r['spurious']:.2e} sigma / eta | 2 sigma / R; < 1e-3 | "
                          f"{100 * (r['p_over_laplace'] - 1):+.1f}% |")
         elif r["case"] == "oscillation":
-            lines.append(f"| n = 2 oscillation | {r['R/dx']} | {r['particles']} | omega "
+            lines.append(f"| {_label('n = 2 oscillation', r)} | {r['R/dx']} | {r['particles']} | omega "
                          f"{r['omega']:.1f} 1/s, tau {1e3 * r['tau']:.2f} ms | Lamb: "
                          f"{r['omega_lamb']:.1f} 1/s, {1e3 * r['tau_lamb']:.2f} ms | omega "
                          f"{100 * (r['omega'] / r['omega_lamb'] - 1):+.1f}%, tau "
@@ -343,9 +380,12 @@ def table(results):
         else:
             note = (f" (blew up at {1e3 * r['blew_up']:.1f} ms: the mean of the 10 ms before)"
                     if r.get("blew_up") else "")
-            lines.append(f"| sessile drop | {r['R/dx']} | {r['particles']} | "
-                         f"{r['measured']:.1f} deg{note} | {r['angle']:.0f} deg | "
-                         f"{r['measured'] - r['angle']:+.1f} deg |")
+            cen = r.get("measured_centroid")      # results stored before it have none
+            lines.append(f"| {_label('sessile drop', r)} | {r['R/dx']} | {r['particles']} | "
+                         f"{r['measured']:.1f} deg by the top"
+                         + (f", {cen:.1f} by the centroid" if cen is not None else "")
+                         + f"{note} | {r['angle']:.0f} deg | {r['measured'] - r['angle']:+.1f}"
+                         + (f" / {cen - r['angle']:+.1f}" if cen is not None else "") + " deg |")
     return "\n".join(lines)
 
 
@@ -360,13 +400,16 @@ def plot(results, path):
     for ax, kind in zip(axes[0], kinds):
         for r in (r for r in results if r["case"] == kind):
             label = f"R/dx = {r['R/dx']}" + (f", {r['angle']:.0f} deg" if kind == "sessile" else "")
-            ax.plot(1e3 * r["t"], r["series"], label=label)
+            line, = ax.plot(1e3 * r["t"], r["series"], label=label)
             if kind == "sessile":
                 ax.axhline(r["angle"], color="0.6", lw=0.8, ls="--")
+                if r.get("series_centroid") is not None:
+                    ax.plot(1e3 * np.asarray(r["t"]), r["series_centroid"], color=line.get_color(),
+                            lw=0.8, ls=":")
         ax.set_xlabel("t (ms)")
         ax.set_ylabel({"laplace": "p inside / (2 sigma / R)",
                        "oscillation": "(<z^2> - (<x^2> + <y^2>) / 2) / R^2",
-                       "sessile": "cap contact angle (deg)"}[kind])
+                       "sessile": "cap contact angle (deg): by the top, by the centroid (dotted)"}[kind])
         if kind == "laplace":
             ax.axhline(1.0, color="0.6", lw=0.8, ls="--")
         ax.legend(fontsize=8)
@@ -376,7 +419,7 @@ def plot(results, path):
 
 
 def _key(r):
-    return (r["case"], r["R/dx"], r.get("angle"))
+    return (r["case"], r["R/dx"], r.get("angle"), tuple(r.get("keys", ())))
 
 
 def merge_results(path, new):
@@ -387,10 +430,12 @@ def merge_results(path, new):
     out = [r for r in old if _key(r) not in keys]
     out += [{k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in r.items()} for r in new]
     order = {"laplace": 0, "oscillation": 1, "sessile": 2}
-    out.sort(key=lambda r: (order[r["case"]], r["R/dx"], r.get("angle") or 0))
+    out.sort(key=lambda r: (order[r["case"]], r["R/dx"], tuple(r.get("keys", ())),
+                            r.get("angle") or 0))
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out))
-    return [{k: (np.array(v) if isinstance(v, list) else v) for k, v in r.items()} for r in out]
+    return [{k: (np.array(v) if isinstance(v, list) and k != "keys" else v) for k, v in r.items()}
+            for r in out]
 
 
 def main(argv=None):
@@ -400,6 +445,9 @@ def main(argv=None):
     ap.add_argument("--resolutions", nargs="+", type=int, default=[8, 12, 20])
     ap.add_argument("--angles", nargs="+", type=float, default=[60.0, 90.0, 120.0])
     ap.add_argument("--threads", type=int, default=0)
+    ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="case keys for every run (e.g. numerics.contact_rows=height), kept with "
+                         "its results and shown in the table")
     ap.add_argument("--laan", nargs="+", metavar="RUN_DIR",
                     help="report the impacts of studies/laan-impacts.toml instead")
     ap.add_argument("--results", help="a JSON file that keeps the results of every call")
@@ -416,11 +464,14 @@ def main(argv=None):
         for n in a.resolutions:
             t0 = time.perf_counter()
             if kind == "laplace":
-                res = [laplace(n, a.threads)]
+                res = [laplace(n, a.threads, a.set)]
             elif kind == "oscillation":
-                res = [oscillation(n, a.threads)]
+                res = [oscillation(n, a.threads, a.set)]
             else:
-                res = [sessile(n, th, a.threads) for th in a.angles]
+                res = [sessile(n, th, a.threads, a.set) for th in a.angles]
+            for r in res:
+                if a.set:
+                    r["keys"] = list(a.set)
             results += res
             print(table(res).splitlines()[-len(res):][0] if len(res) == 1 else
                   "\n".join(table(res).splitlines()[2:]), f"  ({time.perf_counter() - t0:.0f} s)",
