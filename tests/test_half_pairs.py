@@ -114,12 +114,13 @@ def test_half_pass_conserves_momentum():
     assert (np.abs(force.sum(axis=0)) < 1e-12 * scale).all()
 
 
-def _drop_rates(half, threads=1):
+def _drop_rates(half, threads=1, wall_tension=True):
     # the dx = 2 mm benchmark drop just above the wall, jittered, with random velocities and a
-    # random polymer stress, numerics of drop-ptt (wall_tension false, artificial viscosity on)
+    # random polymer stress, numerics of drop-ptt (artificial viscosity on)
     numba.set_num_threads(threads)
     case = bench_case("drop-ptt", 2e-3, ["numerics.threads=0",
-                                         f"numerics.half_pairs={'momentum' if half else 'none'}"])
+                                         f"numerics.half_pairs={'momentum' if half else 'none'}",
+                                         f"numerics.wall_tension={str(wall_tension).lower()}"])
     sim = Simulation(case)
     rng = np.random.default_rng(11)
     nf = sim.n_fluid
@@ -131,13 +132,14 @@ def _drop_rates(half, threads=1):
     return sim
 
 
-def test_half_pass_matches_full_pass_on_a_drop_at_the_wall():
-    full = _drop_rates(False)
-    half = _drop_rates(True)
+@pytest.mark.parametrize("wall_tension", [True, False])
+def test_half_pass_matches_full_pass_on_a_drop_at_the_wall(wall_tension):
+    full = _drop_rates(False, wall_tension=wall_tension)
+    half = _drop_rates(True, wall_tension=wall_tension)
     nf = full.n_fluid
     nl = full.backend.nl
     assert (nl.nbr[nl.start[0]:nl.start[nf]] >= nf).any()     # fluid-wall pairs too
-    assert full.case.numerics.wall_tension is False
+    assert full.case.numerics.wall_tension is wall_tension
     scale = np.abs(full.dv - full.gravity).max()
     assert np.abs(half.dv - full.dv).max() < 1e-12 * scale
     assert np.array_equal(half.dtau, full.dtau)

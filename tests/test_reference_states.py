@@ -11,7 +11,9 @@ order, and so every sum, is fixed; the refactor of the passes into vesph.rows ke
 bit; the states were rewritten twice since, when the default scheme took the consistent wall and
 when it took the drop's isotropy remedies: shells, principal axes, shifting; and when the
 shell-packed drop's rows were put in cell order, a permutation: the old states, permuted, agree
-with the new to 1.2e-14 of each field in float64 and 4e-6 in float32). Another
+with the new to 1.2e-14 of each field in float64 and 4e-6 in float32; and when the improved
+wall took wall_tension = true, 24 December: the four cases on it moved by up to 3.4% of their
+largest v, the fang2006 wall and the paper's scheme kept theirs to 6e-15). Another
 compiler (numba/LLVM version) may contract or reorder floating-point operations differently, so
 the test allows 1e-11 of each field's largest magnitude in float64 (round-off of 150 steps of
 sums of ~100 terms amplified by the pressure's c^2: measured growth of a 1e-16 perturbation over

@@ -270,7 +270,7 @@ SCHEME_DEFAULTS: dict[str, dict[str, Any]] = {
               "density_diffusion_hydrostatic": False, "wall_hydrostatic": False, "wall_no_slip_gradient": False},
     "vesph": {"density": "continuity", "wall_viscous": "wall-gradient", "gradient_correction": True,
               "density_diffusion": 0.1, "wall_pressure": "shepard-compression",
-              "wall_tension": False, "negative_pressure": "keep", "artificial_viscosity": 0.2,
+              "wall_tension": True, "negative_pressure": "keep", "artificial_viscosity": 0.2,
               "density_filter_every": 0, "wall_velocity": "mirror", "wall_polymer_stress": "constitutive",
               "packing": "shells", "artificial_stress_frame": "principal", "shifting": 2.0,
               "density_diffusion_hydrostatic": True, "wall_hydrostatic": True, "wall_no_slip_gradient": True},
@@ -280,6 +280,10 @@ SCHEME_DEFAULTS: dict[str, dict[str, Any]] = {
 # sets wall_viscous = "zero", a scheme's defaults leave the paper's wall-out velocity and Shepard
 # wall stress instead (a key given explicitly still wins, and is checked)
 CONSISTENT_WALL_OFF = {"wall_velocity": "zero", "wall_polymer_stress": "shepard"}
+# the improved wall pulls (wall_tension = true: a gauge pressure, the air holds a film on the wall;
+# docs/numerics.md); the fang2006 wall, under scheme "vesph", only pushes: pulling, it let 29
+# fluid particles through by T = 2.6 (the Oldroyd-B drop at dx = 1e-3; none without)
+FANG_WALL_PUSHES = {"wall_tension": False}
 # the isotropy remedies (docs/isotropy.md) are the drop's: the channel and the layer start on
 # their own lattice (no sphere to pack) and have no impact speed to scale the shift, and forced on
 # (measured, docs/isotropy.md) shifting made the layer and the channel worse and the principal
@@ -388,7 +392,7 @@ class Numerics(_Model):
         True, description="kernel gradient correction of the velocity gradient (eq. 11), not in the paper"
     )
     wall_tension: bool = Field(
-        False, description="true (paper): fluid-wall pairs carry negative pressure; false: a wall pushes, never pulls"
+        True, description="true (paper, and the default): fluid-wall pairs carry negative (gauge) pressure, so a wall holds a film as the air over it does; false: a wall pushes, never pulls (a wall in vacuum: a film on it lifts off)"
     )
     negative_pressure: Literal["keep", "clip"] = Field(
         "keep", description="'keep' (paper): p = c^2 (rho - rho0); 'clip': max(p, 0), no tension in the fluid"
@@ -560,7 +564,7 @@ class Case(_Model):
     @classmethod
     def _consistent_wall_where_it_applies(cls, data: Any) -> Any:
         """The scheme's consistent-wall defaults only where the wall can take them (see
-        CONSISTENT_WALL_OFF), its isotropy remedies only where they apply
+        CONSISTENT_WALL_OFF; FANG_WALL_PUSHES), its isotropy remedies only where they apply
         (ISOTROPY_OFF_WITHOUT_DROP, PRINCIPAL_OFF_FOR_NORMAL; a resolved case of before them:
         ISOTROPY_BEFORE), the confined flow's solvent, artificial viscosity and artificial
         stress in a channel (CONFINED_FLOW; a resolved case without solvent_viscosity ran the
@@ -579,6 +583,8 @@ class Case(_Model):
             off.update(ISOTROPY_BEFORE)          # a resolved case of before (see above)
         if wall.get("boundary") == "fang2006" or num.get("wall_viscous") == "zero":
             off.update(CONSISTENT_WALL_OFF)
+        if wall.get("boundary") == "fang2006" and num.get("scheme", "vesph") == "vesph":
+            off.update(FANG_WALL_PUSHES)
         geometry = data.get("geometry") if isinstance(data.get("geometry"), dict) else {}
         if geometry.get("kind", "drop") != "drop":
             off.update(ISOTROPY_OFF_WITHOUT_DROP)
