@@ -573,6 +573,13 @@ def test_centroid_angle_reads_lattice_caps_that_the_top_misreads():
         assert centroid_angle(thrown, dx, volume) == centroid_angle(x, dx, volume)
         top[angle] = cap_angle(cap_height(x, dx), volume)
     assert top[60.0] < 56.0 and top[120.0] > 123.0
+    # the sessile case's start, a sphere one spacing above the wall: no cap, 180 as cap_angle's
+    x, dx, volume = _lattice_cap(90.0)
+    g = np.arange(-9, 10) * dx
+    gx, gy, gz = np.meshgrid(g, g, g, indexing="ij")
+    ball = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+    ball = ball[np.linalg.norm(ball, axis=1) <= 8 * dx] + [0.0, 0.0, 9 * dx]
+    assert centroid_angle(ball, dx, volume) == 180.0
 
 
 def test_capillary_table_names_the_extra_keys_and_both_sessile_measures():

@@ -280,7 +280,12 @@ def centroid_angle(x, dx, volume):
 
     counts = cKDTree(x).query_ball_point(x, 1.5 * dx, return_length=True)
     zbar = float(x[counts > 2, 2].mean()) - 0.5 * dx
-    return brentq(lambda a: cap_centroid_height(a, volume) - zbar, 0.5, 179.5)
+    lo, hi = 0.5, 179.5
+    if zbar >= cap_centroid_height(hi, volume):     # a sphere touching the wall or above it
+        return 180.0
+    if zbar <= cap_centroid_height(lo, volume):
+        return 0.0
+    return brentq(lambda a: cap_centroid_height(a, volume) - zbar, lo, hi)
 
 
 def sessile(n_per_radius, angle, threads=0, extra=()):
