@@ -414,7 +414,7 @@ def plot(results, path):
         ax.set_xlabel("t (ms)")
         ax.set_ylabel({"laplace": "p inside / (2 sigma / R)",
                        "oscillation": "(<z^2> - (<x^2> + <y^2>) / 2) / R^2",
-                       "sessile": "cap contact angle (deg): by the top, by the centroid (dotted)"}[kind])
+                       "sessile": "cap angle (deg); dotted: centroid"}[kind])
         if kind == "laplace":
             ax.axhline(1.0, color="0.6", lw=0.8, ls="--")
         ax.legend(fontsize=8)
