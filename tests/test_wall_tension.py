@@ -42,11 +42,17 @@ def test_the_default_wall_pulls():
                                   "numerics.wall_tension=true"]).numerics.wall_tension is True
 
 
-def test_a_film_stays_on_a_wall_that_pulls_and_leaves_one_that_does_not():
-    """Started up at 0.05 m/s, the film on a pulling wall rings about its place (measured: 0.008 dx
-    up after 50 ms, its mean speed -0.026 m/s, a sound wave's); on a wall that only pushes it
-    leaves, faster than it started (0.67 dx up, +0.073 m/s)."""
+def test_a_film_stays_on_a_wall_that_pulls():
+    """Started up at 0.05 m/s, the film on a pulling wall (the default) rings about its place
+    (measured: 0.008 dx up after 50 ms, its mean speed -0.026 m/s, a sound wave's)."""
     rise, speed = _film_rise(True)
     assert abs(rise) < 0.05 and abs(speed) < 0.05
+
+
+@pytest.mark.slow
+def test_a_film_leaves_a_wall_that_only_pushes():
+    """The same film on a wall that only pushes leaves it, faster than it started (measured: 0.67
+    dx up after 50 ms, +0.073 m/s). Slow: the pushing wall's passes are compiled for this test
+    alone (about 40 s on the CI machine from a cold cache)."""
     rise, speed = _film_rise(False)
     assert rise > 0.5 and speed > 0.05
