@@ -250,6 +250,21 @@ def test_capillary_results_file_keeps_every_call(tmp_path):
     assert "(numerics.contact_rows=height, numerics.dx=1e-4)" in table(out)
 
 
+def _lattice_cap(angle, n_per_radius=8, volume=4.0 / 3.0 * math.pi * R ** 3):
+    """The particles of a cubic lattice (spacing dx = R / n, layers z = dx, 2 dx, ...) inside the
+    spherical cap of ``volume`` (m^3; the sessile drop's 4 pi R^3 / 3 unless given) that meets the
+    wall's surface z = dx / 2 at ``angle`` degrees: (x (n, 3) m, dx m, the volume m^3)."""
+    dx = R / n_per_radius
+    c = math.cos(math.radians(angle))
+    rs = (3 * volume / (math.pi * (2 - 3 * c + c ** 3))) ** (1 / 3)
+    zc = 0.5 * dx - rs * c
+    m = int(rs / dx) + 2
+    g = np.arange(-m, m + 1) * dx
+    gx, gy, gz = np.meshgrid(g, g, np.arange(1, 2 * m + 2) * dx, indexing="ij")
+    x = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+    return x[np.linalg.norm(x - [0.0, 0.0, zc], axis=1) <= rs * (1 + 1e-12)], dx, volume
+
+
 def _cap_sim(monkeypatch, shape_angle, contact_angle, n_per_radius=8, extra=()):
     """A lattice spherical cap at rest on the wall (the hemisphere's volume, meeting the wall
     surface z = dx / 2 at shape_angle, with its Laplace pressure 2 sigma / Rs) under
@@ -257,15 +272,9 @@ def _cap_sim(monkeypatch, shape_angle, contact_angle, n_per_radius=8, extra=()):
     import vesph.geometry as geometry
     from vesph.physics import eos_density
     from vesph.validation.capillary import case_of
-    dx = R / n_per_radius
+    x, dx, _ = _lattice_cap(shape_angle, n_per_radius, 2.0 / 3.0 * math.pi * R ** 3)
     th = math.radians(shape_angle)
     rs = (2 * R ** 3 / (2 - 3 * math.cos(th) + math.cos(th) ** 3)) ** (1 / 3)
-    zc = 0.5 * dx - rs * math.cos(th)
-    m = int(rs / dx) + 2
-    i = np.arange(-m, m + 1) * dx
-    gx, gy, gz = np.meshgrid(i, i, np.arange(1, 2 * m + 2) * dx, indexing="ij")
-    x = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
-    x = x[np.linalg.norm(x - [0.0, 0.0, zc], axis=1) <= rs * (1 + 1e-12)]
     monkeypatch.setattr(geometry, "_drop", lambda case: x)
     case = case_of("sessile", n_per_radius, contact_angle, threads=1,
                    extra=["numerics.packing=lattice", "wall.contact_angle_model=static", *extra])
@@ -537,21 +546,6 @@ def test_curvature_memory_default_and_a_run_folder_of_before(tmp_path):
         load_case("drop-ptt-capillary", ["numerics.curvature_memory=-1"])
 
 
-def _lattice_cap(angle, n_per_radius=8):
-    """The particles of a cubic lattice (spacing dx = R / n, layers z = dx, 2 dx, ...) inside the
-    spherical cap of the sessile drop's volume 4 pi R^3 / 3 that meets the wall's surface
-    z = dx / 2 at ``angle`` degrees: (x (n, 3) m, dx m, the volume m^3)."""
-    from vesph.validation.capillary import R
-    dx = R / n_per_radius
-    volume = 4.0 / 3.0 * math.pi * R ** 3
-    c = math.cos(math.radians(angle))
-    rs = (3 * volume / (math.pi * (2 - 3 * c + c ** 3))) ** (1 / 3)
-    zc = 0.5 * dx - rs * c
-    m = int(rs / dx) + 3
-    g = np.arange(-m, m + 1) * dx
-    gx, gy, gz = np.meshgrid(g, g, np.arange(1, 2 * m + 2) * dx, indexing="ij")
-    x = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
-    return x[np.linalg.norm(x - [0.0, 0.0, zc], axis=1) <= rs], dx, volume
 
 
 def test_centroid_angle_reads_lattice_caps_that_the_top_misreads():

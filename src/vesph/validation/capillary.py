@@ -241,19 +241,24 @@ def cap_angle(height, volume):
     return math.degrees(2 * math.atan(height / math.sqrt(a2)))
 
 
-def cap_height(x, dx):
+def neighbour_counts(x, dx):
+    """How many of the particles x (n, 3) m lie within 1.5 dx of each, itself included (n,): the
+    test of :func:`cap_height` and :func:`centroid_angle` for a particle thrown off."""
+    from scipy.spatial import cKDTree
+
+    return cKDTree(x).query_ball_point(x, 1.5 * dx, return_length=True)
+
+
+def cap_height(x, dx, counts=None):
     """The height (m) of a drop on the wall of particle positions x (n, 3) m: its top, the highest
     particle with at least 4 others within 1.5 dx (a particle thrown off is not the top), plus the
     half spacing of the outer layer, above the wall's surface z = dx / 2 (midway between the
     wall-on plane z = 0 and the lowest fluid layer z = dx, the plane a 90 degree drop mirrors in).
-    That is the top particle's z itself."""
-    from scipy.spatial import cKDTree
-
-    tree = cKDTree(x)
-    for k in np.argsort(-x[:, 2]):
-        if len(tree.query_ball_point(x[k], 1.5 * dx)) > 4:
-            return float(x[k, 2])
-    return float(x[:, 2].max())
+    That is the top particle's z itself. ``counts``: :func:`neighbour_counts` of x, if at hand."""
+    if counts is None:
+        counts = neighbour_counts(x, dx)
+    held = counts > 4
+    return float(x[held, 2].max()) if held.any() else float(x[:, 2].max())
 
 
 def cap_centroid_height(angle, volume):
@@ -267,18 +272,19 @@ def cap_centroid_height(angle, volume):
     return 3 * (2 * rs - h) ** 2 / (4 * (3 * rs - h)) - (rs - h)
 
 
-def centroid_angle(x, dx, volume):
+def centroid_angle(x, dx, volume, counts=None):
     """The contact angle (degrees) of the spherical cap of volume V (m^3) whose centroid lies as
     high above the wall's surface z = dx / 2 as the mean z of the particles x (n, 3) m that have
     at least 2 others within 1.5 dx (a particle thrown off, alone or in a pair, is left
     out). A mean over all particles, so it does not see where the lattice's top layer falls: on
     lattice caps of 60 / 90 / 120 degrees at R / dx = 8 it reads them within 0.75 degrees, where
     :func:`cap_height`'s top particle reads 55.3 / 89.1 / 123.5 (tests/test_surface_tension.py).
-    A drop that is not a cap reads differently by the two (docs/validation.md, case 8)."""
+    A drop that is not a cap reads differently by the two (docs/validation.md, case 8).
+    ``counts``: :func:`neighbour_counts` of x, if at hand."""
     from scipy.optimize import brentq
-    from scipy.spatial import cKDTree
 
-    counts = cKDTree(x).query_ball_point(x, 1.5 * dx, return_length=True)
+    if counts is None:
+        counts = neighbour_counts(x, dx)
     zbar = float(x[counts > 2, 2].mean()) - 0.5 * dx
     lo, hi = 0.5, 179.5
     if zbar >= cap_centroid_height(hi, volume):     # a sphere touching the wall or above it
@@ -298,7 +304,9 @@ def sessile(n_per_radius, angle, threads=0, extra=()):
 
     def sample(s):
         x = s.x[:nf]
-        return cap_angle(cap_height(x, dx), volume), centroid_angle(x, dx, volume)
+        counts = neighbour_counts(x, dx)
+        return (cap_angle(cap_height(x, dx, counts), volume),
+                centroid_angle(x, dx, volume, counts))
 
     sim.blew_up = None
     t, th = _run(sim, T_END["sessile"], sample, every=max(1, int(round(5e-5 / sim.dt))),
