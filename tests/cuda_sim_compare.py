@@ -71,13 +71,17 @@ CASES = {
 # the same with the contact rows by height (numerics.contact_rows: the wall-on normals in the
 # surface normal pass, each row's angle at its height)
 CASES["ptt-capillary-height"] = ("drop-ptt", CASES["ptt-capillary"][1] + ["numerics.contact_rows=height"])
+# the same with the contact line's speed from the fluid neighbours' kernel-averaged velocity
+# (numerics.contact_line_speed: a kernel sum in the surface normal pass)
+CASES["ptt-capillary-neighbours"] = ("drop-ptt", CASES["ptt-capillary"][1]
+                                     + ["numerics.contact_line_speed=neighbours"])
 # (case, precision) pairs: every option in float64; the full vesph scheme and the fang2006 wall
 # also in float32
 RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64", "ptt-vesph-filter@float32",
         "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32", "ptt-consistent@float64",
         "channel-consistent@float64", "oldroyd-b-remedies@float64", "oldroyd-b-remedies@float32",
         "fene-p-consistent@float64", "giesekus-consistent@float64", "fene-p-log@float64",
-        "ptt-capillary@float64", "ptt-capillary-height@float64")
+        "ptt-capillary@float64", "ptt-capillary-height@float64", "ptt-capillary-neighbours@float64")
 RATES = ("dv", "drho", "dtau", "L", "p", "tau", "s", "R", "v")
 STATE = ("x", "v", "rho", "tau", "p", "dv", "drho", "dtau")
 

@@ -96,6 +96,63 @@ def test_contact_line_speed_is_the_velocity_along_the_wall():
     assert contact_line_speed(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0) == 0.0
 
 
+def _rolling_cap_normals(monkeypatch, speed, option):
+    """A 90 degree lattice hemisphere (R / dx = 8) under Kistler's angle (90 at rest), its lowest
+    layer at rest and the layers above moving outward at ``speed`` m/s (the no-slip wall holds
+    the contact line's own particles while the fluid above rolls it forward), with
+    numerics.contact_line_speed = ``option``: the z parts of its contact rows' unit normals."""
+    import vesph.geometry as geometry
+    from vesph.validation.capillary import case_of
+    x, dx, _ = _lattice_cap(90.0, 8, 2.0 / 3.0 * math.pi * R ** 3)
+    monkeypatch.setattr(geometry, "_drop", lambda case: x)
+    sim = Simulation(case_of("sessile", 8, 90.0, threads=1, extra=[
+        "numerics.packing=lattice", "wall.contact_angle_model=kistler",
+        f"numerics.contact_line_speed={option}"]))
+    nf = sim.n_fluid
+    r = np.hypot(x[:, 0], x[:, 1])
+    up = x[:, 2] > 1.5 * dx
+    sim.v[:nf, 0] = np.where(up, speed * x[:, 0] / np.maximum(r, 1e-12), 0.0)
+    sim.v[:nf, 1] = np.where(up, speed * x[:, 1] / np.maximum(r, 1e-12), 0.0)
+    sim.compute_rates()
+    rim = sim.sf.contact & (np.linalg.norm(sim.sf.unit, axis=1) > 0.5)
+    assert rim.sum() > 20
+    return sim.sf.unit[rim, 2]
+
+
+def test_contact_line_speed_by_neighbours_sees_the_fluid_rolling_over_the_wall(monkeypatch):
+    """With the lowest layer held and the fluid above it moving outward at 0.5 m/s (Ca = 0.36 at
+    that speed), the row's own velocity gives the contact line no speed: the angle at rest, 90
+    degrees, so the unit normals of its 84 contact rows lie along the wall (z parts within
+    2e-16); the kernel average of the fluid's velocity gives it part of that speed, and Kistler's
+    advancing angle tilts every contact row's normal down into the wall (measured z parts -0.722
+    to -0.710: 135-136 degrees). At rest both give the same normals, bit for bit."""
+    own = _rolling_cap_normals(monkeypatch, 0.5, "particle")
+    rolled = _rolling_cap_normals(monkeypatch, 0.5, "neighbours")
+    assert np.abs(own).max() < 1e-12
+    assert rolled.max() < -0.6
+    assert np.array_equal(_rolling_cap_normals(monkeypatch, 0.0, "particle"),
+                          _rolling_cap_normals(monkeypatch, 0.0, "neighbours"))
+
+
+def test_contact_line_speed_default_and_a_run_folder_of_before(tmp_path):
+    """A run folder's case.toml written before numerics.contact_line_speed ran the row's own
+    velocity and resumes so (the stored Laan impacts'); the key is recorded and read back."""
+    from pathlib import Path
+
+    from vesph.case import case_to_toml
+
+    stored = (Path(__file__).parent.parent / "docs" / "validation" / "data" / "laan-impacts"
+              / "laan-impacts-we10-re30" / "case.toml")
+    assert load_case(stored).numerics.contact_line_speed == "particle"
+    for option in ("particle", "neighbours"):
+        path = tmp_path / f"{option}.toml"
+        path.write_text(case_to_toml(load_case(
+            "drop-ptt-capillary", [f"numerics.contact_line_speed={option}"])))
+        assert load_case(path).numerics.contact_line_speed == option
+    with pytest.raises(CaseError, match="contact_line_speed"):
+        load_case("drop-ptt-capillary", ["numerics.contact_line_speed=edge"])
+
+
 def test_surface_curvature_follows_a_sphere_outward():
     # the mean curvature 2 / r at r = 0.9 mm, taken 0.1 mm out: 2 / 1 mm; concave likewise
     k, kc = 2.0 / 0.9e-3, -2.0 / 1.1e-3

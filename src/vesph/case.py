@@ -314,8 +314,10 @@ ISOTROPY_BEFORE = {"packing": "lattice", "artificial_stress_frame": "components"
                    "density_diffusion_hydrostatic": False, "wall_hydrostatic": False,
                    "wall_no_slip_gradient": False}
 # what a resolved case (a run folder's case.toml) without one of these [numerics] keys ran: the
-# Shepard wall pressure on the dry wall ("fluid"), each step's own curvature (no memory)
-NUMERICS_BEFORE_KEY = {"wall_dry_pressure": "fluid", "curvature_memory": 0.0}
+# Shepard wall pressure on the dry wall ("fluid"), each step's own curvature (no memory), the
+# contact row's own velocity for Kistler's contact-line speed ("particle")
+NUMERICS_BEFORE_KEY = {"wall_dry_pressure": "fluid", "curvature_memory": 0.0,
+                       "contact_line_speed": "particle"}
 RESOLVED_NUMERICS_BEFORE_ISOTROPY = frozenset((
     "dx", "h_factor", "sound_speed", "dt", "artificial_stress_b", "artificial_stress_components",
     "artificial_stress_n", "gravity", "scheme", "wall_viscous", "wall_velocity",
@@ -387,6 +389,9 @@ class Numerics(_Model):
     )
     contact_rows: Literal["distance", "height"] = Field(
         "distance", description="with fluid.surface_tension > 0 on the improved wall, the fluid particles that take wall.contact_angle: 'distance', those with a wall particle within 1.6 dx, at the wall's angle; 'height', those less than 1.65 dx above the wall-on layer (along its normals, wherever they lie over the wall's lattice), each at the angle a spherical cap of its curvature shows at its height above the wall's surface, cos(theta) + z kappa / 2 (docs/numerics.md, 'Contact angle'; opt-in while it is validated)"
+    )
+    contact_line_speed: Literal["neighbours", "particle"] = Field(
+        "particle", description="with wall.contact_angle_model = 'kistler', the contact line's speed U of Kistler's angle at a contact row: 'particle', the row's own velocity along the wall; 'neighbours', the kernel average of its fluid neighbours' velocity (the rows above it too), since the no-slip wall holds the lowest layer back while the fluid above rolls the contact line forward (docs/validation.md, case 8)"
     )
     gradient_correction: bool = Field(
         True, description="kernel gradient correction of the velocity gradient (eq. 11), not in the paper"
@@ -570,7 +575,8 @@ class Case(_Model):
         stress in a channel (CONFINED_FLOW; a resolved case without solvent_viscosity ran the
         stress form); a resolved case without wall.contact_angle_model ran the static angle, one
         without numerics.wall_dry_pressure the Shepard wall pressure ("fluid"), one without
-        numerics.curvature_memory each step's own curvature (0; NUMERICS_BEFORE_KEY); keys the case gives
+        numerics.curvature_memory each step's own curvature (0), one without
+        numerics.contact_line_speed the row's own velocity (NUMERICS_BEFORE_KEY); keys the case gives
         are left as they are."""
         if not isinstance(data, dict):
             return data

@@ -164,7 +164,9 @@ class Surface(NamedTuple):
     numerics.contact_rows = "height" (:func:`contact_by_height`): a contact row is a fluid particle
     less than contact_height m (CONTACT_HEIGHT dx) above the wall-on layer, measured along the
     wall-on particles' normals Walls.normal, turned to physics.contact_cos_at_height at its height
-    above the wall's surface, wall_surface m (dx / 2) above the wall-on layer."""
+    above the wall's surface, wall_surface m (dx / 2) above the wall-on layer;
+    speed_by_neighbours: numerics.contact_line_speed = "neighbours" with the dynamic angle, U
+    from the kernel average of the row's fluid neighbours' velocity, itself included."""
     normal: np.ndarray
     unit: np.ndarray
     kappa: np.ndarray
@@ -186,6 +188,7 @@ class Surface(NamedTuple):
     by_height: bool = False
     contact_height: float = 0.0
     wall_surface: float = 0.0
+    speed_by_neighbours: bool = False
 
 
 def hoffman_inverse(theta):
@@ -246,7 +249,8 @@ def surface_of(case, n_fluid, h, dtype, dt) -> Surface:
                    dtype(hoffman_inverse(theta) if dynamic else 0.0),
                    dtype(hoffman_inverse(math.pi - theta) if dynamic else 0.0),
                    wall_wetted(case), contact_by_height(case),
-                   dtype(CONTACT_HEIGHT * case.numerics.dx), dtype(0.5 * case.numerics.dx))
+                   dtype(CONTACT_HEIGHT * case.numerics.dx), dtype(0.5 * case.numerics.dx),
+                   dynamic and case.numerics.contact_line_speed == "neighbours")
 
 
 def contact_by_height(case) -> bool:

@@ -945,6 +945,11 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
     wy = z
     wz = z
     near = z                    # 1 where a wall particle lies within sf.wall_reach
+    sw = z                      # sf.speed_by_neighbours: the fluid's kernel sum of V W and V W v
+    svx = z
+    svy = z
+    svz = z
+    v = st.v
     height = like(h, 1e30)      # sf.by_height: the height above the wall-on layer
     normal_on = wl.normal
     for k in range(start[i], start[i + 1]):
@@ -959,6 +964,12 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
         wy -= fw * vol * gy
         wz -= fw * vol * gz
         near = max(near, like(h, wall & (r < sf.wall_reach) & (r > z)))
+        if sf.speed_by_neighbours:      # fluid neighbours only (a wall's velocity is its image's)
+            vw = (like(h, 1.0) - fw) * vol * kernel_w(pair_distance(r, h), h)
+            sw += vw
+            svx += vw * v[j, 0]
+            svy += vw * v[j, 1]
+            svz += vw * v[j, 2]
         if sf.by_height:    # x_ij along a wall-on neighbour's normal (not the wall-out's: deeper)
             kw = min(max(j - n_fluid, 0), normal_on.shape[0] - 1)
             up = dx * normal_on[kw, 0] + dy * normal_on[kw, 1] + dz * normal_on[kw, 2]
@@ -982,7 +993,16 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
             cos_theta = sf.cos_theta
             sin_theta = sf.sin_theta
             if sf.dynamic:
-                u_cl = contact_line_speed(nx, ny, nz, wx, wy, wz, st.v[i, 0], st.v[i, 1], st.v[i, 2])
+                vx = v[i, 0]
+                vy = v[i, 1]
+                vz = v[i, 2]
+                if sf.speed_by_neighbours:  # the kernel average, row i itself included
+                    w0 = kernel_w(z, h) * ker.mass / rho[i]
+                    s0 = like(h, 1.0) / (sw + w0)
+                    vx = (svx + w0 * vx) * s0
+                    vy = (svy + w0 * vy) * s0
+                    vz = (svz + w0 * vz) * s0
+                u_cl = contact_line_speed(nx, ny, nz, wx, wy, wz, vx, vy, vz)
                 theta = dynamic_contact_angle(sf.ca_per_speed * u_cl, sf.x_advancing, sf.x_receding)
                 cos_theta = math.cos(theta)
                 sin_theta = math.sin(theta)
