@@ -927,7 +927,9 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
     sf.unit[i], its unit vector (0 where |n_i| < sf.n_min), turned to the contact angle
     (physics.contact_angle_normal) if a wall particle is within sf.wall_reach: the static angle, or
     with sf.dynamic Kistler's angle at the capillary number of v_i along the wall
-    (physics.contact_line_speed, physics.dynamic_contact_angle); sf.contact[i] whether it is
+    (physics.contact_line_speed, physics.dynamic_contact_angle; with sf.speed_by_neighbours, v_i
+    is the kernel average sum_j V_j W_ij v_j / sum_j V_j W_ij over i and its fluid neighbours,
+    numerics.contact_line_speed = "neighbours"); sf.contact[i] whether it is
     such a contact row. With sf.by_height (numerics.contact_rows = "height") a contact row is one
     less than sf.contact_height above the wall-on layer (x_ij along a wall-on neighbour's normal
     wl.normal, the least over them), turned to physics.contact_cos_at_height of its height above
