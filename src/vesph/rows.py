@@ -919,6 +919,32 @@ def wall_share(j, n_fluid, wl):
 
 
 @register_jitable
+def fluid_velocity_average(i, n_fluid, nl, st, geo, ker):
+    """The kernel average sum_j V_j W_ij v_j / sum_j V_j W_ij (m/s, 3 floats) over fluid row i
+    and its fluid neighbours (a wall particle's velocity is its image's, not the fluid's): the
+    contact line's velocity of numerics.contact_line_speed = "neighbours"."""
+    h = ker.h
+    start, nbr = nl
+    x = st.x
+    v = st.v
+    rho = st.rho
+    w = kernel_w(like(h, 0.0), h) * ker.mass / rho[i]
+    s = w
+    vx = w * v[i, 0]
+    vy = w * v[i, 1]
+    vz = w * v[i, 2]
+    for k in range(start[i], start[i + 1]):
+        j = nbr[k]
+        r = separation(x, i, j, geo.period)[3]
+        w = like(h, j < n_fluid) * ker.mass / rho[j] * kernel_w(pair_distance(r, h), h)
+        s += w
+        vx += w * v[j, 0]
+        vy += w * v[j, 1]
+        vz += w * v[j, 2]
+    return vx / s, vy / s, vz / s
+
+
+@register_jitable
 def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
     """Fluid row i: sf.normal[i] = n_i = -sum_j V_j grad_i W_ij over every neighbour, fluid and
     wall (1/m; the wall fills the kernel like fluid, so a wetted wall is no free surface; with
@@ -947,11 +973,6 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
     wy = z
     wz = z
     near = z                    # 1 where a wall particle lies within sf.wall_reach
-    sw = z                      # sf.speed_by_neighbours: the fluid's kernel sum of V W and V W v
-    svx = z
-    svy = z
-    svz = z
-    v = st.v
     height = like(h, 1e30)      # sf.by_height: the height above the wall-on layer
     normal_on = wl.normal
     for k in range(start[i], start[i + 1]):
@@ -966,12 +987,6 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
         wy -= fw * vol * gy
         wz -= fw * vol * gz
         near = max(near, like(h, wall & (r < sf.wall_reach) & (r > z)))
-        if sf.speed_by_neighbours:      # fluid neighbours only (a wall's velocity is its image's)
-            vw = (like(h, 1.0) - fw) * vol * kernel_w(pair_distance(r, h), h)
-            sw += vw
-            svx += vw * v[j, 0]
-            svy += vw * v[j, 1]
-            svz += vw * v[j, 2]
         if sf.by_height:    # x_ij along a wall-on neighbour's normal (not the wall-out's: deeper)
             kw = min(max(j - n_fluid, 0), normal_on.shape[0] - 1)
             up = dx * normal_on[kw, 0] + dy * normal_on[kw, 1] + dz * normal_on[kw, 2]
@@ -995,15 +1010,11 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
             cos_theta = sf.cos_theta
             sin_theta = sf.sin_theta
             if sf.dynamic:
-                vx = v[i, 0]
-                vy = v[i, 1]
-                vz = v[i, 2]
-                if sf.speed_by_neighbours:  # the kernel average, row i itself included
-                    w0 = kernel_w(z, h) * ker.mass / rho[i]
-                    s0 = like(h, 1.0) / (sw + w0)
-                    vx = (svx + w0 * vx) * s0
-                    vy = (svy + w0 * vy) * s0
-                    vz = (svz + w0 * vz) * s0
+                vx = st.v[i, 0]
+                vy = st.v[i, 1]
+                vz = st.v[i, 2]
+                if sf.speed_by_neighbours:  # a second loop, over a contact row's neighbours only
+                    vx, vy, vz = fluid_velocity_average(i, n_fluid, nl, st, geo, ker)
                 u_cl = contact_line_speed(nx, ny, nz, wx, wy, wz, vx, vy, vz)
                 theta = dynamic_contact_angle(sf.ca_per_speed * u_cl, sf.x_advancing, sf.x_receding)
                 cos_theta = math.cos(theta)
