@@ -391,6 +391,14 @@ def case_dicts(draw):
     return data
 
 
+def test_a_dx_whose_stability_bound_underflows_is_one_line():
+    """hypothesis found it: at dx = 1.4e-302 m the bounds round to 0 s (a ZeroDivisionError in the
+    dt check before); now the one-line error names numerics.dx."""
+    with pytest.raises(CaseError, match=r"\[numerics\] dx = ") as exc:
+        case_from_dict({"numerics": {"dx": 1.3896427359692058e-302}}, origin="fuzz")
+    assert "\n" not in str(exc.value) and "no time step is stable" in str(exc.value)
+
+
 @settings(max_examples=300, deadline=None)
 @given(case_dicts())
 def test_fuzz_case_from_dict(data):

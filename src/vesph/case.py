@@ -704,6 +704,11 @@ class Case(_Model):
             from .stability import stability_bounds
 
             worst = min(stability_bounds(self), key=lambda b: b.dt_max)
+            if not worst.dt_max > 0.0:      # a dx so small that h^2 or h / c rounds to 0
+                _fail("numerics", "dx", self.numerics.dx,
+                      f"gives a {worst.name} stability bound of {worst.dt_max:.3g} s "
+                      f"({worst.formula}): no time step is stable; use a dx of the order of "
+                      f"the drop's diameter / 10-100")
             if dt > ABSURD_DT_FACTOR * worst.dt_max:
                 _fail(
                     "numerics",
