@@ -101,14 +101,10 @@ def _rolling_cap_normals(monkeypatch, speed, option):
     layer at rest and the layers above moving outward at ``speed`` m/s (the no-slip wall holds
     the contact line's own particles while the fluid above rolls it forward), with
     numerics.contact_line_speed = ``option``: the z parts of its contact rows' unit normals."""
-    import vesph.geometry as geometry
-    from vesph.validation.capillary import case_of
-    x, dx, _ = _lattice_cap(90.0, 8, 2.0 / 3.0 * math.pi * R ** 3)
-    monkeypatch.setattr(geometry, "_drop", lambda case: x)
-    sim = Simulation(case_of("sessile", 8, 90.0, threads=1, extra=[
-        "numerics.packing=lattice", "wall.contact_angle_model=kistler",
-        f"numerics.contact_line_speed={option}"]))
+    sim, x, _ = _cap_setup(monkeypatch, 90.0, 90.0, extra=[
+        "wall.contact_angle_model=kistler", f"numerics.contact_line_speed={option}"])
     nf = sim.n_fluid
+    dx = sim.case.numerics.dx
     r = np.hypot(x[:, 0], x[:, 1])
     up = x[:, 2] > 1.5 * dx
     sim.v[:nf, 0] = np.where(up, speed * x[:, 0] / np.maximum(r, 1e-12), 0.0)
@@ -322,10 +318,11 @@ def _lattice_cap(angle, n_per_radius=8, volume=4.0 / 3.0 * math.pi * R ** 3):
     return x[np.linalg.norm(x - [0.0, 0.0, zc], axis=1) <= rs * (1 + 1e-12)], dx, volume
 
 
-def _cap_sim(monkeypatch, shape_angle, contact_angle, n_per_radius=8, extra=()):
+def _cap_setup(monkeypatch, shape_angle, contact_angle, n_per_radius=8, extra=()):
     """A lattice spherical cap at rest on the wall (the hemisphere's volume, meeting the wall
     surface z = dx / 2 at shape_angle, with its Laplace pressure 2 sigma / Rs) under
-    wall.contact_angle = contact_angle, its rates computed: (sim, x of the fluid, Rs)."""
+    wall.contact_angle = contact_angle (the static angle unless ``extra`` says otherwise), its
+    rates not yet computed: (sim, x of the fluid, Rs)."""
     import vesph.geometry as geometry
     from vesph.physics import eos_density
     from vesph.validation.capillary import case_of
@@ -338,6 +335,12 @@ def _cap_sim(monkeypatch, shape_angle, contact_angle, n_per_radius=8, extra=()):
     sim = Simulation(case)
     nf = sim.n_fluid
     sim.rho[:nf] = eos_density(2 * SIGMA / rs, case.fluid.rho0, case.numerics.sound_speed)
+    return sim, x, rs
+
+
+def _cap_sim(monkeypatch, shape_angle, contact_angle, n_per_radius=8, extra=()):
+    """:func:`_cap_setup` with its rates computed."""
+    sim, x, rs = _cap_setup(monkeypatch, shape_angle, contact_angle, n_per_radius, extra)
     sim.compute_rates()
     return sim, x, rs
 

@@ -920,23 +920,24 @@ def wall_share(j, n_fluid, wl):
 
 @register_jitable
 def fluid_velocity_average(i, n_fluid, nl, st, geo, ker):
-    """The kernel average sum_j V_j W_ij v_j / sum_j V_j W_ij (m/s, 3 floats) over fluid row i
-    and its fluid neighbours (a wall particle's velocity is its image's, not the fluid's): the
-    contact line's velocity of numerics.contact_line_speed = "neighbours"."""
+    """The Shepard average (eq. 16's weights, as :func:`kernel_sums_row`) sum_j V_j W_ij v_j /
+    sum_j V_j W_ij (m/s, 3 floats) over fluid row i and its fluid neighbours (a wall particle's
+    velocity is its image's, not the fluid's): the contact line's velocity of
+    numerics.contact_line_speed = "neighbours"."""
     h = ker.h
     start, nbr = nl
     x = st.x
     v = st.v
     rho = st.rho
-    w = kernel_w(like(h, 0.0), h) * ker.mass / rho[i]
+    w = shepard_weight(ker.mass, rho[i], kernel_w(like(h, 0.0), h))
     s = w
     vx = w * v[i, 0]
     vy = w * v[i, 1]
     vz = w * v[i, 2]
     for k in range(start[i], start[i + 1]):
         j = nbr[k]
-        r = separation(x, i, j, geo.period)[3]
-        w = like(h, j < n_fluid) * ker.mass / rho[j] * kernel_w(pair_distance(r, h), h)
+        w = like(h, j < n_fluid) * shepard_weight(
+            ker.mass, rho[j], kernel_w(separation(x, i, j, geo.period)[3], h))
         s += w
         vx += w * v[j, 0]
         vy += w * v[j, 1]
