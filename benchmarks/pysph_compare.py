@@ -123,8 +123,10 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--dx", type=float, default=1e-3)
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--steps", type=int, default=100, help="timed steps (each code)")
-    ap.add_argument("--repeat", type=int, default=3, help="vesph blocks of --steps (median)")
+    # 400 x 5: 100 x 3 (a few seconds each) scattered by 0.86-1.25x over three calls on a 2-core
+    # machine (docs/performance.md, 25 December)
+    ap.add_argument("--steps", type=int, default=400, help="timed steps (each code)")
+    ap.add_argument("--repeat", type=int, default=5, help="vesph blocks of --steps (median)")
     ap.add_argument("--warmup", type=int, default=5)
     ap.add_argument("--pysph-python", default="runs/pysph-venv/bin/python")
     ap.add_argument("--work", default="runs/pysph-work")
