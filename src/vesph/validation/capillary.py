@@ -413,6 +413,8 @@ def plot(results, path):
     for ax, kind in zip(axes[0], kinds):
         for r in (r for r in results if r["case"] == kind):
             label = f"R/dx = {r['R/dx']}" + (f", {r['angle']:.0f} deg" if kind == "sessile" else "")
+            if r.get("keys"):       # the run's extra case keys, their values only (the table names them)
+                label += f" ({', '.join(k.split('=', 1)[-1] for k in r['keys'])})"
             line, = ax.plot(1e3 * r["t"], r["series"], label=label)
             if kind == "sessile":
                 ax.axhline(r["angle"], color="0.6", lw=0.8, ls="--")
