@@ -65,6 +65,8 @@ def measure(sim, rd):
     nf = sim.n_fluid
     x, v = sim.x[:nf], sim.v[:nf]
     r = np.hypot(x[:, 0], x[:, 1])
+    # 24 windows that tile the whole circle, so every particle of the rim counts; not
+    # vesph.isotropy.window_radii, whose windows are 7.5 degrees wide (the lattice's imprint)
     w = ((np.arctan2(x[:, 1], x[:, 0]) + math.pi) / (2 * math.pi) * WINDOWS).astype(int) % WINDOWS
     edge = np.mean([r[w == k].max() for k in range(WINDOWS)])
     pr = sim.mass * ((x[:, 0] * v[:, 0] + x[:, 1] * v[:, 1]) / (r + 1e-30)).sum()
