@@ -322,9 +322,11 @@ def sessile(n_per_radius, angle, threads=0, extra=()):
 
 
 def laan_beta(we, re):
-    """Laan et al. (2014)'s maximum spread D_max / D at Weber and Reynolds numbers we, re."""
+    """Laan et al. (2014)'s maximum spread D_max / D at Weber and Reynolds numbers we, re:
+    Re^(1/5) P^(1/2) / (1.24 + P^(1/2)), P = We Re^(-2/5); Re^(1/5) at We = inf (no surface
+    tension), where the fit's viscous limit is."""
     p = we * re ** -0.4
-    return re ** 0.2 * math.sqrt(p) / (1.24 + math.sqrt(p))
+    return re ** 0.2 / (1.0 + 1.24 / math.sqrt(p))
 
 
 def roisman_beta(we, re):
