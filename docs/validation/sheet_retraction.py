@@ -98,7 +98,7 @@ def radial_surface_force(sim):
     x = sim.x[:nf]
     r = np.hypot(x[:, 0], x[:, 1]) + 1e-30
     n = sim.sf.normal[:nf]
-    a = -2 * SIGMA * sim.sf.kappa[:nf] / sim.rho[:nf] * (n[:, 0] * x[:, 0] + n[:, 1] * x[:, 1]) / r
+    a = -2 * sim.sf.sigma * sim.sf.kappa[:nf] / sim.rho[:nf] * (n[:, 0] * x[:, 0] + n[:, 1] * x[:, 1]) / r
     return measure(sim, RADIUS * sim.case.numerics.dx)[0], sim.mass * a.sum()
 
 
