@@ -149,6 +149,16 @@ def test_contact_line_speed_default_and_a_run_folder_of_before(tmp_path):
         load_case("drop-ptt-capillary", ["numerics.contact_line_speed=edge"])
 
 
+def test_clipped_pressure_is_refused_with_surface_tension():
+    """numerics.negative_pressure = 'clip' cannot give the negative p = sigma kappa of a concave
+    surface: with fluid.surface_tension > 0 it is a one-line error naming the key and the fix."""
+    with pytest.raises(CaseError) as err:
+        load_case("drop-ptt-capillary", ["numerics.negative_pressure=clip"])
+    msg = str(err.value)
+    assert "[numerics] negative_pressure = 'clip'" in msg and "'keep'" in msg and "\n" not in msg
+    assert load_case("drop-ptt", ["numerics.negative_pressure=clip"]).numerics.negative_pressure == "clip"
+
+
 def test_surface_curvature_follows_a_sphere_outward():
     # the mean curvature 2 / r at r = 0.9 mm, taken 0.1 mm out: 2 / 1 mm; concave likewise
     k, kc = 2.0 / 0.9e-3, -2.0 / 1.1e-3

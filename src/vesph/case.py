@@ -641,6 +641,12 @@ class Case(_Model):
             _fail("numerics", "pressure_density", "advanced",
                   "advances the continuity density by its rate; numerics.density = 'summation' "
                   "has none: set pressure_density = 'kicked'")
+        if n.negative_pressure == "clip" and self.fluid.surface_tension > 0:
+            _fail("numerics", "negative_pressure", "clip",
+                  "cannot hold a concave surface: the surface force balances p = sigma kappa, "
+                  "which is negative there (a neck, a rim's root; with it a free sheet throws "
+                  "particles off its rim, docs/validation.md case 8): set negative_pressure = "
+                  "'keep', or fluid.surface_tension = 0")
         if n.packing == "shells" and self.geometry.kind != "drop":
             _fail("numerics", "packing", "shells",
                   f"packs the drop; geometry.kind = '{self.geometry.kind}' starts on its lattice: "
