@@ -286,6 +286,7 @@ def test_laan_fit_of_the_maximum_spread():
     assert laan_beta(100.0, 100.0) == pytest.approx(1.9153, abs=1e-4)
     # without surface tension (We = inf) the fit's viscous limit Re^(1/5), not nan
     assert laan_beta(math.inf, 100.0) == pytest.approx(100.0 ** 0.2, rel=1e-12)
+    assert laan_beta(0.0, 100.0) == 0.0     # a drop at rest: no spread, not a ZeroDivisionError
     # Roisman (2009): 0.87 Re^(1/5) - 0.40 Re^(2/5) We^(-1/2) = 2.1853 - 0.2524 at We = Re = 100
     assert roisman_beta(100.0, 100.0) == pytest.approx(1.9330, abs=1e-4)
     # a hemisphere of radius a: H = a, V = 2/3 pi a^3: 90 degrees

@@ -326,7 +326,7 @@ def laan_beta(we, re):
     Re^(1/5) P^(1/2) / (1.24 + P^(1/2)), P = We Re^(-2/5); Re^(1/5) at We = inf (no surface
     tension), where the fit's viscous limit is."""
     p = we * re ** -0.4
-    return re ** 0.2 / (1.0 + 1.24 / math.sqrt(p))
+    return re ** 0.2 / (1.0 + 1.24 / math.sqrt(p)) if p > 0 else 0.0
 
 
 def roisman_beta(we, re):
