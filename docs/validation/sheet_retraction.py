@@ -76,30 +76,35 @@ def sheet(layers, dx, extra=()):
     return Simulation(case)
 
 
+def edge_radius(x, r):
+    """The edge (m): the mean over WINDOWS azimuthal windows of the largest radius r (n,) of the
+    points x (n, 3). The windows tile the whole circle, so every particle of the rim counts; not
+    vesph.isotropy.window_radii, whose windows are 7.5 degrees wide (the lattice's imprint)."""
+    w = ((np.arctan2(x[:, 1], x[:, 0]) + math.pi) / (2 * math.pi) * WINDOWS).astype(int) % WINDOWS
+    return np.mean([r[w == k].max() for k in range(WINDOWS)])
+
+
 def measure(sim, rd):
     """(edge radius m, sum m v_r kg m/s, thickness m) of the sheet."""
     nf = sim.n_fluid
     x, v = sim.x[:nf], sim.v[:nf]
     r = np.hypot(x[:, 0], x[:, 1])
-    # 24 windows that tile the whole circle, so every particle of the rim counts; not
-    # vesph.isotropy.window_radii, whose windows are 7.5 degrees wide (the lattice's imprint)
-    w = ((np.arctan2(x[:, 1], x[:, 0]) + math.pi) / (2 * math.pi) * WINDOWS).astype(int) % WINDOWS
-    edge = np.mean([r[w == k].max() for k in range(WINDOWS)])
     pr = sim.mass * ((x[:, 0] * v[:, 0] + x[:, 1] * v[:, 1]) / (r + 1e-30)).sum()
     z = x[r < 0.5 * rd, 2]
-    return edge, pr, np.percentile(z, 99.5) - np.percentile(z, 0.5)
+    return edge_radius(x, r), pr, np.percentile(z, 99.5) - np.percentile(z, 0.5)
 
 
 def radial_surface_force(sim):
     """(edge radius m, sum_i m a_s,i . r_hat_i N): the surface force -2 sigma kappa n / rho of the
     last rate evaluation (physics.surface_tension_acceleration), summed along each particle's
-    radius."""
+    radius; once a step, so only the edge of :func:`measure` is taken."""
     nf = sim.n_fluid
     x = sim.x[:nf]
-    r = np.hypot(x[:, 0], x[:, 1]) + 1e-30
+    r = np.hypot(x[:, 0], x[:, 1])
     n = sim.sf.normal[:nf]
-    a = -2 * sim.sf.sigma * sim.sf.kappa[:nf] / sim.rho[:nf] * (n[:, 0] * x[:, 0] + n[:, 1] * x[:, 1]) / r
-    return measure(sim, RADIUS * sim.case.numerics.dx)[0], sim.mass * a.sum()
+    a = (-2 * sim.sf.sigma * sim.sf.kappa[:nf] / sim.rho[:nf]
+         * (n[:, 0] * x[:, 0] + n[:, 1] * x[:, 1]) / (r + 1e-30))
+    return edge_radius(x, r), sim.mass * a.sum()
 
 
 def breathing(layers, dx, extra=()):
@@ -147,8 +152,9 @@ def run(layers, dx, t_end, extra=(), section=None):
     """Print the sheet's retraction every 0.5 ms; return the mean edge speed / v_TC over the
     second half. section: a PNG path for :func:`draw_section`, or None."""
     sim = sheet(layers, dx, extra)
+    sigma = sim.sf.sigma        # SIGMA unless --set fluid.surface_tension=... gives another
     h = layers * dx
-    vtc = math.sqrt(2 * SIGMA / (RHO * h))
+    vtc = math.sqrt(2 * sigma / (RHO * h))
     rd = RADIUS * dx
     print(f"H = {layers} dx = {h:.3g} m, {sim.n_fluid} particles, v_TC = {vtc:.4f} m/s, "
           f"H / v_TC = {h / vtc * 1e3:.3f} ms", flush=True)
@@ -165,14 +171,14 @@ def run(layers, dx, t_end, extra=(), section=None):
                 sections.append((sim.t, sim.x[:sim.n_fluid].copy(), sim.p[:sim.n_fluid].copy()))
         if k < n:
             edge_now, push_now = radial_surface_force(sim)
-            pull -= 2 * SIGMA * 2 * math.pi * edge_now * sim.dt
+            pull -= 2 * sigma * 2 * math.pi * edge_now * sim.dt
             push += push_now * sim.dt
             sim.step()
     t = np.array(ts)
     edge, pr, thick = (np.array(c) for c in zip(*rows))
     pull, push = (np.array(c) for c in zip(*imp))
     speed = -np.gradient(edge, t)
-    force = np.gradient(pr, t) / (-2 * SIGMA * 2 * math.pi * edge)
+    force = np.gradient(pr, t) / (-2 * sigma * 2 * math.pi * edge)
     for k in range(0, len(t), 5):
         share = (f", impulse: surface force {push[k] / pull[k]:5.3f}, momentum {pr[k] / pull[k]:5.3f}"
                  f" of the pull's" if k else "")
