@@ -75,13 +75,19 @@ CASES["ptt-capillary-height"] = ("drop-ptt", CASES["ptt-capillary"][1] + ["numer
 # (numerics.contact_line_speed: a kernel sum in the surface normal pass)
 CASES["ptt-capillary-neighbours"] = ("drop-ptt", CASES["ptt-capillary"][1]
                                      + ["numerics.contact_line_speed=neighbours"])
+# the same with the contact angle through the wall's colour (wall.contact_angle_method = "colour":
+# the wall's weight 1 + cos theta in the surface normal pass, no row turned), static 150 degrees
+CASES["ptt-capillary-colour"] = ("drop-ptt", TINY + [
+    "fluid.surface_tension=50.0", "wall.contact_angle=150.0", "numerics.pressure_density=advanced",
+    "wall.contact_angle_model=static", "wall.contact_angle_method=colour"])
 # (case, precision) pairs: every option in float64; the full vesph scheme and the fang2006 wall
 # also in float32
 RUNS = ("ptt-vesph-filter@float64", "newtonian-paper-summation@float64", "ptt-vesph-filter@float32",
         "oldroyd-b-fang-vesph@float64", "oldroyd-b-fang-vesph@float32", "ptt-consistent@float64",
         "channel-consistent@float64", "oldroyd-b-remedies@float64", "oldroyd-b-remedies@float32",
         "fene-p-consistent@float64", "giesekus-consistent@float64", "fene-p-log@float64",
-        "ptt-capillary@float64", "ptt-capillary-height@float64", "ptt-capillary-neighbours@float64")
+        "ptt-capillary@float64", "ptt-capillary-height@float64", "ptt-capillary-neighbours@float64",
+        "ptt-capillary-colour@float64")
 RATES = ("dv", "drho", "dtau", "L", "p", "tau", "s", "R", "v")
 STATE = ("x", "v", "rho", "tau", "p", "dv", "drho", "dtau")
 

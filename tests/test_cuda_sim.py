@@ -53,7 +53,7 @@ SLOW_RUNS = ("oldroyd-b-remedies@float64", "ptt-vesph-filter@float64", "ptt-vesp
              "fene-p-consistent@float64", "giesekus-consistent@float64",
              "newtonian-paper-summation@float64", "oldroyd-b-fang-vesph@float32",
              "ptt-consistent@float64", "oldroyd-b-remedies@float32", "ptt-capillary-height@float64",
-             "ptt-capillary-neighbours@float64")
+             "ptt-capillary-neighbours@float64", "ptt-capillary-colour@float64")
 
 
 def _simulate(runs):

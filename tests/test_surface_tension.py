@@ -437,6 +437,57 @@ def test_contact_rows_by_height_balance_the_equilibrium_caps(monkeypatch):
     assert 0.95 < strength < 1.1
 
 
+def test_wall_colour_pulls_a_hemisphere_towards_young(monkeypatch):
+    """wall.contact_angle_method = "colour": the wall counts in the surface normal by 1 + cos theta,
+    so the wetted wall carries Young's energy -sigma cos theta per area. A lattice cap of 150
+    degrees at rest under 150 degrees feels no net pull on its x > 0 half (measured -0.012 sigma
+    pi Rs), and the 90 degree hemisphere feels Young's pull 2 cos(theta) / pi: -0.338, -0.505,
+    -0.516 at 120, 150, 180 degrees against -0.318, -0.551, -0.637 (1.06, 0.92, 0.81 of Young's);
+    the 120 degree cap is pulled in by -0.100 (it over-repels between 90 and 120 degrees, where
+    the normals turned to the angle, the default, balance their caps: docs/numerics.md)."""
+    colour = ["wall.contact_angle_method=colour"]
+    assert abs(_cap_pull(monkeypatch, 150.0, 150.0, extra=colour)) < 0.03
+    pulls = [_cap_pull(monkeypatch, 90.0, a, extra=colour) for a in (120.0, 150.0, 180.0)]
+    assert 0.0 > pulls[0] > pulls[1] > pulls[2]
+    young150 = 2 * math.cos(math.radians(150.0)) / math.pi
+    assert abs(pulls[1] / young150 - 1.0) < 0.15
+
+
+def test_wall_colour_of_180_degrees_makes_the_wetted_wall_a_free_surface(monkeypatch):
+    """At 180 degrees by the wall's colour the wall counts as gas in the surface normal: the cap's
+    lowest layer, on the wall, has the outward normal of a free surface (down; measured |n| h =
+    0.623 inside half the radius), where with the turned normals the wall fills its kernel
+    (|n| h = 0.002, no normal: params.NORMAL_MIN is 0.1), and no row is turned (sf.contact all
+    false)."""
+    sim, x, _ = _cap_sim(monkeypatch, 90.0, 180.0, extra=["wall.contact_angle_method=colour"])
+    h = sim.h
+    low = x[:, 2] < x[:, 2].min() + 1e-9
+    inner = low & (np.hypot(x[:, 0], x[:, 1]) < 0.5 * R)
+    n = sim.sf.normal
+    assert not sim.sf.contact.any()
+    assert (n[inner, 2] * h < -0.5).all() and (np.abs(n[inner, :2]) * h < 0.1).all()
+    ref, xr, _ = _cap_sim(monkeypatch, 90.0, 180.0)
+    assert (np.linalg.norm(ref.sf.normal[inner], axis=1) * h < 0.1).all()
+    assert ref.sf.contact.any()
+
+
+def test_wall_colour_needs_a_static_angle_of_90_degrees_or_more():
+    """The colour 1 + cos theta lies in 0..1: a wetting angle or Kistler's dynamic angle with
+    wall.contact_angle_method = "colour" is refused, naming the key and the fix."""
+    with pytest.raises(CaseError, match=r"\[wall\] contact_angle = 60.*contact_angle >= 90"):
+        load_case("drop-ptt-capillary", ["wall.contact_angle_method=colour",
+                                         "wall.contact_angle_model=static",
+                                         "wall.contact_angle=60"])
+    with pytest.raises(CaseError, match=r"\[wall\] contact_angle_model = 'kistler'"):
+        load_case("drop-ptt-capillary", ["wall.contact_angle_method=colour",
+                                         "wall.contact_angle=150"])
+    case = load_case("drop-ptt-capillary", ["wall.contact_angle_method=colour",
+                                            "wall.contact_angle_model=static",
+                                            "wall.contact_angle=180"])
+    from vesph.params import wall_colour
+    assert wall_colour(case) == 0.0 and wall_colour(load_case("drop-ptt-capillary")) == 1.0
+
+
 def test_contact_rows_by_height_apply_on_the_improved_wall_only():
     """params.contact_by_height: numerics.contact_rows = "height" with surface tension on the
     improved wall (whose wall-on particles have normals); the default is the rows by distance."""

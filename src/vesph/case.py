@@ -215,6 +215,9 @@ class Wall(_Model):
     contact_angle_model: Literal["static", "kistler"] = Field(
         "kistler", description="'kistler': the dynamic angle of Kistler (1993), Hoffman's function of Ca = eta0 U / sigma at the contact line's speed U (contact_angle at rest; docs/validation.md case 8: closer to Laan et al. 2014's impacts); 'static': contact_angle at any speed"
     )
+    contact_angle_method: Literal["normal", "colour"] = Field(
+        "normal", description="how contact_angle acts (with fluid.surface_tension > 0): 'normal', Brackbill's condition, the unit normal of the fluid particles next to the wall turned to the angle; 'colour', the wall's colour 1 + cos(contact_angle) in the surface normal (contact_angle >= 90, static), so that the wetted wall carries Young's surface energy -sigma cos(contact_angle) per area and no normal is turned; at 180 the wetted wall is a free surface, the advancing angle of an impact (docs/numerics.md, 'Contact angle')"
+    )
 
 
 class Geometry(_Model):
@@ -647,6 +650,16 @@ class Case(_Model):
                   "which is negative there (a neck, a rim's root; with it a free sheet throws "
                   "particles off its rim, docs/validation.md case 8): set negative_pressure = "
                   "'keep', or fluid.surface_tension = 0")
+        w = self.wall
+        if w.contact_angle_method == "colour" and (w.contact_angle < 90.0
+                                                   or w.contact_angle_model != "static"):
+            value = w.contact_angle if w.contact_angle < 90.0 else w.contact_angle_model
+            key = "contact_angle" if w.contact_angle < 90.0 else "contact_angle_model"
+            _fail("wall", key, value,
+                  "does not go with wall.contact_angle_method = 'colour', a static angle of 90 "
+                  "degrees or more (the wall's colour 1 + cos theta lies in 0..1): set "
+                  "contact_angle >= 90 and contact_angle_model = 'static', or "
+                  "contact_angle_method = 'normal'")
         if n.packing == "shells" and self.geometry.kind != "drop":
             _fail("numerics", "packing", "shells",
                   f"packs the drop; geometry.kind = '{self.geometry.kind}' starts on its lattice: "

@@ -166,7 +166,10 @@ class Surface(NamedTuple):
     wall-on particles' normals Walls.normal, turned to physics.contact_cos_at_height at its height
     above the wall's surface, wall_surface m (dx / 2) above the wall-on layer;
     speed_by_neighbours: numerics.contact_line_speed = "neighbours" with the dynamic angle, U
-    from the kernel average of the row's fluid neighbours' velocity, itself included."""
+    from the kernel average of the row's fluid neighbours' velocity, itself included;
+    wall_colour: the weight of each wall particle in the normal, 1 + cos theta with
+    wall.contact_angle_method = "colour", else 1; turned: the contact rows take the angle (the
+    method "normal"; with "colour" no row does)."""
     normal: np.ndarray
     unit: np.ndarray
     kappa: np.ndarray
@@ -189,6 +192,8 @@ class Surface(NamedTuple):
     contact_height: float = 0.0
     wall_surface: float = 0.0
     speed_by_neighbours: bool = False
+    wall_colour: float = 1.0
+    turned: bool = True
 
 
 def hoffman_inverse(theta):
@@ -250,7 +255,17 @@ def surface_of(case, n_fluid, h, dtype, dt) -> Surface:
                    dtype(hoffman_inverse(math.pi - theta) if dynamic else 0.0),
                    wall_wetted(case), contact_by_height(case),
                    dtype(CONTACT_HEIGHT * case.numerics.dx), dtype(0.5 * case.numerics.dx),
-                   dynamic and case.numerics.contact_line_speed == "neighbours")
+                   dynamic and case.numerics.contact_line_speed == "neighbours",
+                   dtype(wall_colour(case)), case.wall.contact_angle_method == "normal")
+
+
+def wall_colour(case) -> float:
+    """The weight of a wall particle in the surface normal (rows.surface_normal_row): 1 + cos theta
+    with wall.contact_angle_method = "colour" (0 at 180 degrees: the wetted wall counts as gas), 1
+    otherwise (the wall fills the kernel like fluid, and the contact rows take the angle)."""
+    if case.wall.contact_angle_method != "colour":
+        return 1.0
+    return 1.0 + math.cos(math.radians(case.wall.contact_angle))
 
 
 def contact_by_height(case) -> bool:

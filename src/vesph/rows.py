@@ -960,7 +960,10 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
     such a contact row. With sf.by_height (numerics.contact_rows = "height") a contact row is one
     less than sf.contact_height above the wall-on layer (x_ij along a wall-on neighbour's normal
     wl.normal, the least over them), turned to physics.contact_cos_at_height of its height above
-    the wall's surface and its last curvature sf.kbar[i]."""
+    the wall's surface and its last curvature sf.kbar[i]. With wall.contact_angle_method =
+    "colour" a wall particle counts in n_i by sf.wall_colour = 1 + cos theta of its count above
+    (Young's energy of the wetted wall, docs/numerics.md "Contact angle") and no row is turned
+    (not sf.turned)."""
     h = ker.h
     z = like(h, 0.0)
     start, nbr = nl
@@ -995,10 +998,11 @@ def surface_normal_row(i, n_fluid, nl, st, geo, ker, wl, sf):
             height = min(height, select(on, up, like(h, 1e30)))
         if sf.wetted:   # the wall's pressure push is (1 + share) / 2 of the fluid's
             vol = wall_push_volume(vol, j, n_fluid, wl)
+        vol = vol * (like(h, 1.0) + fw * (sf.wall_colour - like(h, 1.0)))  # the wall's colour
         nx -= vol * gx
         ny -= vol * gy
         nz -= vol * gz
-    near_wall = select(sf.by_height, height < sf.contact_height, near > z)
+    near_wall = select(sf.by_height, height < sf.contact_height, near > z) and sf.turned
     sf.normal[i, 0] = nx
     sf.normal[i, 1] = ny
     sf.normal[i, 2] = nz

@@ -353,7 +353,8 @@ def laan(run_dirs):
         out.append({"case": "laan", "run": d.name, "We": num["We"], "Re": num["Re"],
                     "beta": float(w[k]), "T": float(h["T"][k]), "beta_laan": beta,
                     "beta_roisman": roisman_beta(num["We"], num["Re"]),
-                    "contact_angle_model": case.wall.contact_angle_model,
+                    "contact_angle_model": case.wall.contact_angle_model
+                    + (" (colour)" if case.wall.contact_angle_method == "colour" else ""),
                     "T_end": float(h["T"][-1])})
     return out
 
