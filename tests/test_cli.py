@@ -80,6 +80,19 @@ def test_info_prints_the_paper_counts(cli):
     assert "fluid 268083" in r.stdout and "total 500407" in r.stdout
 
 
+def test_info_prints_the_wetting_only_with_surface_tension(cli):
+    # a user checking a wetting case sees sigma and how the contact angle acts, beside We and Oh
+    r = cli("info", "drop-newtonian", "--set", "fluid.surface_tension=0.07", "--set",
+            "wall.contact_angle=150", "--set", "wall.contact_angle_model=static", "--set",
+            "wall.contact_angle_method=colour")
+    assert r.exit_code == 0
+    assert "sigma 0.07 N/m   contact angle 150 deg (static, colour)" in r.stdout
+    lines = r.stdout.splitlines()
+    assert lines[3].startswith("  numbers") and lines[4].startswith("  surface")
+    r = cli("info", "drop-newtonian")
+    assert r.exit_code == 0 and "contact angle" not in r.stdout
+
+
 def test_info_typo_key(cli):
     r = cli("info", "drop-oldroyd-b", "--set", "numerics.dxx=1e-3")
     assert r.exit_code == 2

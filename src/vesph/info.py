@@ -139,6 +139,9 @@ def format_summary(case, rate=None, rate_source=None) -> str:
     if numbers:
         lines.insert(3, "  numbers     " + "   ".join(f"{k} {v:.4g}" for k, v in numbers.items())
                      + "   (V = |drop.velocity|, D = drop.diameter, eta0 = eta_s + eta_p)")
+    wetting = wetting_text(case)
+    if wetting:
+        lines.insert(4 if numbers else 3, "  surface     " + wetting)
     for b in s["bounds"]:
         ok = "ok" if s["dt"] <= b.dt_max else "EXCEEDED"
         lines.append(f"  bound {b.name:<11} dt <= {b.dt_max:.4g} s  ({b.formula})  {ok}"
@@ -150,6 +153,17 @@ def format_summary(case, rate=None, rate_source=None) -> str:
               f"{_duration(s['estimated_s'])} on {_threads_text(run_threads(case))} at {s['rate']:.3g} per second",
               f"    (rate {s['rate_source']})"]
     return "\n".join(lines)
+
+
+def wetting_text(case) -> str:
+    """The surface tension and the wall's contact angle as `vesph info` prints them ("" without
+    surface tension): sigma N/m, the angle in degrees, its model and how it acts."""
+    sigma = case.fluid.surface_tension
+    if sigma <= 0:
+        return ""
+    w = case.wall
+    return (f"sigma {sigma:.4g} N/m   contact angle {w.contact_angle:g} deg "
+            f"({w.contact_angle_model}, {w.contact_angle_method})")
 
 
 def _threads_text(n: int) -> str:
