@@ -651,15 +651,14 @@ class Case(_Model):
                   "particles off its rim, docs/validation.md case 8): set negative_pressure = "
                   "'keep', or fluid.surface_tension = 0")
         w = self.wall
-        if w.contact_angle_method == "colour" and (w.contact_angle < 90.0
-                                                   or w.contact_angle_model != "static"):
-            value = w.contact_angle if w.contact_angle < 90.0 else w.contact_angle_model
-            key = "contact_angle" if w.contact_angle < 90.0 else "contact_angle_model"
-            _fail("wall", key, value,
-                  "does not go with wall.contact_angle_method = 'colour', a static angle of 90 "
-                  "degrees or more (the wall's colour 1 + cos theta lies in 0..1): set "
-                  "contact_angle >= 90 and contact_angle_model = 'static', or "
-                  "contact_angle_method = 'normal'")
+        for key, wrong in (("contact_angle", w.contact_angle < 90.0),
+                           ("contact_angle_model", w.contact_angle_model != "static")):
+            if w.contact_angle_method == "colour" and wrong:
+                _fail("wall", key, getattr(w, key),
+                      "does not go with wall.contact_angle_method = 'colour', a static angle of 90 "
+                      "degrees or more (the wall's colour 1 + cos theta lies in 0..1): set "
+                      "contact_angle >= 90 and contact_angle_model = 'static', or "
+                      "contact_angle_method = 'normal'")
         if n.packing == "shells" and self.geometry.kind != "drop":
             _fail("numerics", "packing", "shells",
                   f"packs the drop; geometry.kind = '{self.geometry.kind}' starts on its lattice: "

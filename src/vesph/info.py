@@ -133,15 +133,16 @@ def format_summary(case, rate=None, rate_source=None) -> str:
              f"scheme {case.numerics.scheme}",
              f"  particles   fluid {c['fluid']}   wall-on {c['wall-on']}   wall-out {c['wall-out']}"
              f"   total {c['total']}",
-             f"  dx {case.numerics.dx:.4g} m   h {s['h']:.4g} m   particle mass {s['mass']:.4g} kg",
-             f"  dt {s['dt']:.4g} s" + ("  (auto: the smallest bound)" if case.numerics.dt == "auto" else "")]
+             f"  dx {case.numerics.dx:.4g} m   h {s['h']:.4g} m   particle mass {s['mass']:.4g} kg"]
     numbers = dimensionless_numbers(case)
     if numbers:
-        lines.insert(3, "  numbers     " + "   ".join(f"{k} {v:.4g}" for k, v in numbers.items())
+        lines.append("  numbers     " + "   ".join(f"{k} {v:.4g}" for k, v in numbers.items())
                      + "   (V = |drop.velocity|, D = drop.diameter, eta0 = eta_s + eta_p)")
     wetting = wetting_text(case)
     if wetting:
-        lines.insert(4 if numbers else 3, "  surface     " + wetting)
+        lines.append("  surface     " + wetting)
+    lines.append(f"  dt {s['dt']:.4g} s"
+                 + ("  (auto: the smallest bound)" if case.numerics.dt == "auto" else ""))
     for b in s["bounds"]:
         ok = "ok" if s["dt"] <= b.dt_max else "EXCEEDED"
         lines.append(f"  bound {b.name:<11} dt <= {b.dt_max:.4g} s  ({b.formula})  {ok}"

@@ -353,7 +353,7 @@ def laan(run_dirs):
         out.append({"case": "laan", "run": d.name, "We": num["We"], "Re": num["Re"],
                     "beta": float(w[k]), "T": float(h["T"][k]), "beta_laan": beta,
                     "beta_roisman": roisman_beta(num["We"], num["Re"]),
-                    "contact_angle_model": case.wall.contact_angle_model
+                    "contact_line": case.wall.contact_angle_model
                     + (" (colour)" if case.wall.contact_angle_method == "colour" else ""),
                     "T_end": float(h["T"][-1])})
     return out
@@ -364,7 +364,7 @@ def laan_table(rows):
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         note = " (still rising at the run's end)" if r["T"] >= r["T_end"] - 1e-9 else ""
-        lines.append(f"| {r['run']} | {r['contact_angle_model']} | {r['We']:.0f} | {r['Re']:.0f} "
+        lines.append(f"| {r['run']} | {r['contact_line']} | {r['We']:.0f} | {r['Re']:.0f} "
                      f"| {r['beta']:.3f} ({r['T']:.2f}){note} "
                      f"| {r['beta_laan']:.3f} | {100 * (r['beta'] / r['beta_laan'] - 1):+.1f}% "
                      f"| {r['beta_roisman']:.3f} | {100 * (r['beta'] / r['beta_roisman'] - 1):+.1f}% |")
